@@ -1,0 +1,27 @@
+"""Index constants of the controller's flat parameter, state and output arrays.
+
+The simulated DSP build keeps its whole state in one small float64 array, as a
+firmware would in a static struct, so the same step function serves the
+``model`` target (called inside a numba loop) and a separate DSP process.
+"""
+
+# --- controller parameter vector (ControllerParams.as_array) ---
+C_RS, C_LS, C_J, C_B, C_POLES, C_PSI = 0, 1, 2, 3, 4, 5   # model parameters
+C_TS, C_LAMBDA_OMEGA, C_LAMBDA_I = 6, 7, 8
+C_N2, C_K1, C_K2, C_M, C_KP = 9, 10, 11, 12, 13
+C_LAW = 14                                   # LAW_* below
+C_SENSING = 15                               # SENSING_* below
+C_CPR, C_ADC_BITS, C_ADC_FS = 16, 17, 18     # for decoding raw codes, as firmware does
+C_P_INIT = 19
+NC = 20
+
+LAW_FIXED, LAW_AAVE, LAW_AAVE_RISING = 0, 1, 2
+SENSING_IDEAL, SENSING_CODES = 0, 1
+
+# --- controller state vector ---
+X_HORIZON, X_PREV_COUNT, X_HAVE_PREV, X_PREV_ABS_ERR, X_PERIOD = 0, 1, 2, 3, 4
+NX = 5
+
+# --- per-period output vector ---
+O_STATE, O_HORIZON, O_OMEGA_REF, O_THETA, O_OMEGA, O_ID, O_IQ, O_COST, O_SPEED_ERR = range(9)
+NO = 9

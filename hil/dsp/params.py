@@ -1,0 +1,99 @@
+"""Controller settings: the model the controller believes in and its tuning knobs.
+
+Defaults are the paper's (Sec. 4): λω = 1, λi = 0.5, N2 = 100, K1 = 0.05, K2 = 1,
+M = 2, Kp = 300. Note the paper states the constraint 2·K2 < M and then uses
+M = 2·K2; we implement the published values (see docs/controllers.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from plant_rt.errors import ConfigError
+from plant_rt.params import AdcParams, EncoderParams, MotorParams
+from plant_rt.validation import check_choice, check_range
+
+from . import layout as L
+
+#: controller name → (horizon law, fixed horizon override); "mpsc" is P = 1.
+CONTROLLERS = {
+    "aave": "AAVE-NMPSC, literal eqs 15–22: P starts at N2 and self-tunes (paper's proposed)",
+    "aave-rising": "AAVE-NMPSC variant: P also rises by 1 per period while |e_k| grows",
+    "nmpsc": "conventional NMPSC: fixed horizon P = N2",
+    "mpsc": "MPSC: one-step prediction, P = 1",
+}
+_LAW = {"aave": L.LAW_AAVE, "aave-rising": L.LAW_AAVE_RISING, "nmpsc": L.LAW_FIXED,
+        "mpsc": L.LAW_FIXED}
+SENSING = ("ideal", "codes")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Everything the controller (reference firmware) is configured with."""
+
+    controller: str = "aave"
+    model: MotorParams = field(default_factory=MotorParams)
+    ts_s: float = 1e-4
+    lambda_omega: float = 1.0
+    lambda_i: float = 0.5
+    n2: int = 100
+    k1: float = 0.05
+    k2: float = 1.0
+    m: float = 2.0
+    kp: float = 300.0
+    #: "ideal": use the plant's true state (the paper's simulation);
+    #: "codes": decode encoder count and ADC codes as firmware does.
+    sensing: str = "ideal"
+    encoder: EncoderParams = field(default_factory=EncoderParams)
+    adc: AdcParams = field(default_factory=AdcParams)
+
+    def __post_init__(self):
+        o = type(self).__name__
+        check_choice(o, "controller", self.controller, tuple(CONTROLLERS))
+        check_choice(o, "sensing", self.sensing, SENSING)
+        check_range(o, "ts_s", self.ts_s, unit="s", gt=0, le=0.1)
+        check_range(o, "lambda_omega", self.lambda_omega, ge=0)
+        check_range(o, "lambda_i", self.lambda_i, ge=0)
+        if self.lambda_omega == 0 and self.lambda_i == 0:
+            raise ConfigError(f"{o}: lambda_omega and lambda_i are both 0 — the cost would "
+                              "not depend on the vector; set at least one > 0")
+        check_range(o, "n2", self.n2, ge=1, le=1000, integer=True)
+        check_range(o, "k1", self.k1, ge=0)
+        check_range(o, "k2", self.k2)
+        check_range(o, "m", self.m)
+        check_range(o, "kp", self.kp, unit="1/s", gt=0)
+
+    @property
+    def horizon_law(self) -> int:
+        return _LAW[self.controller]
+
+    @property
+    def initial_horizon(self) -> int:
+        """P in the first period: N2 for every law except MPSC (P = 1)."""
+        return 1 if self.controller == "mpsc" else int(self.n2)
+
+    @property
+    def max_horizon(self) -> int:
+        return 1 if self.controller == "mpsc" else int(self.n2)
+
+    def with_(self, **changes) -> "ControllerParams":
+        """A validated copy with some fields changed (unknown names raise TypeError)."""
+        return replace(self, **changes)
+
+    def as_array(self) -> np.ndarray:
+        m = self.model
+        a = np.zeros(L.NC)
+        a[L.C_RS], a[L.C_LS], a[L.C_J], a[L.C_B] = m.rs_ohm, m.ls_h, m.j_kgm2, m.b_nms
+        a[L.C_POLES], a[L.C_PSI] = m.pole_pairs, m.psi_m_wb
+        a[L.C_TS] = self.ts_s
+        a[L.C_LAMBDA_OMEGA], a[L.C_LAMBDA_I] = self.lambda_omega, self.lambda_i
+        a[L.C_N2] = self.max_horizon
+        a[L.C_K1], a[L.C_K2], a[L.C_M], a[L.C_KP] = self.k1, self.k2, self.m, self.kp
+        a[L.C_LAW] = self.horizon_law
+        a[L.C_SENSING] = L.SENSING_IDEAL if self.sensing == "ideal" else L.SENSING_CODES
+        a[L.C_CPR] = self.encoder.counts_per_rev
+        a[L.C_ADC_BITS], a[L.C_ADC_FS] = self.adc.bits, self.adc.full_scale_a
+        a[L.C_P_INIT] = self.initial_horizon
+        return a

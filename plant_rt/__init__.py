@@ -1,0 +1,17 @@
+"""plant_rt — the real-time plant emulator: SPMSM + two-level inverter + sensors + load.
+
+Importing this package compiles nothing: every numba kernel is compiled lazily
+on first call and cached on disk (``cache=True``).
+"""
+
+from .emulator import InitialState, PlantEmulator, simulate_open_loop
+from .errors import ConfigError, HilError, PlantTrip
+from .load import LoadTable, no_load, ramp_load, step_load
+from .params import (AdcParams, EncoderParams, InverterParams, MotorParams, PlantConfig,
+                     ProtectionParams, SensorTiming)
+
+__all__ = [
+    "AdcParams", "ConfigError", "EncoderParams", "HilError", "InitialState", "InverterParams",
+    "LoadTable", "MotorParams", "PlantConfig", "PlantEmulator", "PlantTrip", "ProtectionParams",
+    "SensorTiming", "no_load", "ramp_load", "simulate_open_loop", "step_load",
+]
