@@ -1,0 +1,216 @@
+"""The paper's experiments E1–E8 (SPEC section 6) as data, shared by tests, CLI and reports.
+
+Each experiment fixes the reference, load, duration, controller tuning, sensing
+regime and the paper's reference values. Sweeps (E3–E6, E8) list their points;
+``coarse`` grids keep CI fast, ``full`` grids are the paper's figures.
+
+Assumptions where the paper is silent are written next to the value and in
+docs/experiments.md (e.g. E7's reference and E6's load level).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from plant_rt.errors import ConfigError
+from plant_rt.load import LoadTable, no_load, step_load
+
+from .references import ConstantReference, RampReference, SineReference
+
+SENSING_REGIMES = {
+    "ideal": "true state, no delays (the paper's simulation)",
+    "realistic": "encoder counts + speed from count differences + 12-bit ADC codes, "
+                 "one-period computation delay (what the DSP sees)",
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One reference/load combination of an experiment (E2 has a + and a − ramp)."""
+
+    label: str
+    reference: object
+    load: LoadTable = field(default_factory=no_load)
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One point of a sweep: controller-setting overrides and model/true parameter ratios."""
+
+    label: str
+    settings: tuple = ()        # (("lambda_omega", 0.6), ...) → ControllerParams fields;
+                                # a "controller" entry pins the point to one controller
+    mismatch: tuple = ()        # (("rs", 10.0), ...) → MotorParams.scaled ratios
+
+    @property
+    def settings_dict(self) -> dict:
+        return dict(self.settings)
+
+    @property
+    def mismatch_dict(self) -> dict:
+        return dict(self.mismatch)
+
+
+@dataclass(frozen=True)
+class PaperValue:
+    """A number the paper reports, kept visible in reports beside ours."""
+
+    metric: str
+    proposed: float | None
+    conventional: float | None
+    unit: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    id: str
+    title: str
+    summary: str                                  # one line, shown by `hil run --help`
+    figure: str                                   # where in the paper
+    duration_s: float
+    cases: tuple
+    settings: tuple = ()                          # ControllerParams overrides for all runs
+    sensing: str = "ideal"
+    controllers: tuple = ("aave", "nmpsc")        # proposed first, then the baseline
+    steady_after_s: float = 0.1                   # static error / stiffness window start
+    sweep: tuple = ()                             # coarse sweep points
+    sweep_full: tuple = ()                        # the paper's grid (--full)
+    paper: tuple = ()
+
+    def points(self, full: bool = False) -> tuple:
+        """Sweep points to run; a non-sweep experiment has one nominal point."""
+        if full and self.sweep_full:
+            return self.sweep_full
+        return self.sweep or (SweepPoint("nominal"),)
+
+
+def _grid(name_a, values_a, name_b, values_b):
+    return tuple(SweepPoint(f"{name_a}={a:g},{name_b}={b:g}", ((name_a, a), (name_b, b)))
+                 for a in values_a for b in values_b)
+
+
+E1_SINE = SineReference(amplitude_rad=10.0, frequency_hz=5.0)
+TABLE4_PAIRS = ((1, 1), (1, 0.6), (1, 0.2), (0.6, 1), (0.6, 0.6), (0.6, 0.2),
+                (0.2, 1), (0.2, 0.6), (0.2, 0.2))
+PAPER_E1 = (
+    PaperValue("itae_pos", 0.7771, 0.9499, "rad·s²", "Table 2"),
+    PaperValue("itae_speed", 7.931, 10.73, "rad/s·s²", "Table 2; not reproducible under "
+               "the SPEC section 7 conventions — reference only"),
+    PaperValue("max_delay_s", 0.004, 0.0042, "s", "Table 2 (≈)"),
+    PaperValue("max_static_error_rad", 1.0, 1.2, "rad", "Table 2 (≈)"),
+    PaperValue("horizon_convergence_s", 0.022, None, "s", "Fig. 6: P reaches 1 at ≈ 22 ms"),
+)
+
+EXPERIMENTS: dict[str, Experiment] = {}
+
+
+def _add(e: Experiment) -> None:
+    EXPERIMENTS[e.id] = e
+
+
+_add(Experiment(
+    id="E1", title="Sine tracking", figure="Fig. 6, Table 2",
+    summary="θ* = 10·sin(2π·5t) rad for 1.5 s, N2 = 100, λω = 1, λi = 0.5, ideal sensing",
+    duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
+    paper=PAPER_E1))
+
+_add(Experiment(
+    id="E2", title="Ramps with a load step", figure="Fig. 7, Table 3",
+    summary="θ* = ±200·t rad for 0.8 s with a 3 N·m load step at 0.3 s, N2 = 100, ideal",
+    duration_s=0.8, settings=(("n2", 100),),
+    cases=(Case("+", RampReference(200.0), step_load(0.3, 3.0)),
+           Case("-", RampReference(-200.0), step_load(0.3, 3.0))),
+    paper=(PaperValue("itae_pos[+]", 0.2241, 0.232, "rad·s²", "Table 3"),
+           PaperValue("itae_pos[-]", 0.2171, 0.213, "rad·s²", "Table 3"),
+           PaperValue("itae_speed[+]", 1.982, 2.15, "rad/s·s²", "Table 3, reference only"),
+           PaperValue("itae_speed[-]", 1.718, 1.504, "rad/s·s²", "Table 3, reference only"))))
+
+_add(Experiment(
+    id="E3", title="Weighting-factor sensitivity", figure="Fig. 8",
+    summary="E1 swept over λω × λi; spread of position ITAE (proposed vs conventional)",
+    duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
+    sweep=_grid("lambda_omega", (0.2, 0.6, 1.0), "lambda_i", (0.2, 0.6, 1.0)),
+    sweep_full=_grid("lambda_omega", tuple(round(0.1 * i, 1) for i in range(1, 11)),
+                     "lambda_i", tuple(round(0.1 * i, 1) for i in range(1, 11))),
+    paper=(PaperValue("itae_pos_variation_pct", 35.876, 63.456, "%", "Fig. 8"),
+           PaperValue("itae_pos_mean", 0.0902, 0.1112, "rad·s²",
+                      "Fig. 8; the paper's sweep window is not stated — reference only"))))
+
+_add(Experiment(
+    id="E4", title="Position-gain sweep", figure="Fig. 9",
+    summary="E1 swept over Kp = 150 … 400; ITAE and max delay fall as Kp rises",
+    duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
+    sweep=tuple(SweepPoint(f"kp={k}", (("kp", float(k)),)) for k in (150, 250, 300, 400)),
+    sweep_full=tuple(SweepPoint(f"kp={k}", (("kp", float(k)),)) for k in range(150, 401, 25)),
+    paper=(PaperValue("trend", None, None, "", "ITAE and max delay decrease with Kp"),)))
+
+_MISMATCH_COARSE = (("rs", (0.1, 10.0, 50.0)), ("ls", (0.1, 10.0, 1000.0)),
+                    ("psi_m", (0.1, 5.0, 25.0)))
+_MISMATCH_FULL = (("rs", (0.1, 0.5, 2.0, 5.0, 10.0, 20.0, 50.0)),
+                  ("ls", (0.1, 0.5, 2.0, 10.0, 100.0, 1000.0)),
+                  ("psi_m", (0.1, 0.5, 2.0, 5.0, 10.0, 25.0)))
+
+
+def _mismatch(grid):
+    return tuple(SweepPoint(f"{name}_model/true={r:g}", mismatch=((name, r),))
+                 for name, ratios in grid for r in ratios)
+
+
+_add(Experiment(
+    id="E5", title="Parameter mismatch", figure="Fig. 10",
+    summary="E1 with the controller's Rs, Ls, ψm scaled 0.1…50, 0.1…1000, 0.1…25 × true",
+    duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
+    sweep=_mismatch(_MISMATCH_COARSE), sweep_full=_mismatch(_MISMATCH_FULL),
+    paper=(PaperValue("stable", None, None, "", "stable over the whole ranges"),)))
+
+_add(Experiment(
+    id="E6", title="Servo stiffness", figure="Fig. 11, Table 4",
+    summary="hold θ* = 0, 2 N·m load step at 0.05 s; K = |T_L/Δθ| per λω/λi pair",
+    duration_s=0.3, steady_after_s=0.15,
+    cases=(Case("hold", ConstantReference(0.0), step_load(0.05, 2.0)),),
+    settings=(("n2", 100),),
+    sweep=tuple(SweepPoint(f"lambda_omega={a:g},lambda_i={b:g}",
+                           (("lambda_omega", float(a)), ("lambda_i", float(b))))
+                for a, b in TABLE4_PAIRS),
+    paper=tuple(PaperValue(f"servo_stiffness_mean[lambda_omega={a:g},lambda_i={b:g}]", v, c,
+                           "N·m/rad", "Table 4 (average)")
+                for (a, b), v, c in zip(TABLE4_PAIRS,
+                                        (31.6162, 65.3566, 105.8032, 37.1100, 31.6480,
+                                         50.7884, 6.5644, 14.5511, 31.6480),
+                                        (18.3050,) + (None,) * 8))))
+
+_add(Experiment(
+    id="E7", title="Bench experiment, 3 cycles", figure="Figs 13–16, Table 5",
+    summary="3 cycles of θ* = 10·sin(2π·1t) rad, N2 = 4, 2 N·m load step at 1.5 s, "
+            "realistic sensing and delays",
+    duration_s=3.0, sensing="realistic", steady_after_s=0.1,
+    cases=(Case("sine", SineReference(10.0, 1.0), step_load(1.5, 2.0)),),
+    settings=(("n2", 4),),
+    paper=(PaperValue("itae_pos", 2.323, 2.734, "rad·s²", "Table 5"),
+           PaperValue("max_speed_rpm", 117.937, 158.665, "rpm", "Table 5"),
+           PaperValue("max_static_error_rad", 0.366, 0.408, "rad", "Table 5"),
+           PaperValue("mean_horizon", 2.973, 3.0, "", "Table 5"),
+           PaperValue("max_delay_s", 0.040, 0.052, "s", "Table 5"))))
+
+_add(Experiment(
+    id="E8", title="Controller loop time", figure="Sec. 5.2",
+    summary="per-period loop time: MPSC, NMPSC (N = 3), AAVE (N2 = 4) on the E7 setup",
+    duration_s=3.0, sensing="realistic", controllers=("mpsc", "nmpsc", "aave"),
+    cases=(Case("sine", SineReference(10.0, 1.0), step_load(1.5, 2.0)),),
+    sweep=(SweepPoint("mpsc", (("controller", "mpsc"), ("n2", 1))),
+           SweepPoint("nmpsc N=3", (("controller", "nmpsc"), ("n2", 3))),
+           SweepPoint("aave N2=4", (("controller", "aave"), ("n2", 4)))),
+    paper=(PaperValue("loop_time_us[mpsc]", 25.0, None, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_us[nmpsc N=3]", None, 65.0, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_us_max[aave N2=4]", 85.0, None, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_us_mean[aave N2=4]", 64.415, None, "µs", "Sec. 5.2"))))
+
+
+def get_experiment(name: str) -> Experiment:
+    """Look an experiment up by id (case-insensitive); the error lists the valid ids."""
+    key = str(name).strip().upper()
+    if key not in EXPERIMENTS:
+        raise ConfigError(f"unknown experiment {name!r}: choose one of "
+                          f"{', '.join(EXPERIMENTS)}")
+    return EXPERIMENTS[key]
