@@ -1,0 +1,128 @@
+"""The ``hil`` console script: run the paper's experiments from a terminal.
+
+    hil run E1                       # proposed vs conventional on the model target
+    hil run E2 --controller nmpsc --json
+    hil run E3 --full                # the paper's sweep grid
+
+Errors in the arguments print one line naming the problem and exit with 2;
+a run that tripped or stopped early exits with 3 after printing what it has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from plant_rt.errors import HilError
+
+from .dsp.params import CONTROLLERS
+from .experiments import EXPERIMENTS, get_experiment
+
+TARGETS = ("model", "emulated", "hil")
+EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
+
+
+def _experiments_epilog() -> str:
+    lines = ["experiments (SPEC section 6):"]
+    for e in EXPERIMENTS.values():
+        lines.append(f"  {e.id}  {e.title}: {e.summary}")
+    lines.append("")
+    lines.append("controllers: " + "; ".join(f"{k} = {v}" for k, v in CONTROLLERS.items()))
+    return "\n".join(lines)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hil", description="PMSM servo-controller HIL bench")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one experiment and print its metrics",
+                         epilog=_experiments_epilog(),
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    run.add_argument("experiment", help="experiment id, E1 … E8 (see below)")
+    run.add_argument("--target", default="model", choices=TARGETS,
+                     help="where the controller runs (default: model, in-process)")
+    run.add_argument("--controller", choices=tuple(CONTROLLERS), action="append",
+                     help="controller(s) to run; repeat for several "
+                          "(default: the experiment's, proposed and conventional)")
+    run.add_argument("--n2", type=int, help="maximum / fixed prediction horizon N2 (≥ 1)")
+    run.add_argument("--kp", type=float, help="position gain Kp in 1/s (paper: 150 … 400)")
+    run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
+    run.add_argument("--json", action="store_true", help="print the results as JSON")
+    return parser
+
+
+def _fmt(v, spec=".4g"):
+    if isinstance(v, float) and math.isnan(v):
+        return "—"
+    return format(v, spec) if isinstance(v, (int, float)) else str(v)
+
+
+def _print_table(results, exp, out) -> None:
+    cols = ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s", "mean_horizon",
+            "horizon_convergence_s")
+    header = ["case", "point", "controller", *cols, "loop_f2812_us", "status"]
+    rows = []
+    for r in results:
+        m = r.metrics
+        rows.append([r.case, r.point, r.controller, *(_fmt(m.get(c, float("nan"))) for c in cols),
+                     _fmt(m.get("loop_time_us", {}).get("f2812_model_max", float("nan"))),
+                     "ok" if r.complete else f"INCOMPLETE: {r.trip}"])
+        if "servo_stiffness" in m:
+            rows[-1][-1] += f"  K={m['servo_stiffness']:.4g} N·m/rad"
+    widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
+    print(f"{exp.id} — {exp.title} ({exp.figure}); sensing: {exp.sensing}", file=out)
+    for row in (header, *rows):
+        print("  ".join(str(x).ljust(w) for x, w in zip(row, widths)), file=out)
+    if exp.paper:
+        print("paper values (proposed / conventional):", file=out)
+        for p in exp.paper:
+            print(f"  {p.metric}: {_fmt(p.proposed)} / {_fmt(p.conventional)} {p.unit}"
+                  f"  ({p.note})", file=out)
+
+
+def cmd_run(args) -> int:
+    exp = get_experiment(args.experiment)
+    if args.target != "model":
+        raise HilError(f"target {args.target!r} is not available yet: only --target model "
+                       "runs in this version (the emulated DSP and the bench come with the "
+                       "drivers)")
+    overrides = {}
+    if args.n2 is not None:
+        overrides["n2"] = args.n2
+    if args.kp is not None:
+        overrides["kp"] = args.kp
+    from .model_target import run_experiment  # deferred: keeps `hil --help` instant
+
+    def progress(line):
+        print(line, file=sys.stderr, flush=True)
+
+    results = run_experiment(exp, tuple(args.controller) if args.controller else None,
+                             full=args.full, overrides=overrides, progress=progress)
+    if args.json:
+        json.dump({"experiment": exp.id, "target": args.target,
+                   "runs": [r.summary() for r in results]}, sys.stdout, indent=2,
+                  allow_nan=True)
+        print()
+    else:
+        _print_table(results, exp, sys.stdout)
+    return EXIT_OK if all(r.complete for r in results) else EXIT_INCOMPLETE
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "run":
+            return cmd_run(args)
+    except HilError as err:
+        print(f"hil: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # `hil run … | head`: the reader left, nothing to report
+        sys.stderr.close()
+        return EXIT_OK
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
