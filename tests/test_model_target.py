@@ -1,8 +1,6 @@
-"""Closed loop on the ``model`` target with ideal sensing (SPEC section 7 conventions).
+"""The ``model`` target as a mechanism: configuration, determinism, delays, trips, errors.
 
-The bar of issue 2: the paper's position ITAEs within ±10 % — E1 0.7771 (proposed)
-and 0.9499 (conventional), E2 proposed 0.2241 (+) / 0.2171 (−) — and the proposed
-controller better than the conventional one on E1.
+The paper's figures themselves are checked in testcases/ (acceptance tests).
 """
 
 import numpy as np
@@ -11,59 +9,6 @@ import pytest
 from hil.experiments import EXPERIMENTS, get_experiment
 from hil.model_target import build_configs, run_experiment, run_once
 from plant_rt.errors import ConfigError
-
-TOL = 0.10
-
-
-@pytest.fixture(scope="module")
-def e1():
-    exp = EXPERIMENTS["E1"]
-    return {r.controller: r for r in run_experiment(exp)}
-
-
-@pytest.fixture(scope="module")
-def e2_aave():
-    exp = EXPERIMENTS["E2"]
-    return {r.case: r for r in run_experiment(exp, ("aave",))}
-
-
-@pytest.mark.parametrize("controller, paper", [("aave", 0.7771), ("nmpsc", 0.9499)])
-def test_e1_position_itae_within_10_percent_of_paper(e1, controller, paper):
-    r = e1[controller]
-    assert r.complete, r.trip
-    assert r.metrics["itae_pos"] == pytest.approx(paper, rel=TOL)
-
-
-def test_e1_proposed_beats_conventional(e1):
-    assert e1["aave"].metrics["itae_pos"] < e1["nmpsc"].metrics["itae_pos"]
-    assert e1["aave"].metrics["max_static_error_rad"] < e1["nmpsc"].metrics["max_static_error_rad"]
-
-
-def test_e1_static_error_matches_p_loop_theory(e1):
-    """SPEC section 7: steady lag ≈ θ̇*/Kp = 10·2π·5/300 ≈ 1.05 rad at the sine's peak speed."""
-    assert e1["aave"].metrics["max_static_error_rad"] == pytest.approx(10 * 2 * np.pi * 5 / 300,
-                                                                        rel=0.05)
-
-
-def test_e1_literal_aave_settles_at_p_equal_one(e1):
-    """Read literally, eqs 15–22 only lower P: it starts at N2 = 100 and ends at 1."""
-    p = e1["aave"].data["horizon"]
-    assert p[0] == 100 and p[-1] == 1
-    assert np.all(np.diff(p) <= 0)
-    assert e1["aave"].metrics["horizon_convergence_s"] < 0.05
-
-
-@pytest.mark.parametrize("case, paper", [("+", 0.2241), ("-", 0.2171)])
-def test_e2_proposed_position_itae_within_10_percent_of_paper(e2_aave, case, paper):
-    r = e2_aave[case]
-    assert r.complete, r.trip
-    assert r.metrics["itae_pos"] == pytest.approx(paper, rel=TOL)
-
-
-def test_e2_load_step_is_applied(e2_aave):
-    d = e2_aave["+"].data
-    assert d["load_nm"][d["time_s"] < 0.3].max() == 0.0
-    assert d["load_nm"][d["time_s"] >= 0.3].min() == 3.0
 
 
 def test_model_run_is_deterministic():

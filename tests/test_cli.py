@@ -1,0 +1,63 @@
+"""The ``hil`` console script: help lists the experiments, run prints metrics, bad input exits 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from hil.cli import EXIT_USAGE, main
+from hil.experiments import EXPERIMENTS
+
+
+def test_run_help_lists_every_experiment_with_one_line():
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--help"],
+                         capture_output=True, text=True, check=True).stdout
+    for eid, exp in EXPERIMENTS.items():
+        line = next(l for l in out.splitlines() if l.strip().startswith(eid + " "))
+        assert exp.title in line
+
+
+def test_run_json_has_the_required_keys(capsys):
+    assert main(["run", "E2", "--controller", "aave", "--json"]) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    assert doc["experiment"] == "E2" and len(doc["runs"]) == 2
+    m = doc["runs"][0]["metrics"]
+    for key in ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s",
+                "mean_horizon", "loop_time_us"):
+        assert key in m
+    assert set(m["loop_time_us"]) >= {"f2812_model_mean", "f2812_model_max", "host_mean"}
+    assert "E2 [1/2]" in captured.err   # progress goes to stderr
+
+
+def test_run_table_shows_paper_values(capsys):
+    assert main(["run", "E6", "--controller", "aave"]) == 0
+    out = capsys.readouterr().out
+    assert "K=" in out and "paper values" in out and "31.62" in out
+
+
+def test_n2_override_reaches_the_controller(capsys):
+    assert main(["run", "E1", "--controller", "nmpsc", "--n2", "3", "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)["runs"][0]
+    assert run["n2"] == 3 and run["metrics"]["max_horizon"] == 3
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "E9"], "unknown experiment 'E9'"),
+    (["run", "E1", "--n2", "0"], "n2 = 0 is out of range"),
+    (["run", "E1", "--kp", "-5"], "kp = -5.0 1/s is out of range"),
+    (["run", "E1", "--target", "emulated"], "not available yet"),
+])
+def test_bad_arguments_exit_2_with_one_line(capsys, argv, words):
+    assert main(argv) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_argparse_rejects_unknown_controller(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "E1", "--controller", "pid"])
+    assert exc.value.code == 2
+    assert "invalid choice: 'pid'" in capsys.readouterr().err

@@ -1,0 +1,51 @@
+"""Parameter sets: Table 1 defaults and errors that name the field and the range."""
+
+import pytest
+
+from plant_rt import (AdcParams, ConfigError, EncoderParams, InverterParams, LoadTable,
+                      MotorParams, PlantConfig, ProtectionParams, SensorTiming)
+
+
+def test_table1_defaults():
+    m = MotorParams()
+    assert (m.rs_ohm, m.ls_h, m.j_kgm2, m.b_nms, m.pole_pairs, m.psi_m_wb) == \
+        (2.875, 0.835e-3, 0.0008, 0.0008, 4, 0.175)
+    assert InverterParams().vdc_v == 540.0
+    assert PlantConfig().ts_s == 1e-4 and PlantConfig().substeps == 10
+
+
+@pytest.mark.parametrize("cls, kwargs, message", [
+    (MotorParams, {"ls_h": -0.001}, r"MotorParams.ls_h = -0.001 H is out of range: must be > 0"),
+    (MotorParams, {"rs_ohm": 0.0}, r"MotorParams.rs_ohm = 0.0 Ω is out of range"),
+    (MotorParams, {"pole_pairs": 2.5}, r"MotorParams.pole_pairs = 2.5 must be a whole number"),
+    (MotorParams, {"j_kgm2": "big"}, r"MotorParams.j_kgm2 = 'big' must be a number"),
+    (InverterParams, {"vdc_v": 0}, r"InverterParams.vdc_v = 0 V is out of range"),
+    (EncoderParams, {"counts_per_rev": 1}, r"counts_per_rev = 1 is out of range: must be >= 4"),
+    (AdcParams, {"bits": 40}, r"AdcParams.bits = 40 is out of range"),
+    (AdcParams, {"offset_a": 60.0}, r"AdcParams.offset_a = 60.0 A is out of range"),
+    (SensorTiming, {"compute_delay_periods": 9}, r"compute_delay_periods = 9 is out of range"),
+    (ProtectionParams, {"max_current_a": -1}, r"max_current_a = -1 A is out of range"),
+    (PlantConfig, {"substeps": 0}, r"PlantConfig.substeps = 0 is out of range"),
+    (PlantConfig, {"ts_s": float("inf")}, r"PlantConfig.ts_s = inf s must be finite"),
+    (PlantConfig, {"lock_speed": "yes"}, r"lock_speed = 'yes' must be true or false"),
+    (LoadTable, {"times_s": (0.0, 1.0), "torques_nm": (1.0,)}, r"equal length"),
+])
+def test_invalid_parameters_name_field_and_range(cls, kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        cls(**kwargs)
+
+
+def test_bool_is_not_accepted_as_a_number():
+    with pytest.raises(ConfigError, match="must be a number"):
+        MotorParams(pole_pairs=True)
+
+
+def test_frozen():
+    with pytest.raises(Exception):
+        MotorParams().rs_ohm = 1.0
+
+
+def test_scaled_mismatch_copy():
+    m = MotorParams().scaled(rs=10, psi_m=0.5)
+    assert m.rs_ohm == pytest.approx(28.75) and m.psi_m_wb == pytest.approx(0.0875)
+    assert m.ls_h == MotorParams().ls_h
