@@ -1,18 +1,7 @@
 """The bench's error tree (see STYLE.md): one base, one class per kind of failure."""
 
+from drivers.errors import FrameError, LinkError, LinkTimeout
 from plant_rt.errors import ConfigError, HilError, PlantTrip
-
-
-class LinkError(HilError):
-    """A transport failed (port missing, bus down, peer vanished)."""
-
-
-class LinkTimeout(LinkError, TimeoutError):
-    """No frame arrived within the timeout."""
-
-
-class FrameError(HilError):
-    """Bytes arrived but do not form a valid frame (CRC, length, unknown id)."""
 
 
 class DutError(HilError):

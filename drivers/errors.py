@@ -1,0 +1,15 @@
+"""Errors of the link layer (re-exported by :mod:`hil.errors`)."""
+
+from plant_rt.errors import HilError
+
+
+class LinkError(HilError):
+    """A transport failed (port missing, bus down, peer vanished)."""
+
+
+class LinkTimeout(LinkError, TimeoutError):
+    """No expected frame arrived within the timeout."""
+
+
+class FrameError(HilError):
+    """Bytes arrived that do not form a valid message (CRC, length, unknown id, range)."""

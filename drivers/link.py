@@ -1,0 +1,153 @@
+"""One abstract link, many transports — modelled on python-can's ``BusABC``.
+
+The public :meth:`Link.recv` (timeout loop, direction filter, error counting)
+is written once here over a small backend hook, :meth:`Link._recv_internal`;
+backends implement only ``_send``, ``_recv_internal`` and ``_shutdown``.
+A bad frame never raises out of ``recv``: it is counted in :class:`LinkStats`,
+kept as an event, and ``recv`` keeps waiting for a good one until the timeout.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from abc import ABC, abstractmethod
+from collections import deque
+from dataclasses import asdict, dataclass
+
+from .errors import FrameError
+from .framing import CrcError
+from .protocol import Message, MsgId
+
+log = logging.getLogger(__name__)
+
+#: which messages each side of the link accepts (the rest is echo or a protocol violation)
+TO_DUT = frozenset({MsgId.HELLO, MsgId.CONTROL, MsgId.REFERENCE, MsgId.TRUTH_THETA,
+                    MsgId.TRUTH_OMEGA, MsgId.TRUTH_ID, MsgId.TRUTH_IQ, MsgId.SENSOR_POS,
+                    MsgId.SENSOR_CUR})
+TO_BENCH = frozenset({MsgId.IDENT, MsgId.ACTUATION})
+ROLES = {"bench": TO_BENCH, "dut": TO_DUT}
+
+
+@dataclass
+class LinkStats:
+    """Counters a report shows per run; ``late`` and ``stale`` are set by the bench loop."""
+
+    sent: int = 0
+    received: int = 0
+    crc_errors: int = 0
+    framing_errors: int = 0
+    unknown_ids: int = 0
+    wrong_direction: int = 0
+    timeouts: int = 0
+    late: int = 0
+    stale: int = 0
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    time_s: float
+    kind: str
+    detail: str
+
+
+class Link(ABC):
+    """A bidirectional message link. Use as a context manager; ``shutdown`` is idempotent."""
+
+    #: human-readable description, e.g. "serial:/dev/pts/4"
+    name: str = "link"
+
+    def __init__(self, role: str = "bench", max_events: int = 1000):
+        if role not in ROLES:
+            raise ValueError(f"role must be one of {tuple(ROLES)}, got {role!r}")
+        self.role = role
+        self._accepts = ROLES[role]
+        self.stats = LinkStats()
+        self.events: deque[LinkEvent] = deque(maxlen=max_events)
+        self._closed = False
+
+    # --- backend hooks ---
+    @abstractmethod
+    def _send(self, msg: Message) -> None:
+        """Transmit one message (raise :class:`~hil.errors.LinkError` on failure)."""
+
+    @abstractmethod
+    def _recv_internal(self, timeout_s: float | None) -> Message | None:
+        """One message, None on timeout; raise FrameError subclasses for bad input."""
+
+    @abstractmethod
+    def _shutdown(self) -> None:
+        """Release the transport."""
+
+    # --- public API ---
+    def send(self, msg: Message) -> None:
+        self._send(msg)
+        self.stats.sent += 1
+
+    def recv(self, timeout_s: float | None = 0.0) -> Message | None:
+        """Next accepted message, or None once ``timeout_s`` has passed (None: wait forever)."""
+        deadline = None if timeout_s is None else time.perf_counter() + timeout_s
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.perf_counter())
+            try:
+                msg = self._recv_internal(remaining)
+            except CrcError as err:
+                self._count("crc_errors", "crc", str(err))
+                msg = None
+                if deadline is not None and time.perf_counter() >= deadline:
+                    break
+                continue
+            except FrameError as err:
+                kind = "unknown_ids" if "unknown" in str(err) else "framing_errors"
+                self._count(kind, kind.rstrip("s"), str(err))
+                if deadline is not None and time.perf_counter() >= deadline:
+                    break
+                continue
+            if msg is None:
+                break
+            if msg.ID not in self._accepts:
+                self._count("wrong_direction", "wrong_direction",
+                            f"{type(msg).__name__} is not addressed to the {self.role}")
+                continue
+            self.stats.received += 1
+            return msg
+        if timeout_s:
+            self.stats.timeouts += 1
+        return None
+
+    def event(self, kind: str, detail: str) -> None:
+        self.events.append(LinkEvent(time.time(), kind, detail))
+
+    def _count(self, counter: str, kind: str, detail: str) -> None:
+        setattr(self.stats, counter, getattr(self.stats, counter) + 1)
+        self.event(kind, detail)
+        log.debug("%s: %s: %s", self.name, kind, detail)
+
+    def shutdown(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._shutdown()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.shutdown()
+
+    def __del__(self):
+        if not getattr(self, "_closed", True):
+            log.warning("%s was garbage-collected while open; call shutdown()", self.name)
+            try:
+                self.shutdown()
+            except Exception:  # noqa: BLE001 — never raise from __del__
+                pass
+
+    def __repr__(self):
+        return f"<{type(self).__name__} {self.name} role={self.role}>"

@@ -1,0 +1,225 @@
+"""The bench ⇄ DUT wire protocol: typed messages with fixed 8-byte little-endian payloads.
+
+Every message is one identifier byte plus exactly 8 payload bytes, so the same
+codec serves a classic CAN frame (identifier = ``can_base_id`` + message id) and a
+serial frame (COBS-stuffed, CRC-16 protected, see :mod:`drivers.framing`).
+The layouts are documented for firmware engineers in docs/protocol.md.
+
+Per control period the bench sends REFERENCE, (TRUTH_* in ideal-sensing runs),
+SENSOR_POS and SENSOR_CUR; the DUT computes on SENSOR_CUR and answers ACTUATION
+with the echoed sequence number.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, fields
+from enum import IntEnum
+from typing import ClassVar
+
+from .errors import FrameError
+
+PROTOCOL_VERSION = 1
+PAYLOAD_BYTES = 8
+SEQ_MODULO = 1 << 16
+
+
+class MsgId(IntEnum):
+    HELLO = 0x01          # bench → DUT
+    IDENT = 0x02          # DUT → bench
+    CONTROL = 0x03        # bench → DUT: reset / stop
+    REFERENCE = 0x10      # bench → DUT: θ* of the coming sample
+    TRUTH_THETA = 0x11    # bench → DUT, ideal sensing only (simulation aid)
+    TRUTH_OMEGA = 0x12
+    TRUTH_ID = 0x13
+    TRUTH_IQ = 0x14
+    SENSOR_POS = 0x18     # bench → DUT: encoder count
+    SENSOR_CUR = 0x19     # bench → DUT: phase-current codes, DC bus — completes a sample
+    ACTUATION = 0x20      # DUT → bench
+
+
+class Command(IntEnum):
+    RESET = 1             # forget controller state (new run)
+    STOP = 2              # end of session: the DUT may exit
+
+
+# HELLO mode flags
+FLAG_LOCKSTEP = 0x01
+FLAG_TRUTH = 0x02         # TRUTH_* frames precede each sample (ideal sensing)
+# ACTUATION status flags
+ACT_OVERRUN = 0x01        # the DUT's loop time exceeded Ts
+ACT_FAULT = 0x02          # the DUT is in a fault state (it holds V0)
+# SENSOR_POS status flags
+SENSE_TRIPPED = 0x01      # the plant tripped; this is the last sample
+
+
+def _check_uint(name: str, value: int, bits: int) -> None:
+    if not 0 <= int(value) < (1 << bits):
+        raise FrameError(f"{name} = {value} does not fit an unsigned {bits}-bit field")
+
+
+@dataclass(frozen=True)
+class Message:
+    """Base of all messages; subclasses declare ``ID`` and ``FORMAT`` (struct, 8 bytes)."""
+
+    ID: ClassVar[MsgId]
+    FORMAT: ClassVar[str]
+
+    def pack(self) -> bytes:
+        try:
+            return struct.pack(self.FORMAT, *self._fields())
+        except struct.error as err:
+            raise FrameError(f"cannot encode {type(self).__name__}: {err}") from err
+
+    def _fields(self) -> tuple:
+        return tuple(getattr(self, f.name) for f in fields(self))
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> "Message":
+        if len(payload) != PAYLOAD_BYTES:
+            raise FrameError(f"{cls.__name__} payload must be {PAYLOAD_BYTES} bytes, "
+                             f"got {len(payload)}")
+        return cls(*struct.unpack(cls.FORMAT, payload))
+
+
+@dataclass(frozen=True)
+class Hello(Message):
+    """Bench → DUT at session start: protocol version, control period, mode flags."""
+
+    ID: ClassVar = MsgId.HELLO
+    FORMAT: ClassVar = "<HIBB"
+    version: int = PROTOCOL_VERSION
+    ts_ns: int = 100_000
+    flags: int = 0
+    reserved: int = 0
+
+
+@dataclass(frozen=True)
+class Ident(Message):
+    """DUT → bench answer to HELLO: its protocol version and firmware name/version."""
+
+    ID: ClassVar = MsgId.IDENT
+    FORMAT: ClassVar = "<HBB4s"
+    version: int = PROTOCOL_VERSION
+    fw_major: int = 0
+    fw_minor: int = 0
+    name: bytes = b"????"
+
+    @property
+    def firmware(self) -> str:
+        return f"{self.name.decode('ascii', 'replace').rstrip(chr(0))} " \
+               f"{self.fw_major}.{self.fw_minor}"
+
+
+@dataclass(frozen=True)
+class Control(Message):
+    ID: ClassVar = MsgId.CONTROL
+    FORMAT: ClassVar = "<BB6x"
+    command: int = Command.RESET
+    reason: int = 0
+
+    def _fields(self):
+        return (self.command, self.reason)
+
+
+@dataclass(frozen=True)
+class Reference(Message):
+    """θ* (electrical rad) for the sample that follows; float64 so lockstep is bit-exact."""
+
+    ID: ClassVar = MsgId.REFERENCE
+    FORMAT: ClassVar = "<d"
+    theta_ref_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class _Truth(Message):
+    FORMAT: ClassVar = "<d"
+    value: float = 0.0
+
+
+@dataclass(frozen=True)
+class TruthTheta(_Truth):
+    ID: ClassVar = MsgId.TRUTH_THETA
+
+
+@dataclass(frozen=True)
+class TruthOmega(_Truth):
+    ID: ClassVar = MsgId.TRUTH_OMEGA
+
+
+@dataclass(frozen=True)
+class TruthId(_Truth):
+    ID: ClassVar = MsgId.TRUTH_ID
+
+
+@dataclass(frozen=True)
+class TruthIq(_Truth):
+    ID: ClassVar = MsgId.TRUTH_IQ
+
+
+@dataclass(frozen=True)
+class SensorPos(Message):
+    """Encoder count latched at the start of period ``seq`` (signed 32-bit counter)."""
+
+    ID: ClassVar = MsgId.SENSOR_POS
+    FORMAT: ClassVar = "<HiBB"
+    seq: int = 0
+    encoder_count: int = 0
+    status: int = 0
+    reserved: int = 0
+
+
+@dataclass(frozen=True)
+class SensorCur(Message):
+    """Phase a/b ADC codes and DC-bus voltage (0.1 V units) of period ``seq``."""
+
+    ID: ClassVar = MsgId.SENSOR_CUR
+    FORMAT: ClassVar = "<HHHH"
+    seq: int = 0
+    adc_a: int = 0
+    adc_b: int = 0
+    vdc_dv: int = 0
+
+
+@dataclass(frozen=True)
+class Actuation(Message):
+    """DUT → bench: switching state for sample ``seq``, horizon P, loop time in 0.1 µs."""
+
+    ID: ClassVar = MsgId.ACTUATION
+    FORMAT: ClassVar = "<HBBHH"
+    seq: int = 0
+    state: int = 0
+    flags: int = 0
+    horizon: int = 1
+    loop_time_100ns: int = 0
+
+    def __post_init__(self):
+        if not 0 <= self.state <= 7:
+            raise FrameError(f"Actuation.state = {self.state} is not a switching state 0 … 7")
+
+    @property
+    def loop_time_us(self) -> float:
+        return self.loop_time_100ns / 10.0
+
+
+MESSAGE_TYPES: dict[int, type[Message]] = {
+    cls.ID: cls for cls in (Hello, Ident, Control, Reference, TruthTheta, TruthOmega, TruthId,
+                            TruthIq, SensorPos, SensorCur, Actuation)
+}
+TRUTH_TYPES = (TruthTheta, TruthOmega, TruthId, TruthIq)
+
+
+def decode(msg_id: int, payload: bytes) -> Message:
+    """Typed message from an id and an 8-byte payload; :class:`FrameError` otherwise."""
+    cls = MESSAGE_TYPES.get(msg_id)
+    if cls is None:
+        raise FrameError(f"unknown message id 0x{msg_id:02x}")
+    try:
+        return cls.unpack(bytes(payload))
+    except (struct.error, TypeError, ValueError) as err:
+        raise FrameError(f"bad {cls.__name__} payload {bytes(payload).hex()}: {err}") from err
+
+
+def seq16(k: int) -> int:
+    """Sequence number of period k on the wire (wraps at 2**16)."""
+    return k % SEQ_MODULO

@@ -1,0 +1,164 @@
+"""Serial transport over pyserial: any URL pyserial accepts (``/dev/ttyUSB0``,
+``/dev/pts/N``, ``loop://``, ``socket://host:port``, ``rfc2217://…``).
+
+Frames are COBS + CRC-16 (:mod:`drivers.framing`). Reading the master side of a
+pty whose slave was closed raises EIO: that is how a vanished DUT looks, and it
+becomes a :class:`~hil.errors.LinkError` naming the port.
+"""
+
+from __future__ import annotations
+
+import os
+import tty
+from collections import deque
+
+from .errors import FrameError, LinkError
+from .framing import Deframer, decode_frame, encode_frame
+from .link import Link
+from .protocol import Message
+
+
+def _serial():
+    try:
+        import serial  # pyserial
+    except ImportError as err:  # pragma: no cover - declared dependency
+        raise LinkError("serial link unavailable: install pyserial (pip install pyserial)") \
+            from err
+    return serial
+
+
+class SerialLink(Link):
+    """COBS/CRC frames over a pyserial port."""
+
+    def __init__(self, url: str, baudrate: int = 3_000_000, role: str = "bench", port=None):
+        super().__init__(role)
+        self.name = f"serial:{url}"
+        self.url = url
+        self.baudrate = baudrate
+        serial = _serial()
+        if port is None:
+            try:
+                port = serial.serial_for_url(url, baudrate=baudrate, timeout=0,
+                                             write_timeout=1.0)
+            except (serial.SerialException, ValueError, OSError) as err:
+                self._closed = True
+                raise LinkError(f"cannot open serial port {url!r}: {err}. Check the bench "
+                                "file's link.url (and that no other program holds the port)") \
+                    from err
+        self._port = port
+        self._deframer = Deframer()
+        self._pending: deque = deque()
+
+    def _send(self, msg: Message) -> None:
+        self.write_raw(encode_frame(msg))
+
+    def write_raw(self, data: bytes) -> None:
+        """Write bytes as they are (also used by fault-injection tests)."""
+        serial = _serial()
+        try:
+            self._port.write(data)
+        except (serial.SerialException, OSError) as err:
+            raise LinkError(f"{self.name}: write failed: {err} (peer gone?)") from err
+
+    def _recv_internal(self, timeout_s):
+        serial = _serial()
+        while not self._pending:
+            try:
+                self._port.timeout = timeout_s
+                waiting = self._port.in_waiting
+                data = self._port.read(max(1, waiting))
+            except (serial.SerialException, OSError) as err:
+                raise LinkError(f"{self.name}: read failed: {err} — the DUT closed the port "
+                                "or died") from err
+            if not data:
+                return None
+            self._pending.extend(self._deframer.feed(data))
+            timeout_s = 0 if timeout_s is not None else None
+        packet = self._pending.popleft()
+        if not packet:
+            raise FrameError("framing error: empty frame (two delimiters in a row)")
+        return decode_frame(packet)
+
+    def _shutdown(self) -> None:
+        try:
+            self._port.close()
+        except Exception:  # noqa: BLE001 — closing a dead port must not raise
+            pass
+
+
+class PtyPair:
+    """A raw-mode pty pair for a DUT process on this machine: the bench opens the
+    master, the DUT the slave path (``/dev/pts/N``).
+
+    ``tty.setraw`` is applied at once: a fresh pty is in cooked mode and would
+    echo or mangle bytes (0x03 → ^C) otherwise.
+    """
+
+    def __init__(self):
+        self.master_fd, self.slave_fd = os.openpty()
+        tty.setraw(self.master_fd)
+        tty.setraw(self.slave_fd)
+        self.slave_path = os.ttyname(self.slave_fd)
+
+    def close_slave(self) -> None:
+        """Close our copy of the slave once the DUT has opened it (EIO then means: DUT gone)."""
+        if self.slave_fd is not None:
+            os.close(self.slave_fd)
+            self.slave_fd = None
+
+    def master_link(self, role: str = "bench") -> SerialLink:
+        """A SerialLink on the master side (owns the master fd from now on)."""
+        port = _FdPort(self.master_fd)
+        self.master_fd = None
+        return SerialLink(f"pty-master->{self.slave_path}", role=role, port=port)
+
+    def close(self) -> None:
+        for fd in (self.master_fd, self.slave_fd):
+            if fd is not None:
+                try:
+                    os.close(fd)
+                except OSError:
+                    pass
+        self.master_fd = self.slave_fd = None
+
+
+class _FdPort:
+    """Minimal pyserial-like port on a raw file descriptor (the pty master).
+
+    pyserial cannot open a pty *master* by path; this gives SerialLink the four
+    calls it uses (timeout, in_waiting, read, write, close) with select().
+    """
+
+    def __init__(self, fd: int):
+        self.fd = fd
+        self.timeout = 0
+
+    @property
+    def in_waiting(self) -> int:
+        import fcntl
+        import struct
+        import termios
+        buf = fcntl.ioctl(self.fd, termios.FIONREAD, b"\0\0\0\0")
+        return struct.unpack("i", buf)[0]
+
+    def read(self, n: int) -> bytes:
+        import select
+        r, _, _ = select.select([self.fd], [], [], self.timeout)
+        if not r:
+            return b""
+        try:
+            return os.read(self.fd, max(n, 1))
+        except OSError as err:
+            raise OSError(err.errno, f"pty master read: {err.strerror} (slave closed)") from err
+
+    def write(self, data: bytes) -> int:
+        view = memoryview(data)
+        while view:
+            n = os.write(self.fd, view)
+            view = view[n:]
+        return len(data)
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
