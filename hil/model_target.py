@@ -8,6 +8,7 @@ returns :class:`RunResult` objects with the per-period arrays and the metrics.
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -43,18 +44,33 @@ class RunResult:
     trip: str | None
     host_wall_s: float
     metrics: dict = field(default_factory=dict)
+    target: str = "model"
+    timing: str = "simulated"
+    link: str | None = None
+    dut: str | None = None                      # firmware ident, e.g. "SIMD 1.0"
+    link_stats: dict | None = None
+    error: str | None = None                    # why an emulated run ended early
 
     @property
     def complete(self) -> bool:
-        return self.trip is None and self.periods_done == self.periods_planned
+        return (self.trip is None and self.error is None
+                and self.periods_done == self.periods_planned)
+
+    @property
+    def switching_digest(self) -> str:
+        """SHA-256 of the applied switching sequence: equal digests = identical runs."""
+        states = np.asarray(self.data["applied_state"], dtype=np.uint8)
+        return hashlib.sha256(states.tobytes()).hexdigest()[:16]
 
     def summary(self) -> dict:
         """JSON-ready description (no arrays)."""
         return {"experiment": self.experiment, "case": self.case, "point": self.point,
                 "controller": self.controller, "sensing": self.sensing,
                 "n2": self.control.max_horizon, "complete": self.complete, "trip": self.trip,
+                "error": self.error, "target": self.target, "timing": self.timing,
+                "link": self.link, "dut": self.dut, "link_stats": self.link_stats,
                 "periods": self.periods_done, "periods_planned": self.periods_planned,
-                "metrics": self.metrics}
+                "switching_digest": self.switching_digest, "metrics": self.metrics}
 
 
 def build_configs(exp: Experiment, controller: str, point: SweepPoint,
@@ -150,8 +166,15 @@ def compute_metrics(r: RunResult, exp: Experiment) -> dict:
 
 def run_experiment(exp: Experiment, controllers: tuple | None = None, *, full: bool = False,
                    overrides: dict | None = None, plant: PlantConfig | None = None,
-                   progress: Callable[[str], None] | None = None) -> list[RunResult]:
-    """Every case × sweep point × controller of ``exp``; ``progress`` gets one line per run."""
+                   progress: Callable[[str], None] | None = None,
+                   runner: Callable[..., RunResult] | None = None) -> list[RunResult]:
+    """Every case × sweep point × controller of ``exp``; ``progress`` gets one line per run.
+
+    ``runner`` runs one (exp, case, point, controller, overrides, plant); the default is
+    this module's :func:`run_once` (the model target), :mod:`hil.emulated_target`
+    supplies one for the emulated DSP.
+    """
+    runner = runner or run_once
     results = []
     points = exp.points(full)
     jobs = []
@@ -161,10 +184,10 @@ def run_experiment(exp: Experiment, controllers: tuple | None = None, *, full: b
             for ctrl in ((pinned,) if pinned else (controllers or exp.controllers)):
                 jobs.append((case, point, ctrl))
     for i, (case, point, ctrl) in enumerate(jobs, 1):
-        r = run_once(exp, case, point, ctrl, overrides, plant)
+        r = runner(exp, case, point, ctrl, overrides, plant)
         results.append(r)
         if progress:
-            status = "ok" if r.complete else f"INCOMPLETE ({r.trip})"
+            status = "ok" if r.complete else f"INCOMPLETE ({r.trip or r.error})"
             progress(f"{exp.id} [{i}/{len(jobs)}] case={case.label} point={point.label} "
                      f"controller={ctrl}: itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} "
                      f"{status} ({r.host_wall_s:.2f} s)")

@@ -7,7 +7,7 @@ M = 2·K2; we implement the published values (see docs/controllers.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -81,6 +81,33 @@ class ControllerParams:
     def with_(self, **changes) -> "ControllerParams":
         """A validated copy with some fields changed (unknown names raise TypeError)."""
         return replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """Plain dict (JSON-ready) that :meth:`from_dict` turns back into these params."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "ControllerParams":
+        """Validated params from a dict; unknown keys are errors that name the key."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"controller settings must be a table/object, got {type(data).__name__}")
+        nested = {"model": MotorParams, "encoder": EncoderParams, "adc": AdcParams}
+        known = {f.name for f in fields(cls)}
+        kwargs = {}
+        for key, value in data.items():
+            if key not in known:
+                raise ConfigError(f"unknown controller setting {key!r}: allowed are "
+                                  f"{', '.join(sorted(known))}")
+            if key in nested:
+                sub = nested[key]
+                sub_known = {f.name for f in fields(sub)}
+                if not isinstance(value, dict) or set(value) - sub_known:
+                    bad = set(value) - sub_known if isinstance(value, dict) else value
+                    raise ConfigError(f"controller setting {key!r}: unknown field(s) {bad}; "
+                                      f"allowed are {', '.join(sorted(sub_known))}")
+                value = sub(**value)
+            kwargs[key] = value
+        return cls(**kwargs)
 
     def as_array(self) -> np.ndarray:
         m = self.model

@@ -1,0 +1,157 @@
+"""The simulated DSP build as a process: ``hil dsp-sim --link SPEC --controller-json JSON``.
+
+It behaves as the firmware on the TMS320F2812 would: answers HELLO with its
+IDENT, resets its controller on CONTROL/RESET, and on every completed sample
+(SENSOR_POS + SENSOR_CUR with the same sequence number) decodes the codes,
+runs one controller period and answers ACTUATION with the echoed sequence, the
+switching state, the horizon P and its measured loop time. It blocks on the
+link between frames (never spins: on 2 cores only the bench may spin).
+
+Any program that speaks docs/protocol.md can take its place (``--dut-cmd``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import time
+
+import numpy as np
+
+from drivers.errors import LinkError
+from drivers.protocol import (ACT_OVERRUN, PROTOCOL_VERSION, Actuation, Command, Control, Hello,
+                              Ident, Reference, SensorCur, SensorPos, TruthId, TruthIq,
+                              TruthOmega, TruthTheta)
+from drivers.registry import open_link
+from plant_rt import layout as PL
+from plant_rt.errors import HilError
+
+from . import layout as CL
+from .controller import controller_reset, controller_step
+from .params import ControllerParams
+
+log = logging.getLogger("hil.dsp.sim")
+FIRMWARE_NAME = b"SIMD"
+FIRMWARE_VERSION = (1, 0)
+_TRUTH_SLOT = {TruthTheta: PL.M_THETA_E, TruthOmega: PL.M_OMEGA_E, TruthId: PL.M_ID,
+               TruthIq: PL.M_IQ}
+
+
+class SimulatedDsp:
+    """Protocol state machine around the reference controller (no I/O of its own)."""
+
+    def __init__(self, control: ControllerParams, ts_s: float | None = None):
+        self.control = control
+        self.c = control.as_array()
+        self.x = np.zeros(CL.NX)
+        self.out = np.zeros(CL.NO)
+        self.meas = np.zeros(PL.NM)
+        self.theta_ref = 0.0
+        self.pos_seq = None
+        self.ts_ns = int(round((ts_s or control.ts_s) * 1e9))
+        self.periods = 0
+        self.mismatched_samples = 0
+        controller_reset(self.c, self.x)
+
+    def handle(self, msg):
+        """Process one message; returns the reply (or None), or the string "stop"."""
+        if isinstance(msg, SensorCur):
+            return self._compute(msg)
+        if isinstance(msg, SensorPos):
+            self.pos_seq = msg.seq
+            self.meas[PL.M_ENC_COUNT] = msg.encoder_count
+            return None
+        if isinstance(msg, Reference):
+            self.theta_ref = msg.theta_ref_rad
+            return None
+        slot = _TRUTH_SLOT.get(type(msg))
+        if slot is not None:
+            self.meas[slot] = msg.value
+            return None
+        if isinstance(msg, Hello):
+            if msg.version != PROTOCOL_VERSION:
+                log.error("bench speaks protocol %d, this firmware %d", msg.version,
+                          PROTOCOL_VERSION)
+            self.ts_ns = msg.ts_ns
+            return Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
+                         fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME)
+        if isinstance(msg, Control):
+            if msg.command == Command.STOP:
+                return "stop"
+            controller_reset(self.c, self.x)
+            self.pos_seq = None
+            self.periods = 0
+            return None
+        return None
+
+    def _compute(self, msg: SensorCur):
+        if msg.seq != self.pos_seq:
+            self.mismatched_samples += 1     # SENSOR_POS of this period lost: skip it
+            return None
+        self.meas[PL.M_ADC_A] = msg.adc_a
+        self.meas[PL.M_ADC_B] = msg.adc_b
+        self.meas[PL.M_VDC] = msg.vdc_dv / 10.0
+        t0 = time.perf_counter_ns()
+        state = controller_step(self.c, self.x, self.theta_ref, self.meas, self.out)
+        dt_ns = time.perf_counter_ns() - t0
+        self.periods += 1
+        return Actuation(seq=msg.seq, state=int(state),
+                         flags=ACT_OVERRUN if dt_ns > self.ts_ns else 0,
+                         horizon=int(self.out[CL.O_HORIZON]),
+                         loop_time_100ns=min(dt_ns // 100, 0xFFFF))
+
+
+def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
+    """Answer frames until STOP (returns 0), idle timeout (returns 4) or link loss (5)."""
+    while True:
+        msg = link.recv(timeout_s=idle_timeout_s)
+        if msg is None:
+            if idle_timeout_s is not None:
+                log.error("no frame for %.1f s: bench gone, exiting", idle_timeout_s)
+                return 4
+            continue
+        reply = dsp.handle(msg)
+        if reply == "stop":
+            return 0
+        if reply is not None:
+            link.send(reply)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="hil dsp-sim", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--link", required=True, help="serial:/dev/pts/N or can:INTERFACE:CHANNEL")
+    ap.add_argument("--controller-json", default="{}",
+                    help="ControllerParams as JSON (default: the paper's AAVE settings)")
+    ap.add_argument("--idle-timeout", type=float, default=30.0,
+                    help="exit after this many seconds without a frame (default 30)")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="dsp-sim: %(message)s")
+    try:
+        control = ControllerParams.from_dict(json.loads(args.controller_json))
+        # compile (or load from cache) before the first frame arrives
+        warm = SimulatedDsp(control)
+        warm.handle(SensorPos(seq=0))
+        warm.handle(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
+        dsp = SimulatedDsp(control)
+        link = open_link(args.link, role="dut")
+    except json.JSONDecodeError as err:
+        print(f"dsp-sim: error: --controller-json is not valid JSON: {err}", file=sys.stderr)
+        return 2
+    except HilError as err:
+        print(f"dsp-sim: error: {err}", file=sys.stderr)
+        return 2
+    try:
+        return serve(link, dsp, args.idle_timeout)
+    except LinkError as err:
+        print(f"dsp-sim: link lost: {err}", file=sys.stderr)
+        return 5
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        link.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
