@@ -87,6 +87,16 @@ class Link(ABC):
         self._send(msg)
         self.stats.sent += 1
 
+    def send_batch(self, msgs) -> None:
+        """Send several messages at once (one write on serial: fewer syscalls per period)."""
+        msgs = list(msgs)
+        self._send_batch(msgs)
+        self.stats.sent += len(msgs)
+
+    def _send_batch(self, msgs) -> None:
+        for m in msgs:
+            self._send(m)
+
     def recv(self, timeout_s: float | None = 0.0) -> Message | None:
         """Next accepted message, or None once ``timeout_s`` has passed (None: wait forever)."""
         deadline = None if timeout_s is None else time.perf_counter() + timeout_s

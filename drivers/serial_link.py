@@ -9,6 +9,7 @@ becomes a :class:`~hil.errors.LinkError` naming the port.
 from __future__ import annotations
 
 import os
+import select
 import tty
 from collections import deque
 
@@ -46,11 +47,18 @@ class SerialLink(Link):
                                 "file's link.url (and that no other program holds the port)") \
                     from err
         self._port = port
+        try:
+            self._fileno = port.fileno()
+        except (AttributeError, OSError, ValueError, Exception):  # loop:// has none
+            self._fileno = None
         self._deframer = Deframer()
         self._pending: deque = deque()
 
     def _send(self, msg: Message) -> None:
         self.write_raw(encode_frame(msg))
+
+    def _send_batch(self, msgs) -> None:
+        self.write_raw(b"".join(encode_frame(m) for m in msgs))
 
     def write_raw(self, data: bytes) -> None:
         """Write bytes as they are (also used by fault-injection tests)."""
@@ -61,23 +69,39 @@ class SerialLink(Link):
             raise LinkError(f"{self.name}: write failed: {err} (peer gone?)") from err
 
     def _recv_internal(self, timeout_s):
-        serial = _serial()
         while not self._pending:
-            try:
-                self._port.timeout = timeout_s
-                waiting = self._port.in_waiting
-                data = self._port.read(max(1, waiting))
-            except (serial.SerialException, OSError) as err:
-                raise LinkError(f"{self.name}: read failed: {err} — the DUT closed the port "
-                                "or died") from err
+            data = self._read_some(timeout_s)
             if not data:
                 return None
             self._pending.extend(self._deframer.feed(data))
-            timeout_s = 0 if timeout_s is not None else None
+            timeout_s = 0.0
         packet = self._pending.popleft()
         if not packet:
             raise FrameError("framing error: empty frame (two delimiters in a row)")
         return decode_frame(packet)
+
+    def _read_some(self, timeout_s) -> bytes:
+        """Whatever bytes arrive within ``timeout_s`` (None: block until some do).
+
+        The port stays non-blocking (timeout 0); waiting is a select() on its file
+        descriptor. Changing pyserial's ``timeout`` per call would reconfigure the
+        tty (tcsetattr) every frame, which costs more than the frame itself.
+        """
+        serial = _serial()
+        try:
+            if self._fileno is not None:
+                ready, _, _ = select.select([self._fileno], [], [], timeout_s)
+                if not ready:
+                    return b""
+                return self._port.read(max(1, self._port.in_waiting))
+            # URL handlers without a file descriptor (loop://, socket:// on some
+            # versions): poll with pyserial's own timeout.
+            if self._port.timeout != timeout_s:
+                self._port.timeout = timeout_s
+            return self._port.read(max(1, self._port.in_waiting))
+        except (serial.SerialException, OSError) as err:
+            raise LinkError(f"{self.name}: read failed: {err} — the DUT closed the port "
+                            "or died") from err
 
     def _shutdown(self) -> None:
         try:
@@ -132,6 +156,9 @@ class _FdPort:
     def __init__(self, fd: int):
         self.fd = fd
         self.timeout = 0
+
+    def fileno(self) -> int:
+        return self.fd
 
     @property
     def in_waiting(self) -> int:

@@ -28,6 +28,7 @@ from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, Actuatio
 from plant_rt import layout as PL
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
+from plant_rt.load import load_torque_at
 
 from .closed_loop import RECORD_COLUMNS
 from .dut_process import DutOptions, DutSession
@@ -65,16 +66,16 @@ class _Sender:
         self.truth = truth
 
     def send(self, k: int, theta_ref: float, meas: np.ndarray, status: int = 0) -> None:
-        link, seq = self.link, seq16(k)
-        link.send(Reference(float(theta_ref)))
+        seq = seq16(k)
+        msgs = [Reference(float(theta_ref))]
         if self.truth:
-            link.send(TruthTheta(float(meas[PL.M_THETA_E])))
-            link.send(TruthOmega(float(meas[PL.M_OMEGA_E])))
-            link.send(TruthId(float(meas[PL.M_ID])))
-            link.send(TruthIq(float(meas[PL.M_IQ])))
-        link.send(SensorPos(seq=seq, encoder_count=_int32(meas[PL.M_ENC_COUNT]), status=status))
-        link.send(SensorCur(seq=seq, adc_a=int(meas[PL.M_ADC_A]), adc_b=int(meas[PL.M_ADC_B]),
-                            vdc_dv=int(round(meas[PL.M_VDC] * 10))))
+            msgs += [TruthTheta(float(meas[PL.M_THETA_E])), TruthOmega(float(meas[PL.M_OMEGA_E])),
+                     TruthId(float(meas[PL.M_ID])), TruthIq(float(meas[PL.M_IQ]))]
+        msgs.append(SensorPos(seq=seq, encoder_count=_int32(meas[PL.M_ENC_COUNT]),
+                              status=status))
+        msgs.append(SensorCur(seq=seq, adc_a=int(meas[PL.M_ADC_A]), adc_b=int(meas[PL.M_ADC_B]),
+                              vdc_dv=int(round(meas[PL.M_VDC] * 10))))
+        self.link.send_batch(msgs)
 
 
 def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str,
@@ -132,6 +133,7 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
 
 
 def _record(rec, extra, k, t_k, theta_ref_k, emu, kp, load):
+    """Store the true state at the start of period k (``load`` = breakpoint arrays)."""
     st = emu.state
     rec["time_s"][k] = t_k
     rec["theta_ref_rad"][k] = theta_ref_k
@@ -139,7 +141,7 @@ def _record(rec, extra, k, t_k, theta_ref_k, emu, kp, load):
     rec["omega_rad_s"][k] = st[PL.S_OMEGA_E]
     rec["i_d_a"][k] = st[PL.S_ID]
     rec["i_q_a"][k] = st[PL.S_IQ]
-    rec["load_nm"][k] = load.at(t_k) if load is not None else 0.0
+    rec["load_nm"][k] = load_torque_at(t_k, load[0], load[1])
     # ω* as the bench sees it (the DUT does not report its own): Kp·(θ* − θ_true)
     rec["omega_ref_rad_s"][k] = kp * (theta_ref_k - st[PL.S_THETA_E])
 
@@ -163,7 +165,7 @@ def _lockstep(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
     link = dut.link
     n = theta_ref.size
     ts = emu.config.ts_s
-    load = emu.load
+    load = emu.load.arrays()
     for k in range(n):
         t_k = k * ts
         _record(rec, extra, k, t_k, theta_ref[k], emu, kp, load)
@@ -211,7 +213,7 @@ def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
     n = theta_ref.size
     ts = emu.config.ts_s
     ts_ns = int(round(ts * 1e9))
-    load = emu.load
+    load = emu.load.arrays()
     held = 0
     consecutive_late = 0
     t0 = time.perf_counter_ns() + 2_000_000
