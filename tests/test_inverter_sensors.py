@@ -261,8 +261,9 @@ def _run_samples(cfg, seq, initial=None):
 def test_adc_through_emulator():
     """The plant's ADC codes are the phase currents a, b of the true i_dq, ±½ LSB.
 
-    Noise-free run at 540 V, ±150 A ADC range (currents up to ≈ 100 A, rotor turning); with noise, the same
-    seed reproduces the codes bit for bit and another seed changes them.
+    Noise-free run at 540 V with a ±150 A ADC range (currents up to ≈ 100 A, rotor
+    turning). With noise, the same seed reproduces the codes bit for bit, another seed
+    changes them, and the true-value and encoder fields are untouched by the noise.
     """
     seq = np.random.default_rng(4).choice(8, 300)
     init = P.InitialState(omega_e_rad_s=200.0, theta_e_rad=1.0)

@@ -185,8 +185,9 @@ def test_energy_balance_random_switching():
     (where v_αβ and T_L are constant and the integrand is smooth) with composite Simpson
     over the 10 recorded points. RK4 and Simpson are both O(h⁴): the measured relative
     imbalance is 5.8e-7 at h = 10 µs (−8.1e-4 J of 1393 J) and ≈ 1e-8 at h = 5 µs. We
-    assert < 1e-5 (relative to the electrical input) — tight enough that friction on ω_e instead of ω_m (an error of
-    3.4 J here, 2.4e-3 relative) or a wrong 3/2 factor would fail.
+    assert < 1e-5 (relative to the electrical input) — tight enough that friction on ω_e
+    instead of ω_m (an error of 3.4 J here, 2.4e-3 relative), a wrong 3/2 factor or a
+    wrong load sign would fail (all three were tried on a mutated copy of plant_rt).
     """
     n_per, m = 2000, 10
     h = TS / m
