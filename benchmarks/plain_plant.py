@@ -66,14 +66,30 @@ def load_torque(t, times, torques):
     return torques[i] + (torques[i + 1] - torques[i]) * (t - t0) / (t1 - t0)
 
 
-def derivatives(i_d, i_q, w, th, v_al, v_be, load, rs, ls, j, b, p, psi, lock):
-    """(di_d, di_q, dω_e, dθ_e) with v_αβ Parked at the current angle θ_e."""
-    c = math.cos(th)
-    s = math.sin(th)
+def load_torque_before(t, times, torques):
+    """Left limit of the table at ``t`` (a step exactly at ``t`` has not happened yet)."""
+    n = len(times)
+    if t <= times[0]:
+        return torques[0]
+    if t > times[n - 1]:
+        return torques[n - 1]
+    i = 0
+    while i + 1 < n and times[i + 1] < t:
+        i += 1
+    t0 = times[i]
+    t1 = times[i + 1]
+    if t1 <= t0:
+        return torques[i + 1]
+    return torques[i] + (torques[i + 1] - torques[i]) * (t - t0) / (t1 - t0)
+
+
+def derivatives(i_d, i_q, w, c, s, v_al, v_be, load, rs, ls, j, b, p, psi, lock):
+    """(di_d, di_q, dω_e, dθ_e) with v_αβ Parked at the angle whose cos/sin are c, s."""
     v_d = v_al * c + v_be * s
     v_q = -v_al * s + v_be * c
-    did = (-rs * i_d + w * ls * i_q + v_d) / ls
-    diq = (-rs * i_q - w * ls * i_d - psi * w + v_q) / ls
+    inv_ls = 1.0 / ls
+    did = (-rs * i_d + v_d) * inv_ls + w * i_q
+    diq = (-rs * i_q - psi * w + v_q) * inv_ls - w * i_d
     if lock:
         dw = 0.0
     else:
@@ -82,24 +98,42 @@ def derivatives(i_d, i_q, w, th, v_al, v_be, load, rs, ls, j, b, p, psi, lock):
     return did, diq, dw, w
 
 
+SMALL_ANGLE = 0.05
+
+
+def rotated(c0, s0, th, delta):
+    """(cos, sin) of th + delta by a small-angle series (as plant_rt.kernel._rotated)."""
+    if abs(delta) > SMALL_ANGLE:
+        return math.cos(th + delta), math.sin(th + delta)
+    d2 = delta * delta
+    sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
 def rk4_substep(x, t, h, v_al, v_be, times, torques, m):
     """One classic RK4 step of length ``h`` from state ``x`` = (i_d, i_q, ω_e, θ_e)."""
     i_d, i_q, w, th = x
     tl0 = load_torque(t, times, torques)
     tlm = load_torque(t + 0.5 * h, times, torques)
-    tl1 = load_torque(t + h, times, torques)
-    a1, a2, a3, a4 = derivatives(i_d, i_q, w, th, v_al, v_be, tl0, *m)
+    tl1 = load_torque_before(t + h, times, torques)
+    c0 = math.cos(th)
+    s0 = math.sin(th)
+    a1, a2, a3, a4 = derivatives(i_d, i_q, w, c0, s0, v_al, v_be, tl0, *m)
+    c, s = rotated(c0, s0, th, 0.5 * h * a4)
     b1, b2, b3, b4 = derivatives(i_d + 0.5 * h * a1, i_q + 0.5 * h * a2, w + 0.5 * h * a3,
-                                 th + 0.5 * h * a4, v_al, v_be, tlm, *m)
+                                 c, s, v_al, v_be, tlm, *m)
+    c, s = rotated(c0, s0, th, 0.5 * h * b4)
     c1, c2, c3, c4 = derivatives(i_d + 0.5 * h * b1, i_q + 0.5 * h * b2, w + 0.5 * h * b3,
-                                 th + 0.5 * h * b4, v_al, v_be, tlm, *m)
-    d1, d2, d3, d4 = derivatives(i_d + h * c1, i_q + h * c2, w + h * c3, th + h * c4,
+                                 c, s, v_al, v_be, tlm, *m)
+    c, s = rotated(c0, s0, th, h * c4)
+    d1, d2, d3, d4 = derivatives(i_d + h * c1, i_q + h * c2, w + h * c3, c, s,
                                  v_al, v_be, tl1, *m)
-    s = h / 6.0
-    return (i_d + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
-            i_q + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
-            w + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
-            th + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4))
+    k = h / 6.0
+    return (i_d + k * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            i_q + k * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+            w + k * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+            th + k * (a4 + 2.0 * b4 + 2.0 * c4 + d4))
 
 
 def simulate_switching_plain(prm, x0, states, load_t, load_v, record=None):

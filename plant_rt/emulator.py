@@ -59,7 +59,8 @@ class PlantEmulator:
 
         Raises :class:`PlantTrip` when a protection limit is crossed.
         """
-        if not 0 <= switching_state <= 7:
+        if isinstance(switching_state, bool) or int(switching_state) != switching_state \
+                or not 0 <= switching_state <= 7:
             raise ConfigError(f"switching_state = {switching_state!r} is out of range: "
                               "must be an integer 0 … 7")
         trip = plant_step(self.state, self.params, int(switching_state), self._load_t,
@@ -90,8 +91,10 @@ class PlantEmulator:
 def simulate_open_loop(config: PlantConfig, switching_states, initial: InitialState | None = None,
                        load: LoadTable | None = None) -> tuple[np.ndarray, int]:
     """Batch open-loop run; returns ([i_d, i_q, ω_e, θ_e] at each period boundary, periods done)."""
-    seq = np.asarray(switching_states, dtype=np.int64)
-    if seq.ndim != 1 or (seq.size and (seq.min() < 0 or seq.max() > 7)):
+    raw = np.asarray(switching_states)
+    seq = raw.astype(np.int64)
+    if raw.ndim != 1 or (seq.size and (seq.min() < 0 or seq.max() > 7)) \
+            or not np.array_equal(seq, raw):
         raise ConfigError("switching_states must be a 1-D sequence of integers 0 … 7")
     record = np.full((seq.size + 1, 4), np.nan)
     tt, tv = (load or no_load()).arrays()

@@ -22,9 +22,9 @@ from numba import njit
 
 from . import layout as L
 from .inverter import switching_voltage_ab
-from .load import load_torque_at
-from .motor import derivs_ab
-from .sensors import adc_code, encoder_count, phase_currents_ab
+from .load import load_torque_at, load_torque_before
+from .motor import derivs_cs
+from .sensors import adc_code, encoder_count, gaussian_noise, phase_currents_ab
 
 
 @njit(cache=True)
@@ -43,8 +43,15 @@ def _take_sample(state, prm):
     i_a, i_b = phase_currents_ab(i_d, i_q, th)
     bits = prm[L.P_ADC_BITS]
     fs = prm[L.P_ADC_FS]
-    state[base + L.M_ADC_A] = adc_code(i_a, bits, fs, prm[L.P_ADC_NOISE], prm[L.P_ADC_OFFSET])
-    state[base + L.M_ADC_B] = adc_code(i_b, bits, fs, prm[L.P_ADC_NOISE], prm[L.P_ADC_OFFSET])
+    noise_std = prm[L.P_ADC_NOISE]
+    n_a = 0.0
+    n_b = 0.0
+    if noise_std > 0.0:
+        seed = int(prm[L.P_SEED])
+        n_a = gaussian_noise(seed, k, 0)
+        n_b = gaussian_noise(seed, k, 1)
+    state[base + L.M_ADC_A] = adc_code(i_a, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_a)
+    state[base + L.M_ADC_B] = adc_code(i_b, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_b)
     state[base + L.M_VDC] = prm[L.P_VDC]
 
 
@@ -56,7 +63,6 @@ def plant_reset(state, prm, i_d, i_q, omega_e, theta_e):
     state[L.S_IQ] = i_q
     state[L.S_OMEGA_E] = omega_e
     state[L.S_THETA_E] = theta_e
-    np.random.seed(int(prm[L.P_SEED]))
     _take_sample(state, prm)
     first = L.S_SENSE_RING
     for slot in range(1, L.RING):
@@ -75,24 +81,46 @@ def plant_sample(state, prm, out):
         out[m] = state[base + m]
 
 
+#: below this angle step the rotation uses a series exact to rounding (|δ|^11/11! < 1e-22)
+SMALL_ANGLE = 0.05
+
+
+@njit(inline="always", cache=True)
+def _rotated(c0, s0, th, delta):
+    """(cos, sin) of th + delta from (cos th, sin th) — one trig pair per sub-step
+    instead of four: the RK4 stage angles differ from th by |ω|·h ≪ 1."""
+    if abs(delta) > SMALL_ANGLE:
+        return math.cos(th + delta), math.sin(th + delta)
+    d2 = delta * delta
+    sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))))
+    cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
+
+
 @njit(inline="always", cache=True)
 def _rk4_substep(i_d, i_q, w, th, t, h, v_al, v_be, load_t, load_v,
                  rs, ls, j, b, p, psi, lock):
+    """Classic RK4 over [t, t + h] with v_αβ held and re-Parked at every stage angle."""
     tl0 = load_torque_at(t, load_t, load_v)
     tlm = load_torque_at(t + 0.5 * h, load_t, load_v)
-    tl1 = load_torque_at(t + h, load_t, load_v)
-    a1, a2, a3, a4 = derivs_ab(i_d, i_q, w, th, v_al, v_be, tl0, rs, ls, j, b, p, psi, lock)
-    b1, b2, b3, b4 = derivs_ab(i_d + 0.5 * h * a1, i_q + 0.5 * h * a2, w + 0.5 * h * a3,
-                               th + 0.5 * h * a4, v_al, v_be, tlm, rs, ls, j, b, p, psi, lock)
-    c1, c2, c3, c4 = derivs_ab(i_d + 0.5 * h * b1, i_q + 0.5 * h * b2, w + 0.5 * h * b3,
-                               th + 0.5 * h * b4, v_al, v_be, tlm, rs, ls, j, b, p, psi, lock)
-    d1, d2, d3, d4 = derivs_ab(i_d + h * c1, i_q + h * c2, w + h * c3, th + h * c4,
+    tl1 = load_torque_before(t + h, load_t, load_v)
+    c0 = math.cos(th)
+    s0 = math.sin(th)
+    a1, a2, a3, a4 = derivs_cs(i_d, i_q, w, c0, s0, v_al, v_be, tl0, rs, ls, j, b, p, psi, lock)
+    c, s = _rotated(c0, s0, th, 0.5 * h * a4)
+    b1, b2, b3, b4 = derivs_cs(i_d + 0.5 * h * a1, i_q + 0.5 * h * a2, w + 0.5 * h * a3,
+                               c, s, v_al, v_be, tlm, rs, ls, j, b, p, psi, lock)
+    c, s = _rotated(c0, s0, th, 0.5 * h * b4)
+    c1, c2, c3, c4 = derivs_cs(i_d + 0.5 * h * b1, i_q + 0.5 * h * b2, w + 0.5 * h * b3,
+                               c, s, v_al, v_be, tlm, rs, ls, j, b, p, psi, lock)
+    c, s = _rotated(c0, s0, th, h * c4)
+    d1, d2, d3, d4 = derivs_cs(i_d + h * c1, i_q + h * c2, w + h * c3, c, s,
                                v_al, v_be, tl1, rs, ls, j, b, p, psi, lock)
-    s = h / 6.0
-    return (i_d + s * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
-            i_q + s * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
-            w + s * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
-            th + s * (a4 + 2.0 * b4 + 2.0 * c4 + d4))
+    k = h / 6.0
+    return (i_d + k * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            i_q + k * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
+            w + k * (a3 + 2.0 * b3 + 2.0 * c3 + d3),
+            th + k * (a4 + 2.0 * b4 + 2.0 * c4 + d4))
 
 
 @njit(cache=True)

@@ -79,3 +79,25 @@ def load_torque_at(t, times_s, torques_nm):
     if t1 <= t0:
         return torques_nm[i + 1]
     return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)
+
+
+@njit(cache=True)
+def load_torque_before(t, times_s, torques_nm):
+    """Left limit of the table at ``t``: a step exactly at ``t`` has not happened yet.
+
+    The last RK4 stage of a sub-step ending on a step time uses this, so a load
+    step acts from its time on and never on the sub-step before it.
+    """
+    n = times_s.shape[0]
+    if t <= times_s[0]:
+        return torques_nm[0]
+    if t > times_s[n - 1]:
+        return torques_nm[n - 1]
+    i = 0
+    while i + 1 < n and times_s[i + 1] < t:
+        i += 1
+    t0 = times_s[i]
+    t1 = times_s[i + 1]
+    if t1 <= t0:
+        return torques_nm[i + 1]
+    return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)

@@ -15,7 +15,7 @@ import plant_rt as P
 from plant_rt import layout as L
 from plant_rt.inverter import SWITCH_TABLE, switching_voltage_ab, vector_table_ab
 from plant_rt.load import load_torque_at
-from plant_rt.sensors import adc_code, encoder_count
+from plant_rt.sensors import gaussian_noise, adc_code, encoder_count
 
 TWO_PI = 2.0 * math.pi
 
@@ -171,11 +171,10 @@ def test_encoder_through_emulator_reversing_run():
 
 @njit(cache=False)
 def _codes(currents, bits, fs, noise, offset, seed):
-    """adc_code over an array; the numba RNG is seeded first (as plant_reset does)."""
-    np.random.seed(seed)
+    """adc_code over an array with the plant's counter-based noise (sample i = period i)."""
     out = np.empty(currents.shape[0])
     for i in range(currents.shape[0]):
-        out[i] = adc_code(currents[i], bits, fs, noise, offset)
+        out[i] = adc_code(currents[i], bits, fs, noise, offset, gaussian_noise(seed, i, 0))
     return out
 
 
@@ -287,11 +286,6 @@ def test_adc_through_emulator():
     np.testing.assert_array_equal(r1[:, :L.M_ENC_COUNT + 1], rows[:, :L.M_ENC_COUNT + 1])
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "plant_rt bug: the ADC noise comes from numba's process-global np.random state, "
-    "seeded in plant_reset; a second PlantEmulator that is created (reset) or stepped "
-    "in between changes the first one's noise, so PlantConfig.seed does not make a run "
-    "reproducible when two emulators live in one process"))
 def test_adc_noise_independent_of_other_emulators():
     """Two emulators with the same seed, stepped alternately, see the same noise as alone."""
     cfg = P.PlantConfig(adc=P.AdcParams(noise_std_a=0.5), seed=5)
@@ -350,3 +344,14 @@ def test_load_table_rejects_bad_input():
     with pytest.raises(P.ConfigError, match="end_s"):
         P.ramp_load(0.3, 0.3, 0.0, 1.0)
     assert isinstance(P.ConfigError("x"), ValueError)
+
+
+def test_non_integer_switching_states_are_rejected():
+    """A float state would be silently truncated by the kernel: refuse it up front."""
+    emu = P.PlantEmulator()
+    with pytest.raises(P.ConfigError, match="must be an integer 0 … 7"):
+        emu.step(2.5)
+    with pytest.raises(P.ConfigError, match="must be an integer 0 … 7"):
+        emu.step(8)
+    with pytest.raises(P.ConfigError, match="integers 0 … 7"):
+        P.simulate_open_loop(P.PlantConfig(), [1.0, 2.5])

@@ -311,11 +311,6 @@ def test_agrees_with_scipy_dop853():
         assert err[3] < tol / 100.0, f"substeps={n}: max |error| [i_d,i_q,ω_e,θ_e] = {err}"
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "plant_rt bug: _rk4_substep evaluates the load at t+h for the 4th RK4 stage; a step "
-    "load exactly at a sub-step boundary (t_s = 0.015 s here) is therefore already felt "
-    "by the last sub-step before it: ω_e at t_s is off by p·ΔT·h/(6J) = 0.025 rad/s for "
-    "ΔT = 3 N·m, and the integrator is only first order across load steps"))
 def test_step_load_does_not_act_before_its_time():
     """Causality: a load that starts at t_s cannot change the state at t ≤ t_s.
 
