@@ -15,7 +15,7 @@ import json
 import math
 import sys
 
-from plant_rt.errors import HilError
+from plant_rt.errors import ConfigError, HilError
 
 from .dsp.params import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
@@ -48,7 +48,18 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--n2", type=int, help="maximum / fixed prediction horizon N2 (≥ 1)")
     run.add_argument("--kp", type=float, help="position gain Kp in 1/s (paper: 150 … 400)")
     run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
+    run.add_argument("--link", choices=("serial", "can"),
+                     help="emulated target: transport to the DSP process (default serial: pty)")
+    run.add_argument("--timing", choices=("lockstep", "realtime"),
+                     help="emulated target: lockstep (exact) or realtime (paced at fs)")
+    run.add_argument("--dut-cmd", help="emulated target: run this program as the DUT instead "
+                                       "of the simulated DSP build; {link} is replaced by "
+                                       "its link spec")
+    run.add_argument("--bench", help="bench file (TOML), see bench.example.toml")
     run.add_argument("--json", action="store_true", help="print the results as JSON")
+    dsp = sub.add_parser("dsp-sim", add_help=False,
+                         help="the simulated DSP build as a process (see hil dsp-sim --help)")
+    dsp.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
 
 
@@ -81,12 +92,53 @@ def _print_table(results, exp, out) -> None:
                   f"  ({p.note})", file=out)
 
 
+def _runner(args):
+    """The per-run function of the chosen target (None = the model target)."""
+    emulated_only = [o for o in ("link", "timing", "dut_cmd") if getattr(args, o)]
+    if args.target == "model" and not args.bench:
+        if emulated_only:
+            raise ConfigError(f"--{emulated_only[0].replace('_', '-')} applies to "
+                              "--target emulated or hil, not to the model target")
+        return None
+    import functools
+    from dataclasses import replace
+
+    from .bench_config import BenchConfig, load_bench
+    from .emulated_target import run_emulated
+    bench = load_bench(args.bench) if args.bench else BenchConfig(path="<defaults>")
+    if args.target == "hil" and bench.target != "hil":
+        raise ConfigError("--target hil needs a bench file with [target] kind = \"hil\" "
+                          "and the board's [link] (see bench.example.toml)")
+    changes = {}
+    if args.link:
+        changes["link_type"] = args.link
+    if args.timing:
+        changes["timing"] = args.timing
+    if args.dut_cmd:
+        changes["dut_command"] = args.dut_cmd
+    bench = replace(bench, **changes)
+    options = bench.emulated_options()
+    if options.timing == "realtime":
+        _check_budget(bench)
+    return functools.partial(run_emulated, options=options)
+
+
+def _check_budget(bench) -> None:
+    """Refuse a real-time setup the link cannot carry (pty links have no wire: skipped)."""
+    from drivers.link_budget import link_budget
+    if bench.target != "hil":
+        return
+    if bench.link_type == "serial":
+        budget = link_budget("serial", bench.baudrate, bench.fs_hz)
+    else:
+        budget = link_budget("can", bench.can_bitrate or 1_000_000, bench.fs_hz)
+    if not budget.feasible:
+        raise ConfigError(f"{bench.path}: {budget.explain()}")
+
+
 def cmd_run(args) -> int:
     exp = get_experiment(args.experiment)
-    if args.target != "model":
-        raise HilError(f"target {args.target!r} is not available yet: only --target model "
-                       "runs in this version (the emulated DSP and the bench come with the "
-                       "drivers)")
+    runner = _runner(args)
     overrides = {}
     if args.n2 is not None:
         overrides["n2"] = args.n2
@@ -98,7 +150,8 @@ def cmd_run(args) -> int:
         print(line, file=sys.stderr, flush=True)
 
     results = run_experiment(exp, tuple(args.controller) if args.controller else None,
-                             full=args.full, overrides=overrides, progress=progress)
+                             full=args.full, overrides=overrides, progress=progress,
+                             runner=runner)
     if args.json:
         json.dump({"experiment": exp.id, "target": args.target,
                    "runs": [r.summary() for r in results]}, sys.stdout, indent=2,
@@ -110,6 +163,10 @@ def cmd_run(args) -> int:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["dsp-sim"]:      # its own parser, so `hil dsp-sim --help` is its help
+        from .dsp.sim import main as dsp_main
+        return dsp_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from drivers.can_link import CanLink
 from drivers.errors import LinkError
 from drivers.protocol import PROTOCOL_VERSION, Command, Control, Hello, Ident
+from drivers.registry import open_link
 from drivers.serial_link import PtyPair
 
 from .dsp.params import ControllerParams
@@ -37,6 +38,8 @@ class DutOptions:
     dut_cmd: str | None = None
     startup_timeout_s: float = 60.0
     expect_name: str | None = None             # e.g. "SIMD": refuse another firmware
+    #: a real board (target hil): open this link, start no process
+    link_spec: object = None
 
 
 class DutSession:
@@ -70,6 +73,10 @@ class DutSession:
         self.close(stop=exc_type is None)
 
     def _start(self) -> None:
+        if self.options.link_spec is not None:
+            self.link = open_link(self.options.link_spec, role="bench")
+            self.cmd = [f"(board on {self.link.name})"]
+            return
         if self.options.link == "serial":
             self._pair = PtyPair()
             dut_link = f"serial:{self._pair.slave_path}"

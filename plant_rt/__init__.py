@@ -1,8 +1,12 @@
 """plant_rt — the real-time plant emulator: SPMSM + two-level inverter + sensors + load.
 
 Importing this package compiles nothing: every numba kernel is compiled lazily
-on first call and cached on disk (``cache=True``).
+on first call and cached on disk (``cache=True``), in a directory keyed by a hash
+of the kernel sources (:mod:`plant_rt.numba_cache`), so a changed kernel is never
+served from a stale cache.
 """
+
+from . import numba_cache  # noqa: F401 — must precede every @njit(cache=True)
 
 from .emulator import InitialState, PlantEmulator, simulate_open_loop
 from .errors import ConfigError, HilError, PlantTrip

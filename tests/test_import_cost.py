@@ -27,3 +27,21 @@ def test_import_compiles_nothing():
     assert "COMPILED: []" in out, out
     n = int(out.split("N_DISPATCHERS:")[1].strip())
     assert n >= 10, "the check found too few kernels to be meaningful"
+
+
+def test_numba_cache_is_keyed_by_the_kernel_sources(tmp_path):
+    """A kernel inlining code from another file must not be served stale from the cache.
+
+    numba checks only the timestamp of the cached function's own file; we key the cache
+    directory by a hash of all kernel sources, so editing any of them changes the dir.
+    """
+    code = ("import plant_rt.numba_cache as c, numba; "
+            "print(numba.config.CACHE_DIR); print(c.kernel_source_hash())")
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env).stdout.split()
+    cache_dir, digest = out[0], out[1]
+    assert cache_dir == str(tmp_path / f"kernels-{digest}")
+    from plant_rt import numba_cache
+    assert numba_cache.kernel_source_hash() == digest
+    assert any(e == "hil/closed_loop.py" for e in numba_cache.KERNEL_SOURCES)

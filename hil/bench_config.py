@@ -1,0 +1,144 @@
+"""Bench file (TOML): which target, which link, which DUT, which timing.
+
+Validated on load; every error names the file, the table and the key, and says
+what is allowed. See ``bench.example.toml`` for a commented example.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from drivers.registry import LinkSpec, parse_link_spec
+from plant_rt.errors import ConfigError
+
+from .dut_process import DutOptions
+from .emulated_target import TIMINGS, EmulatedOptions
+
+TARGETS = ("emulated", "hil", "sil")
+LINK_TYPES = ("serial", "can")
+
+_SCHEMA = {
+    "target": {"kind": str},
+    "link": {"type": str, "url": str, "baudrate": int, "interface": str, "channel": str,
+             "bitrate": int},
+    "dut": {"command": str, "expect_name": str, "startup_timeout_s": (int, float)},
+    "timing": {"mode": str, "fs_hz": (int, float), "response_timeout_s": (int, float),
+               "retries": int},
+}
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    path: str
+    target: str = "emulated"
+    link_type: str = "serial"
+    url: str | None = None            # hil: the port of the board (serial)
+    baudrate: int = 12_000_000
+    can_interface: str = "udp_multicast"
+    can_channel: str = "239.74.163.2"
+    can_bitrate: int | None = None
+    dut_command: str | None = None
+    expect_name: str | None = None
+    startup_timeout_s: float = 60.0
+    timing: str = "lockstep"
+    fs_hz: float = 10_000.0
+    response_timeout_s: float = 1.0
+    retries: int = 2
+
+    def link_spec(self) -> LinkSpec | None:
+        """The bench-side link of a real board (hil); None for a spawned DUT."""
+        if self.target != "hil":
+            return None
+        if self.link_type == "serial":
+            return parse_link_spec(f"serial:{self.url}@{self.baudrate}")
+        return parse_link_spec(f"can:{self.can_interface}:{self.can_channel}"
+                               + (f"@{self.can_bitrate}" if self.can_bitrate else ""))
+
+    def emulated_options(self) -> EmulatedOptions:
+        dut = DutOptions(link=self.link_type, can_interface=self.can_interface,
+                         can_channel=self.can_channel, dut_cmd=self.dut_command,
+                         startup_timeout_s=self.startup_timeout_s,
+                         expect_name=self.expect_name, link_spec=self.link_spec())
+        return EmulatedOptions(dut=dut, timing=self.timing,
+                               response_timeout_s=self.response_timeout_s, retries=self.retries)
+
+
+def load_bench(path: str | Path) -> BenchConfig:
+    """Read and validate a bench file."""
+    p = Path(path)
+    where = str(p)
+    try:
+        with p.open("rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"bench file {where} not found (copy bench.example.toml and edit "
+                          "it)") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"bench file {where} is not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"cannot read bench file {where}: {err}") from err
+    return parse_bench(doc, where)
+
+
+def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
+    for table, value in doc.items():
+        if table not in _SCHEMA:
+            raise ConfigError(f"{where}: unknown table [{table}]; allowed are "
+                              f"{', '.join('[' + t + ']' for t in _SCHEMA)}")
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: [{table}] must be a table")
+        for key, v in value.items():
+            types = _SCHEMA[table].get(key)
+            if types is None:
+                raise ConfigError(f"{where}: unknown key [{table}] {key}; allowed are "
+                                  f"{', '.join(_SCHEMA[table])}")
+            if isinstance(v, bool) or not isinstance(v, types):
+                want = types.__name__ if isinstance(types, type) else "number"
+                raise ConfigError(f"{where}: [{table}] {key} = {v!r} must be a {want}")
+    get = lambda t, k, d=None: doc.get(t, {}).get(k, d)  # noqa: E731
+    kind = get("target", "kind", "emulated")
+    _choice(where, "target", "kind", kind, TARGETS)
+    link_type = get("link", "type", "serial")
+    _choice(where, "link", "type", link_type, LINK_TYPES)
+    timing = get("timing", "mode", "lockstep")
+    _choice(where, "timing", "mode", timing, TIMINGS)
+    url = get("link", "url")
+    if kind == "hil" and link_type == "serial" and not url:
+        raise ConfigError(f"{where}: [link] url is required for target 'hil' on serial "
+                          "(e.g. url = \"/dev/ttyUSB0\")")
+    cfg = BenchConfig(
+        path=where, target=kind, link_type=link_type, url=url,
+        baudrate=get("link", "baudrate", 12_000_000),
+        can_interface=get("link", "interface", "udp_multicast"),
+        can_channel=get("link", "channel", "239.74.163.2"),
+        can_bitrate=get("link", "bitrate"),
+        dut_command=get("dut", "command") or None,
+        expect_name=get("dut", "expect_name") or None,
+        startup_timeout_s=float(get("dut", "startup_timeout_s", 60.0)),
+        timing=timing, fs_hz=float(get("timing", "fs_hz", 10_000.0)),
+        response_timeout_s=float(get("timing", "response_timeout_s", 1.0)),
+        retries=get("timing", "retries", 2))
+    for table, key, value, lo, hi in (
+            ("link", "baudrate", cfg.baudrate, 300, 100_000_000),
+            ("timing", "fs_hz", cfg.fs_hz, 1, 100_000),
+            ("timing", "response_timeout_s", cfg.response_timeout_s, 1e-3, 600),
+            ("timing", "retries", cfg.retries, 0, 100),
+            ("dut", "startup_timeout_s", cfg.startup_timeout_s, 0.1, 3600)):
+        if not lo <= value <= hi:
+            raise ConfigError(f"{where}: [{table}] {key} = {value!r} is out of range: "
+                              f"must be {lo} … {hi}")
+    if cfg.can_bitrate is not None and not 10_000 <= cfg.can_bitrate <= 8_000_000:
+        raise ConfigError(f"{where}: [link] bitrate = {cfg.can_bitrate} is out of range: "
+                          "must be 10000 … 8000000")
+    if kind == "sil" and not cfg.dut_command:
+        raise ConfigError(f"{where}: target 'sil' needs [dut] command = \"…\" (the program "
+                          "to start; {link} is replaced by its link spec)")
+    return cfg
+
+
+def _choice(where, table, key, value, allowed):
+    if value not in allowed:
+        raise ConfigError(f"{where}: [{table}] {key} = {value!r} is not allowed: choose one of "
+                          f"{', '.join(allowed)}")
