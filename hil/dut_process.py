@@ -30,7 +30,8 @@ from .errors import DutError
 
 @dataclass(frozen=True)
 class DutOptions:
-    """How to reach the DUT. ``dut_cmd`` may contain ``{link}`` (the DUT-side link spec)."""
+    """How to reach the DUT. ``dut_cmd`` may contain ``{link}`` (the DUT-side link spec)
+    and ``{controller_json}`` (the experiment's controller settings as JSON)."""
 
     link: str = "serial"                       # "serial" (pty pair) | "can"
     can_interface: str = "udp_multicast"
@@ -86,7 +87,8 @@ class DutSession:
             self.link = CanLink(self.options.can_interface, self.options.can_channel,
                                 role="bench")
         if self.options.dut_cmd:
-            cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link))
+            cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link).replace(
+                "{controller_json}", shlex.quote(json.dumps(self.control.to_dict()))))
         else:
             cmd = [sys.executable, "-m", "hil.dsp.sim", "--link", dut_link,
                    "--controller-json", json.dumps(self.control.to_dict())]

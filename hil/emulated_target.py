@@ -161,6 +161,27 @@ def _apply(emu, rec, extra, k, act: Actuation, state: int, result) -> bool:
     return True
 
 
+def _lost(dut, k: int, ts: float, err: Exception) -> DutError:
+    """A LinkError mid-run, re-raised with what an engineer needs to know."""
+    time.sleep(0.05)   # let a crashed DUT's exit status arrive
+    code = dut.proc.poll() if dut.proc is not None else None
+    status = f"; the DUT process exited with code {code}" if code is not None else ""
+    return DutError(f"the DUT link {dut.link.name} was lost at period {k} (last good seq "
+                    f"{seq16(k - 1) if k else 'none'}), {k * ts:.4f} s of the run done: "
+                    f"{err}{status}{dut.stderr_tail()}")
+
+
+def _guarded(loop):
+    """Run a timing loop; a LinkError becomes a DutError naming period, seq and time."""
+    def wrapper(dut, emu, sender, theta_ref, rec, extra, options, result, kp):
+        try:
+            return loop(dut, emu, sender, theta_ref, rec, extra, options, result, kp)
+        except LinkError as err:
+            raise _lost(dut, emu.period, emu.config.ts_s, err) from err
+    return wrapper
+
+
+@_guarded
 def _lockstep(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
     link = dut.link
     n = theta_ref.size
@@ -208,6 +229,7 @@ def _spin_until(t_ns: int) -> None:
         pass
 
 
+@_guarded
 def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
     link = dut.link
     n = theta_ref.size

@@ -1,0 +1,76 @@
+"""A misbehaving DUT for fault tests: the reference simulated DSP plus injected faults.
+
+    python tests/fake_dut.py --link serial:/dev/pts/N [--die-after K] [--silent-after K]
+        [--late-every K --late-s S] [--duplicate] [--stale-first] [--garbage-every K]
+        [--version V] [--unknown-can-id] [--controller-json JSON]
+
+Each fault is a real behaviour on the real transport (bytes on a pty, frames on a
+CAN bus), so the bench under test is exercised end to end.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from drivers.protocol import Actuation, Ident  # noqa: E402
+from drivers.registry import open_link  # noqa: E402
+from hil.dsp.params import ControllerParams  # noqa: E402
+from hil.dsp.sim import SimulatedDsp  # noqa: E402
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--link", required=True)
+    ap.add_argument("--controller-json", default="{}")
+    ap.add_argument("--die-after", type=int)
+    ap.add_argument("--silent-after", type=int)
+    ap.add_argument("--late-every", type=int)
+    ap.add_argument("--late-s", type=float, default=0.0)
+    ap.add_argument("--duplicate", action="store_true")
+    ap.add_argument("--stale-first", action="store_true")
+    ap.add_argument("--garbage-every", type=int)
+    ap.add_argument("--version", type=int)
+    ap.add_argument("--unknown-can-id", action="store_true")
+    a = ap.parse_args()
+    dsp = SimulatedDsp(ControllerParams.from_dict(json.loads(a.controller_json)))
+    link = open_link(a.link, role="dut")
+    answered = 0
+    while True:
+        msg = link.recv(timeout_s=20.0)
+        if msg is None:
+            return 4
+        reply = dsp.handle(msg)
+        if reply == "stop":
+            return 0
+        if reply is None:
+            continue
+        if isinstance(reply, Ident) and a.version is not None:
+            reply = Ident(version=a.version, fw_major=9, fw_minor=9, name=b"FAKE")
+        if isinstance(reply, Actuation):
+            answered += 1
+            if a.die_after is not None and answered > a.die_after:
+                os._exit(3)                      # crash: no goodbye, port closed by the OS
+            if a.silent_after is not None and answered > a.silent_after:
+                continue                         # alive but mute
+            if a.late_every and answered % a.late_every == 0:
+                time.sleep(a.late_s)
+            if a.garbage_every and answered % a.garbage_every == 0:
+                link.write_raw(b"\x07\x13\x37\xff\x00")                 # framing garbage
+                link.write_raw(b"\x0c" + b"\x55" * 11 + b"\x00")       # valid COBS, bad CRC
+                link.write_raw(b"\x03\x20\x01")                        # truncated: no delimiter…
+                link.write_raw(b"\x00")                                # …until here
+            if a.unknown_can_id:
+                link.send_raw(0x7E0, b"\x01\x02")
+            if a.stale_first and reply.seq > 0:
+                link.send(Actuation(seq=(reply.seq - 1) % 65536, state=7, horizon=1))
+        link.send(reply)
+        if a.duplicate and isinstance(reply, Actuation):
+            link.send(reply)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
