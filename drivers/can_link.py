@@ -10,7 +10,7 @@ frames; the role filter of :class:`~drivers.link.Link` drops them.
 
 from __future__ import annotations
 
-from .errors import FrameError, LinkError
+from .errors import FrameError, LinkError, UnknownIdError
 from .link import Link
 from .protocol import MESSAGE_TYPES, Message, decode
 
@@ -57,7 +57,7 @@ class CanLink(Link):
     def _send(self, msg: Message) -> None:
         can = _can()
         frame = can.Message(arbitration_id=self.base_id + int(msg.ID), data=msg.pack(),
-                            is_extended_id=False, is_fd=self.fd)
+                            is_extended_id=False, is_fd=self.fd, bitrate_switch=self.fd)
         try:
             self._bus.send(frame, timeout=1.0)
         except can.CanError as err:
@@ -71,13 +71,13 @@ class CanLink(Link):
             raise LinkError(f"{self.name}: receive failed: {err}") from err
         if frame is None:
             return None
-        msg_id = frame.arbitration_id - self.base_id
-        if frame.is_extended_id or msg_id not in MESSAGE_TYPES:
-            raise FrameError(f"unknown CAN identifier 0x{frame.arbitration_id:x}"
-                             f"{' (extended)' if frame.is_extended_id else ''}")
         if frame.is_error_frame or frame.is_remote_frame:
             raise FrameError(f"framing error: {'error' if frame.is_error_frame else 'remote'} "
                              f"frame on id 0x{frame.arbitration_id:x}")
+        msg_id = frame.arbitration_id - self.base_id
+        if frame.is_extended_id or msg_id not in MESSAGE_TYPES:
+            raise UnknownIdError(f"unknown CAN identifier 0x{frame.arbitration_id:x}"
+                                 f"{' (extended)' if frame.is_extended_id else ''}")
         return decode(msg_id, bytes(frame.data))
 
     def send_raw(self, arbitration_id: int, data: bytes, is_extended_id: bool = False) -> None:

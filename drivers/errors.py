@@ -13,3 +13,7 @@ class LinkTimeout(LinkError, TimeoutError):
 
 class FrameError(HilError):
     """Bytes arrived that do not form a valid message (CRC, length, unknown id, range)."""
+
+
+class UnknownIdError(FrameError):
+    """A well-formed frame with an identifier this protocol does not define."""

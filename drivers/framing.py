@@ -50,8 +50,10 @@ def decode_frame(packet: bytes) -> Message:
 class Deframer:
     """Incremental splitter: feed arbitrary byte chunks, get complete packets back.
 
-    Bytes before the first delimiter after start-up are a partial frame and are
-    dropped (counted by the caller as a framing error only if non-empty).
+    Bytes before the first delimiter after start-up (a partial frame) come out as
+    one packet, which then fails to decode and is counted as a framing error.
+    A run of more than MAX_PACKET bytes without a delimiter is discarded
+    (``overruns``).
     """
 
     def __init__(self):

@@ -15,7 +15,7 @@ from abc import ABC, abstractmethod
 from collections import deque
 from dataclasses import asdict, dataclass
 
-from .errors import FrameError
+from .errors import FrameError, UnknownIdError
 from .framing import CrcError
 from .protocol import Message, MsgId
 
@@ -111,7 +111,7 @@ class Link(ABC):
                     break
                 continue
             except FrameError as err:
-                kind = "unknown_ids" if "unknown" in str(err) else "framing_errors"
+                kind = "unknown_ids" if isinstance(err, UnknownIdError) else "framing_errors"
                 self._count(kind, kind.rstrip("s"), str(err))
                 if deadline is not None and time.perf_counter() >= deadline:
                     break

@@ -48,8 +48,9 @@ class LinkBudget:
         fix = (f"needs ≥ {self.required_rate_bps:,} bit/s, or fs ≤ {self.max_fs_hz:,.0f} Hz at "
                f"this rate")
         if self.kind == "can":
-            fix += ("; classic CAN tops out at 1 Mbit/s — use CAN FD (one 64-byte frame per "
-                    "period) or a serial link at ≥ 12 Mbaud")
+            fix += ("; classic CAN tops out at 1 Mbit/s, and protocol v1 sends one message "
+                    "per frame, so even CAN FD does not carry 10 kHz — use a serial link at "
+                    "≥ 12 Mbaud or a lower fs")
         else:
             fix += "; USB-serial adapters such as FT232H reach 12 Mbaud"
         return f"{head} — not feasible in real time: {fix}"

@@ -17,7 +17,7 @@ from dataclasses import dataclass, fields
 from enum import IntEnum
 from typing import ClassVar
 
-from .errors import FrameError
+from .errors import FrameError, UnknownIdError
 
 PROTOCOL_VERSION = 1
 PAYLOAD_BYTES = 8
@@ -213,7 +213,7 @@ def decode(msg_id: int, payload: bytes) -> Message:
     """Typed message from an id and an 8-byte payload; :class:`FrameError` otherwise."""
     cls = MESSAGE_TYPES.get(msg_id)
     if cls is None:
-        raise FrameError(f"unknown message id 0x{msg_id:02x}")
+        raise UnknownIdError(f"unknown message id 0x{msg_id:02x}")
     try:
         return cls.unpack(bytes(payload))
     except (struct.error, TypeError, ValueError) as err:

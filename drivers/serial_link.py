@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import select
+import time
 import tty
 from collections import deque
 
@@ -69,12 +70,17 @@ class SerialLink(Link):
             raise LinkError(f"{self.name}: write failed: {err} (peer gone?)") from err
 
     def _recv_internal(self, timeout_s):
+        # a frame may arrive in pieces (UARTs, USB adapters): keep reading until the
+        # caller's deadline, not just until the first chunk
+        deadline = None if timeout_s is None else time.perf_counter() + timeout_s
         while not self._pending:
-            data = self._read_some(timeout_s)
+            remaining = None if deadline is None else max(0.0, deadline - time.perf_counter())
+            data = self._read_some(remaining)
             if not data:
+                if deadline is None:
+                    continue
                 return None
             self._pending.extend(self._deframer.feed(data))
-            timeout_s = 0.0
         packet = self._pending.popleft()
         if not packet:
             raise FrameError("framing error: empty frame (two delimiters in a row)")

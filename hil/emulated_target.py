@@ -45,7 +45,8 @@ class EmulatedOptions:
     timing: str = "lockstep"
     response_timeout_s: float = 1.0       # lockstep: wait per attempt
     retries: int = 2                      # lockstep: re-sends of a period before giving up
-    max_consecutive_late: int = 1000      # realtime: this many misses in a row = DUT dead
+    max_silent_periods: int = 2000        # realtime: no actuation at all (not even a late
+                                          # one) for this many periods = DUT dead
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
@@ -106,8 +107,10 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             emu = PlantEmulator(plant_cfg, case.load)
             loop = _lockstep if options.timing == "lockstep" else _realtime
             t_wall = time.perf_counter()
-            done = loop(dut, emu, _Sender(dut.link, truth), theta_ref, rec, extra, options,
-                        result, control.kp)
+            sender = _Sender(dut.link, truth)
+            done = loop(dut, emu, sender, theta_ref, rec, extra, options, result, control.kp)
+            if result.trip:   # tell the DUT, as the drive's fault line would
+                sender.send(done, theta_ref[done - 1], emu.sample(), SENSE_TRIPPED)
             result.link_stats = dut.link.stats.as_dict()
     except (DutError, LinkError) as err:
         result.error = str(err)
@@ -237,7 +240,7 @@ def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
     ts_ns = int(round(ts * 1e9))
     load = emu.load.arrays()
     held = 0
-    consecutive_late = 0
+    silent = 0
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
     _record(rec, extra, 0, 0.0, theta_ref[0], emu, kp, load)
@@ -250,6 +253,7 @@ def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
             msg = link.recv(0.0)
             now = time.perf_counter_ns()
             if isinstance(msg, Actuation):
+                silent = 0                       # late or not, the DUT is alive
                 if msg.seq == seq16(k) and act is None:
                     act = msg
                     extra["response_us"][k] = (now - sent_ns) / 1e3
@@ -264,24 +268,21 @@ def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
         if act is None:
             extra["late"][k] = True
             link.stats.late += 1
-            consecutive_late += 1
+            silent += 1
             link.event("late", f"no actuation for period {k} by its deadline; holding state "
                                f"{held}")
-            if consecutive_late >= options.max_consecutive_late:
+            if silent >= options.max_silent_periods:
                 dut.check_alive(f"at period {k}")
-                raise DutError(f"the DUT stopped answering on {link.name}: "
-                               f"{consecutive_late} periods in a row without actuation, "
-                               f"last at period {k - consecutive_late}; "
+                raise DutError(f"the DUT stopped answering on {link.name}: no actuation at "
+                               f"all for {silent} periods (since period {k - silent + 1}); "
                                f"{k * ts:.4f} s of the run done{dut.stderr_tail()}")
             state = held
         else:
-            consecutive_late = 0
             state = held = act.state
         if not _apply(emu, rec, extra, k, act, state, result):
             return k + 1
         if k + 1 < n:
             _record(rec, extra, k + 1, (k + 1) * ts, theta_ref[k + 1], emu, kp, load)
             sent_ns = time.perf_counter_ns()
-            sender.send(k + 1, theta_ref[k + 1], emu.sample(),
-                        SENSE_TRIPPED if result.trip else 0)
+            sender.send(k + 1, theta_ref[k + 1], emu.sample())
     return n

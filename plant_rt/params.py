@@ -90,7 +90,8 @@ class AdcParams:
 
     def __post_init__(self):
         o = type(self).__name__
-        check_range(o, "bits", self.bits, ge=2, le=24, integer=True)
+        # ≤ 16: the wire protocol's SENSOR_CUR carries 16-bit codes
+        check_range(o, "bits", self.bits, ge=2, le=16, integer=True)
         check_range(o, "full_scale_a", self.full_scale_a, unit="A", gt=0)
         check_range(o, "noise_std_a", self.noise_std_a, unit="A", ge=0)
         check_range(o, "offset_a", self.offset_a, unit="A", gt=-self.full_scale_a,

@@ -234,3 +234,13 @@ def test_ctrl_c_leaves_no_dsp_process_behind():
     time.sleep(0.5)
     assert not os.path.exists(f"/proc/{dsp}") or \
         open(f"/proc/{dsp}/stat").read().rsplit(")", 1)[1].split()[0] == "Z"
+
+
+def test_realtime_detects_a_dut_that_goes_silent():
+    exp = short(E7, 1.0)
+    t0 = time.monotonic()
+    r = run(exp, "aave", timing="realtime", max_silent_periods=500,
+            dut_cmd=fake("--silent-after 50"))
+    assert time.monotonic() - t0 < 20
+    assert "no actuation at all for 500 periods" in r.error
+    assert r.periods_done < exp.duration_s / 1e-4

@@ -389,9 +389,6 @@ def test_serial_send_batch_is_one_write_of_13_bytes_each(loop_link):
     assert [loop_link.recv(1.0) for _ in msgs] == msgs
 
 
-@pytest.mark.xfail(strict=True, reason="known bug: SerialLink._recv_internal returns None "
-                   "(and Link.recv counts a timeout) as soon as a frame is only partly in, "
-                   "long before the timeout")
 def test_serial_recv_waits_for_the_rest_of_a_split_frame(loop_link):
     frame = encode_frame(Actuation(seq=5, state=2))
     loop_link.write_raw(frame[:5])

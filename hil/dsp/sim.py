@@ -52,6 +52,9 @@ class SimulatedDsp:
         self.pos_seq = None
         self.ts_ns = int(round((ts_s or control.ts_s) * 1e9))
         self.periods = 0
+        self.last_answer: Actuation | None = None
+        self.raw_count = None       # last 32-bit count from the wire
+        self.count = 0              # multi-turn count, unwrapped as firmware does
         self.mismatched_samples = 0
         controller_reset(self.c, self.x)
 
@@ -61,7 +64,12 @@ class SimulatedDsp:
             return self._compute(msg)
         if isinstance(msg, SensorPos):
             self.pos_seq = msg.seq
-            self.meas[PL.M_ENC_COUNT] = msg.encoder_count
+            if self.raw_count is None:
+                self.count = msg.encoder_count
+            else:   # difference modulo 2**32: the 32-bit counter may wrap
+                self.count += (msg.encoder_count - self.raw_count + 2**31) % 2**32 - 2**31
+            self.raw_count = msg.encoder_count
+            self.meas[PL.M_ENC_COUNT] = self.count
             return None
         if isinstance(msg, Reference):
             self.theta_ref = msg.theta_ref_rad
@@ -83,6 +91,8 @@ class SimulatedDsp:
             controller_reset(self.c, self.x)
             self.pos_seq = None
             self.periods = 0
+            self.last_answer = None
+            self.raw_count = None
             return None
         return None
 
@@ -90,6 +100,10 @@ class SimulatedDsp:
         if msg.seq != self.pos_seq:
             self.mismatched_samples += 1     # SENSOR_POS of this period lost: skip it
             return None
+        if self.last_answer is not None and msg.seq == self.last_answer.seq:
+            # the bench re-sent a period (our answer was lost or late): answer again
+            # without running the controller twice, so its state stays exact
+            return self.last_answer
         self.meas[PL.M_ADC_A] = msg.adc_a
         self.meas[PL.M_ADC_B] = msg.adc_b
         self.meas[PL.M_VDC] = msg.vdc_dv / 10.0
@@ -97,10 +111,11 @@ class SimulatedDsp:
         state = controller_step(self.c, self.x, self.theta_ref, self.meas, self.out)
         dt_ns = time.perf_counter_ns() - t0
         self.periods += 1
-        return Actuation(seq=msg.seq, state=int(state),
-                         flags=ACT_OVERRUN if dt_ns > self.ts_ns else 0,
-                         horizon=int(self.out[CL.O_HORIZON]),
-                         loop_time_100ns=min(dt_ns // 100, 0xFFFF))
+        self.last_answer = Actuation(seq=msg.seq, state=int(state),
+                                     flags=ACT_OVERRUN if dt_ns > self.ts_ns else 0,
+                                     horizon=int(self.out[CL.O_HORIZON]),
+                                     loop_time_100ns=min(dt_ns // 100, 0xFFFF))
+        return self.last_answer
 
 
 def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
