@@ -78,7 +78,7 @@ def _print_table(results, exp, out) -> None:
         m = r.metrics
         rows.append([r.case, r.point, r.controller, *(_fmt(m.get(c, float("nan"))) for c in cols),
                      _fmt(m.get("loop_time_us", {}).get("f2812_model_max", float("nan"))),
-                     "ok" if r.complete else f"INCOMPLETE: {r.trip}"])
+                     "ok" if r.complete else f"INCOMPLETE: {r.trip or r.error}"])
         if "servo_stiffness" in m:
             rows[-1][-1] += f"  K={m['servo_stiffness']:.4g} N·m/rad"
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
