@@ -104,9 +104,11 @@ def realtime_row(link: str, seconds: float) -> dict:
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)
     plant = PlantConfig(protection=ProtectionParams(max_current_a=NO_TRIP_CURRENT_A))
     n = int(round(seconds / plant.ts_s))
-    # never give up on a streak of late periods: the point is to count them
-    opts = EmulatedOptions(dut=_dut_options(link), timing="realtime",
-                           max_consecutive_late=n + 1)
+    # never give up on a streak of late or unanswered periods: the point is to count them
+    # (the option's name has changed over time: set whichever this checkout has)
+    names = {f.name for f in dataclasses.fields(EmulatedOptions)}
+    patience = {k: n + 1 for k in ("max_silent_periods", "max_consecutive_late") if k in names}
+    opts = EmulatedOptions(dut=_dut_options(link), timing="realtime", **patience)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER, plant=plant, options=opts)
     total_s = time.perf_counter() - t0
@@ -126,6 +128,7 @@ def realtime_row(link: str, seconds: float) -> dict:
             "late": int(late.sum()), "late_frac": float(late.mean()) if late.size else math.nan,
             "longest_late": longest,
             "bl_p50": _pct(bl, 50), "bl_p99": _pct(bl, 99), "bl_max": _max(bl),
+            "bl_last": float(bl[-1]) if bl.size else math.nan,
             "rt_p50": _pct(rt, 50), "rt_p99": _pct(rt, 99), "rt_max": _max(rt),
             "dut_p50": _pct(lt, 50), "stale": stats.get("stale", 0),
             "error": r.error, "trip": r.trip}
@@ -219,11 +222,17 @@ def _print_lockstep(rows: list[dict]) -> None:
 def _print_realtime(rows: list[dict]) -> None:
     table = [[r["link"], f"{r['periods']:,}", f"{r['late']:,}", f"{100 * r['late_frac']:.3f}",
               f"{r['longest_late']:,}", _f(r["bl_p50"], ".2f"), _f(r["bl_p99"], ".1f"),
-              _f(r["bl_max"], ".0f"), _f(r["rt_p50"]), _f(r["rt_p99"]), _f(r["rt_max"])]
-             for r in rows]
+              _f(r["bl_max"], ".0f"), _f(r["bl_last"], ".0f"), _f(r["rt_p50"]),
+              _f(r["rt_p99"]), _f(r["rt_max"])] for r in rows]
     _table(["link", "periods", "late", "late %", "longest", "lateness p50 µs", "p99 µs",
-            "max µs", "on-time RTT p50 µs", "p99 µs", "max µs"], table, "lrrrrrrrrrr")
+            "max µs", "last µs", "on-time RTT p50 µs", "p99 µs", "max µs"], table,
+           "lrrrrrrrrrrr")
     _problems(rows)
+    for r in rows:
+        if r["bl_last"] > 1000:
+            print(f"  NOTE {r['link']}: the bench loop itself fell behind the 10 kHz clock "
+                  f"({r['bl_last'] / 1e3:.1f} ms late at the last period): its own work per "
+                  f"period on this link exceeds 100 µs, so every reply is stale.")
 
 
 # ---------------------------------------------------------------------------------------
@@ -295,7 +304,8 @@ def main(argv=None) -> int:
         _print_realtime(rt_rows)
         print("  late = no actuation by the end of its 100 µs period (state held); longest = "
               "most late\n  periods in a row; lateness = data['bench_lateness_us'] over all "
-              "periods (bench loop\n  past the deadline); RTT over on-time periods only. "
+              "periods (bench loop\n  past the deadline; last = at the final period); RTT over on-time periods "
+              "only. "
               f"Over-current trip set to {NO_TRIP_CURRENT_A:g} A.")
     if can_res is None:
         print(f"  CAN row skipped: {reason.splitlines()[0]}")

@@ -1,0 +1,92 @@
+"""Measurements with declared limits, in the manner of OpenHTF.
+
+A :class:`Measurement` has a name, a value with its unit, an optional
+:class:`Limit`, the paper's value for comparison and an outcome. ``str(limit)``
+is the text the report shows ("≤ 0.855 rad·s²"). NaN never passes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from plant_rt.errors import ConfigError
+
+PASS, FAIL, INFO = "PASS", "FAIL", "INFO"
+
+
+@dataclass(frozen=True)
+class Limit:
+    low: float | None = None
+    high: float | None = None
+
+    def __post_init__(self):
+        for name in ("low", "high"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                  or math.isnan(v)):
+                raise ConfigError(f"Limit.{name} = {v!r} must be a number")
+        if self.low is not None and self.high is not None and self.low > self.high:
+            raise ConfigError(f"inverted limit: low {self.low} > high {self.high}")
+        if self.low is None and self.high is None:
+            raise ConfigError("a limit needs low, high or both")
+
+    def check(self, value: float) -> bool:
+        if value is None or not isinstance(value, (int, float)) or math.isnan(value):
+            return False
+        return (self.low is None or value >= self.low) and \
+            (self.high is None or value <= self.high)
+
+    def text(self, unit: str = "") -> str:
+        u = f" {unit}" if unit else ""
+        if self.low is not None and self.high is not None:
+            return f"{self.low:g} … {self.high:g}{u}"
+        if self.high is not None:
+            return f"≤ {self.high:g}{u}"
+        return f"≥ {self.low:g}{u}"
+
+    def __str__(self) -> str:
+        return self.text()
+
+
+@dataclass(frozen=True)
+class Measurement:
+    name: str
+    value: float
+    unit: str = ""
+    limit: Limit | None = None
+    paper: float | None = None
+    experiment: str = ""
+    controller: str = ""
+    why: str = ""
+    note: str = ""
+
+    @property
+    def outcome(self) -> str:
+        if self.limit is None:
+            return INFO
+        return PASS if self.limit.check(self.value) else FAIL
+
+    @property
+    def passed(self) -> bool:
+        return self.outcome != FAIL
+
+    def describe(self) -> str:
+        lim = f" (limit {self.limit.text(self.unit)})" if self.limit else ""
+        paper = f", paper {self.paper:g}" if self.paper is not None else ""
+        return (f"{self.experiment} {self.name}[{self.controller}] = {self.value:.6g} "
+                f"{self.unit}{lim}{paper}: {self.outcome}")
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["limit_text"] = self.limit.text(self.unit) if self.limit else ""
+        d["outcome"] = self.outcome
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Measurement":
+        lim = d.get("limit")
+        return cls(name=str(d["name"]), value=float(d["value"]), unit=d.get("unit", ""),
+                   limit=Limit(**lim) if lim else None, paper=d.get("paper"),
+                   experiment=d.get("experiment", ""), controller=d.get("controller", ""),
+                   why=d.get("why", ""), note=d.get("note", ""))

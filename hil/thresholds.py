@@ -1,0 +1,80 @@
+"""Acceptance thresholds from TOML (``testcases/thresholds.toml``).
+
+    [E1.itae_pos.aave]
+    max = 0.855           # and/or min
+    unit = "rad·s²"
+    paper = 0.7771
+    why = "paper value + 10 %"
+
+Keys are experiment → metric → controller. Every entry needs a limit (min/max),
+a unit and a reason; unknown keys are errors that name the entry.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from plant_rt.errors import ConfigError
+
+from .measurements import Limit
+
+_KEYS = {"min", "max", "unit", "paper", "why"}
+
+
+@dataclass(frozen=True)
+class Threshold:
+    experiment: str
+    metric: str
+    controller: str
+    limit: Limit
+    unit: str
+    paper: float | None
+    why: str
+
+
+def load_thresholds(path: str | Path) -> dict[tuple[str, str, str], Threshold]:
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            doc = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"thresholds file {p} not found") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"thresholds file {p} is not valid TOML: {err}") from err
+    return parse_thresholds(doc, str(p))
+
+
+def parse_thresholds(doc: dict, where: str = "<thresholds>") -> dict:
+    out = {}
+    for exp, metrics in doc.items():
+        if not isinstance(metrics, dict):
+            raise ConfigError(f"{where}: [{exp}] must be a table of metrics")
+        for metric, controllers in metrics.items():
+            if not isinstance(controllers, dict):
+                raise ConfigError(f"{where}: [{exp}.{metric}] must be a table of controllers")
+            for ctrl, entry in controllers.items():
+                name = f"[{exp}.{metric}.{ctrl}]"
+                if not isinstance(entry, dict):
+                    raise ConfigError(f"{where}: {name} must be a table with min/max, unit, "
+                                      "paper, why")
+                unknown = set(entry) - _KEYS
+                if unknown:
+                    raise ConfigError(f"{where}: {name} has unknown key(s) "
+                                      f"{', '.join(sorted(unknown))}; allowed are "
+                                      f"{', '.join(sorted(_KEYS))}")
+                for req in ("unit", "why"):
+                    if not isinstance(entry.get(req), str):
+                        raise ConfigError(f"{where}: {name} needs {req} = \"…\"")
+                for num in ("min", "max", "paper"):
+                    v = entry.get(num)
+                    if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+                        raise ConfigError(f"{where}: {name} {num} = {v!r} must be a number")
+                try:
+                    limit = Limit(low=entry.get("min"), high=entry.get("max"))
+                except ConfigError as err:
+                    raise ConfigError(f"{where}: {name}: {err}") from None
+                out[(exp, metric, ctrl)] = Threshold(exp, metric, ctrl, limit, entry["unit"],
+                                                     entry.get("paper"), entry["why"])
+    return out
