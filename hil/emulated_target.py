@@ -100,8 +100,10 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
                        link=options.dut.link)
     done = 0
     t_wall = time.perf_counter()
+    session = None
     try:
         with DutSession(options.dut, control, plant_cfg.ts_s, flags) as dut:
+            session = dut
             result.dut = dut.ident.firmware
             dut.reset()
             emu = PlantEmulator(plant_cfg, case.load)
@@ -112,8 +114,12 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             if result.trip:   # tell the DUT, as the drive's fault line would
                 sender.send(done, theta_ref[done - 1], emu.sample(), SENSE_TRIPPED)
             result.link_stats = dut.link.stats.as_dict()
+            result.events = _events(dut.link)
     except (DutError, LinkError) as err:
         result.error = str(err)
+        if session is not None and session.link is not None:
+            result.link_stats = session.link.stats.as_dict()
+            result.events = _events(session.link)
         done = max(done, int(np.sum(~np.isnan(rec["applied_state"]))))
     result.host_wall_s = time.perf_counter() - t_wall
     result.periods_done = done
@@ -133,6 +139,14 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             "p50": float(np.nanpercentile(bl, 50)), "p99": float(np.nanpercentile(bl, 99)),
             "max": float(np.nanmax(bl))}
     return result
+
+
+def _events(link) -> list:
+    """Link events as plain dicts, times relative to the run (wall clock)."""
+    if not link.events:
+        return []
+    t0 = link.events[0].time_s
+    return [{"time_s": e.time_s - t0, "kind": e.kind, "detail": e.detail} for e in link.events]
 
 
 def _record(rec, extra, k, t_k, theta_ref_k, emu, kp, load):
@@ -259,6 +273,7 @@ def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
                     extra["response_us"][k] = (now - sent_ns) / 1e3
                 else:
                     link.stats.stale += 1
+                continue                         # drain everything already received
             if now >= deadline:
                 break
             if act is not None:

@@ -50,6 +50,7 @@ class RunResult:
     dut: str | None = None                      # firmware ident, e.g. "SIMD 1.0"
     link_stats: dict | None = None
     error: str | None = None                    # why an emulated run ended early
+    events: list = field(default_factory=list)  # {"time_s", "kind", "detail"} (link events)
 
     @property
     def complete(self) -> bool:

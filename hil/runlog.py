@@ -103,6 +103,7 @@ class RunLog:
         self._seq = 0
         self._written = 0            # periods already written as blocks
         self._finished = False
+        self._result_written = False
         self._w.add_metadata("run", {k: json.dumps(v, default=_json_default)
                                      for k, v in meta.items()})
         self._flush()
@@ -142,6 +143,19 @@ class RunLog:
         self._written = max(self._written, upto)
         self._flush()
 
+    def add_meta(self, name: str, values: dict) -> None:
+        """A further metadata record (merged into ``meta`` by the reader)."""
+        self._w.add_metadata(name, {k: json.dumps(v, default=_json_default)
+                                    for k, v in values.items()})
+        self._flush()
+
+    def write_result(self, result: dict) -> None:
+        """The ``result`` record, written as soon as the run ends (before measurements)."""
+        self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
+                                        for k, v in result.items()})
+        self._result_written = True
+        self._flush()
+
     def event(self, time_s: float, kind: str, detail: str) -> None:
         self._add(EVENT_TOPIC, time_s, {"time_s": float(time_s), "kind": kind,
                                         "detail": detail})
@@ -157,13 +171,15 @@ class RunLog:
     def link_stats(self, stats: dict, time_s: float) -> None:
         self._add(LINK_STATS_TOPIC, time_s, stats)
 
-    def finish(self, result: dict) -> None:
-        """Write the ``result`` metadata and the summary; idempotent."""
+    def finish(self, result: dict | None = None) -> None:
+        """Write the ``result`` record (unless already written) and the summary; idempotent."""
         if self._finished:
             return
         self._finished = True
-        self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
-                                        for k, v in result.items()})
+        if result is not None or not self._result_written:
+            self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
+                                            for k, v in (result or {"complete": False,
+                                                                    "error": "no result"}).items()})
         self._w.finish()
         self._fh.close()
 
@@ -251,10 +267,12 @@ def read_run(path: str | Path) -> RunRecord:
                 elif isinstance(record, Metadata):
                     values = {k: json.loads(v) for k, v in record.metadata.items()}
                     if record.name == "run":
-                        rec.meta = values
+                        rec.meta.update(values)
                         profile_ok = True
                     elif record.name == "result":
                         rec.result = values
+                    else:                      # later additions, e.g. the DUT ident
+                        rec.meta.update(values)
                 elif isinstance(record, Footer):
                     seen_footer = True
         except (McapError, EOFError, ValueError, KeyError, OSError) as err:

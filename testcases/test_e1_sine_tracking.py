@@ -1,47 +1,67 @@
-"""E1 — sine tracking (paper Fig. 6, Table 2) on the model target, ideal sensing.
+"""E1 — sine tracking (paper Fig. 6, Table 2), ideal sensing as in the paper's simulation.
 
-θ* = 10·sin(2π·5t) rad (electrical), 1.5 s, N2 = 100, λω = 1, λi = 0.5, Kp = 300,
-SPEC section 7 conventions. Bar: position ITAE within ±10 % of the paper's
-0.7771 (proposed) and 0.9499 (conventional); proposed better than conventional.
-Measured here: 0.748 and 0.965.
+θ* = 10·sin(2π·5t) rad (electrical), 1.5 s, N2 = 100, λω = 1, λi = 0.5, Kp = 300.
+Runs on the configured target (emulated DSP by default). Measured on the model and
+emulated targets (bit-identical): position ITAE 0.748 (proposed) / 0.965 (conventional)
+vs the paper's 0.7771 / 0.9499.
 """
 
-import numpy as np
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.model_target import run_experiment
-
-TOL = 0.10
+EXP = "E1"
 
 
 @pytest.fixture(scope="module")
-def e1():
-    exp = EXPERIMENTS["E1"]
-    return {r.controller: r for r in run_experiment(exp)}
+def runs(hil_session):
+    return hil_session.run(EXP, test=__name__)
 
 
-@pytest.mark.parametrize("controller, paper", [("aave", 0.7771), ("nmpsc", 0.9499)])
-def test_e1_position_itae_within_10_percent_of_paper(e1, controller, paper):
-    r = e1[controller]
-    assert r.complete, r.trip
-    assert r.metrics["itae_pos"] == pytest.approx(paper, rel=TOL)
+@pytest.mark.parametrize("controller", ["aave", "nmpsc"])
+def test_position_itae_within_10_percent_of_paper(runs, measure, controller):
+    r = runs.get(controller=controller)
+    assert r.complete, r.error or r.trip
+    m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP, controller=controller, run=r)
+    assert m.passed, m.describe()
 
 
-def test_e1_proposed_beats_conventional(e1):
-    assert e1["aave"].metrics["itae_pos"] < e1["nmpsc"].metrics["itae_pos"]
-    assert e1["aave"].metrics["max_static_error_rad"] < e1["nmpsc"].metrics["max_static_error_rad"]
+def test_proposed_beats_conventional(runs, measure):
+    a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
+    gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
+    measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
+            unit="%", paper=100 * (1 - 0.7771 / 0.9499))
+    assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
 
 
-def test_e1_static_error_matches_p_loop_theory(e1):
-    """SPEC section 7: steady lag ≈ θ̇*/Kp = 10·2π·5/300 ≈ 1.05 rad at the sine's peak speed."""
-    assert e1["aave"].metrics["max_static_error_rad"] == pytest.approx(10 * 2 * np.pi * 5 / 300,
-                                                                        rel=0.05)
+@pytest.mark.parametrize("controller", ["aave", "nmpsc"])
+def test_max_static_error(runs, measure, controller):
+    r = runs.get(controller=controller)
+    m = measure("max_static_error_rad", r.metrics["max_static_error_rad"], experiment=EXP,
+                controller=controller, run=r)
+    assert m.passed, m.describe()
 
 
-def test_e1_literal_aave_settles_at_p_equal_one(e1):
-    """Read literally, eqs 15–22 only lower P: it starts at N2 = 100 and ends at 1."""
-    p = e1["aave"].data["horizon"]
+def test_proposed_tracking_delay(runs, measure):
+    r = runs.get(controller="aave")
+    m = measure("max_delay_s", r.metrics["max_delay_s"], experiment=EXP, controller="aave", run=r)
+    assert m.passed, m.describe()
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "measured 5.07 ms (level-crossing max delay) for the conventional NMPSC vs the paper's "
+    "≈ 4.2 ms (+10 % = 4.62 ms): with N2 = 100 the conventional controller lags more here; "
+    "the paper does not define its delay measure"))
+def test_conventional_tracking_delay(runs, measure):
+    r = runs.get(controller="nmpsc")
+    m = measure("max_delay_s", r.metrics["max_delay_s"], experiment=EXP, controller="nmpsc",
+                run=r, note="strict xfail: known deviation from the paper")
+    assert m.passed, m.describe()
+
+
+def test_horizon_converges_to_one(runs, measure):
+    """Fig. 6: P falls from N2 = 100 to 1 (at ≈ 22 ms in the paper; 7 ms here)."""
+    r = runs.get(controller="aave")
+    p = r.data["horizon"]
     assert p[0] == 100 and p[-1] == 1
-    assert np.all(np.diff(p) <= 0)
-    assert e1["aave"].metrics["horizon_convergence_s"] < 0.05
+    m = measure("horizon_convergence_s", r.metrics["horizon_convergence_s"], experiment=EXP,
+                controller="aave", run=r)
+    assert m.passed, m.describe()

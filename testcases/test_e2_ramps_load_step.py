@@ -1,33 +1,49 @@
 """E2 — ramps θ* = ±200·t rad with a 3 N·m load step at 0.3 s (paper Fig. 7, Table 3).
 
-Bar: proposed position ITAE within ±10 % of the paper's 0.2241 (+) / 0.2171 (−).
-Measured here: 0.216 / 0.213. The conventional NMPSC (0.300 / 0.263 here vs the
-paper's 0.232 / 0.213) is not held to the paper: the issue sets the bar on the
-proposed controller, and the report shows both.
+Measured: proposed position ITAE 0.216 (+) / 0.213 (−) vs the paper's 0.2241 / 0.2171.
+The paper's speed ITAEs and "±95 rpm" do not follow from the SPEC section 7
+conventions; they are reported, not tested. The conventional NMPSC (0.300 / 0.263 here
+vs 0.232 / 0.213) is recorded for the report.
 """
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.model_target import run_experiment
-
-TOL = 0.10
+EXP = "E2"
 
 
 @pytest.fixture(scope="module")
-def e2_aave():
-    exp = EXPERIMENTS["E2"]
-    return {r.case: r for r in run_experiment(exp, ("aave",))}
+def runs(hil_session):
+    return hil_session.run(EXP, test=__name__)
 
 
-@pytest.mark.parametrize("case, paper", [("+", 0.2241), ("-", 0.2171)])
-def test_e2_proposed_position_itae_within_10_percent_of_paper(e2_aave, case, paper):
-    r = e2_aave[case]
-    assert r.complete, r.trip
-    assert r.metrics["itae_pos"] == pytest.approx(paper, rel=TOL)
+@pytest.mark.parametrize("case", ["+", "-"])
+def test_proposed_position_itae_within_10_percent_of_paper(runs, measure, case):
+    r = runs.get(controller="aave", case=case)
+    assert r.complete, r.error or r.trip
+    m = measure(f"itae_pos[{case}]", r.metrics["itae_pos"], experiment=EXP, controller="aave",
+                run=r)
+    assert m.passed, m.describe()
 
 
-def test_e2_load_step_is_applied(e2_aave):
-    d = e2_aave["+"].data
-    assert d["load_nm"][d["time_s"] < 0.3].max() == 0.0
-    assert d["load_nm"][d["time_s"] >= 0.3].min() == 3.0
+@pytest.mark.parametrize("case, paper", [("+", 0.232), ("-", 0.213)])
+def test_conventional_position_itae_recorded(runs, measure, case, paper):
+    r = runs.get(controller="nmpsc", case=case)
+    assert r.complete, r.error or r.trip
+    measure(f"itae_pos[{case}]", r.metrics["itae_pos"], experiment=EXP, controller="nmpsc",
+            run=r, unit="rad·s²", paper=paper)
+
+
+def test_proposed_beats_conventional_on_the_positive_ramp(runs):
+    """Table 3: 0.2241 (proposed) < 0.232 (conventional) on the + ramp."""
+    assert runs.get(controller="aave", case="+").metrics["itae_pos"] < \
+        runs.get(controller="nmpsc", case="+").metrics["itae_pos"]
+
+
+def test_load_step_is_rejected(runs):
+    """After the 3 N·m step the position error settles back to the ramp lag θ̇*/Kp."""
+    import numpy as np
+    r = runs.get(controller="aave", case="+")
+    d = r.data
+    late = d["time_s"] > 0.6
+    err = d["theta_ref_rad"][late] - d["theta_rad"][late]
+    assert np.mean(np.abs(err)) == pytest.approx(200 / 300, rel=0.1)

@@ -1,0 +1,290 @@
+"""The bench's pytest plugin (entry point ``pytest11: hil``).
+
+    pytest testcases                       # emulated DSP over a pty, lockstep (default)
+    pytest testcases --target model        # in-process, fastest
+    pytest testcases --hil --bench b.toml  # the real board
+
+Settings are resolved once (CLI > ini > defaults) into a frozen
+:class:`HilSettings` kept in ``config.stash``. Fixtures: ``hil_settings``,
+``hil_session`` (runs experiments on the chosen target, logs every run to one
+MCAP file, caches results across tests) and ``measure`` (records a measurement
+with the threshold of ``testcases/thresholds.toml`` into the run's log and the
+JUnit XML). At the end of the session the HTML report is built from the MCAP
+files of the session and its path printed.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import json
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import pytest
+
+from plant_rt.errors import ConfigError, HilError
+
+TARGETS = ("model", "emulated", "hil")
+settings_key = pytest.StashKey["HilSettings"]()
+session_key = pytest.StashKey["HilSession"]()
+
+
+@dataclass(frozen=True)
+class HilSettings:
+    target: str
+    link: str | None
+    timing: str | None
+    bench: str | None
+    runs_dir: Path
+    session_dir: Path
+    report: Path
+    full: bool
+    thresholds: Path | None
+
+    def describe(self) -> str:
+        if self.target == "model":
+            return "target model (in-process)"
+        return (f"target {self.target}, link {self.link or 'serial'}, timing "
+                f"{self.timing or 'lockstep'}" + (f", bench {self.bench}" if self.bench else ""))
+
+
+def pytest_addoption(parser):
+    g = parser.getgroup("hil", "PMSM HIL bench")
+    g.addoption("--hil", action="store_true", default=None,
+                help="run against the real board (needs --bench)")
+    g.addoption("--bench", help="bench file (TOML), see bench.example.toml")
+    g.addoption("--target", choices=TARGETS, help="model | emulated (default) | hil")
+    g.addoption("--link", choices=("serial", "can"), help="emulated/hil transport")
+    g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
+    g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
+    g.addoption("--report", help="HTML report path (default: RUNS_DIR/report.html)")
+    g.addoption("--full", action="store_true", default=None,
+                help="the paper's full sweep grids (slow)")
+    for name, default, help_ in (("hil_target", "emulated", "default target"),
+                                 ("hil_runs_dir", "runs", "default MCAP folder"),
+                                 ("hil_thresholds", "", "thresholds TOML (default: "
+                                                        "testcases/thresholds.toml)")):
+        parser.addini(name, help_, default=default)
+
+
+def _resolve(config) -> HilSettings:
+    opt = config.getoption
+    hil = bool(opt("--hil"))
+    target = opt("--target") or ("hil" if hil else config.getini("hil_target") or "emulated")
+    if target not in TARGETS:
+        raise pytest.UsageError(f"ini hil_target = {target!r}: choose one of {TARGETS}")
+    if hil and opt("--target") not in (None, "hil"):
+        raise pytest.UsageError(f"--hil conflicts with --target {opt('--target')}")
+    if target == "hil" and not opt("--bench"):
+        raise pytest.UsageError("--hil needs --bench FILE: the board's port and settings "
+                                "(copy bench.example.toml)")
+    if target == "model" and (opt("--link") or opt("--timing")):
+        raise pytest.UsageError("--link/--timing apply to the emulated and hil targets, "
+                                "not to --target model")
+    root = Path(config.rootpath)
+    runs_dir = Path(opt("--runs-dir") or root / config.getini("hil_runs_dir"))
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
+    thr = config.getini("hil_thresholds")
+    thresholds = Path(thr) if thr else root / "testcases" / "thresholds.toml"
+    return HilSettings(target=target, link=opt("--link"), timing=opt("--timing"),
+                       bench=opt("--bench"), runs_dir=runs_dir,
+                       session_dir=runs_dir / stamp,
+                       report=Path(opt("--report") or runs_dir / "report.html"),
+                       full=bool(opt("--full")),
+                       thresholds=thresholds if thresholds.exists() else None)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "hil_only: needs the real board (--hil)")
+    config.addinivalue_line("markers", "experiment(id): the paper experiment a test checks")
+    config.stash[settings_key] = _resolve(config)
+
+
+def pytest_report_header(config):
+    s = config.stash[settings_key]
+    return [f"hil: {s.describe()}; run logs in {s.session_dir}"]
+
+
+def pytest_collection_modifyitems(config, items):
+    s = config.stash[settings_key]
+    if s.target == "hil":
+        return
+    skip = pytest.mark.skip(reason="needs the real board: run with --hil --bench BENCH.toml")
+    for item in items:
+        if item.get_closest_marker("hil_only"):
+            item.add_marker(skip)
+
+
+class ResultSet(list):
+    """The runs of one experiment, with lookup by controller/case/point."""
+
+    def get(self, controller=None, case=None, point=None):
+        found = [r for r in self if (controller is None or r.controller == controller)
+                 and (case is None or r.case == case) and (point is None or r.point == point)]
+        if len(found) != 1:
+            raise LookupError(f"{len(found)} runs match controller={controller} case={case} "
+                              f"point={point} (have: "
+                              f"{[(r.controller, r.case, r.point) for r in self]})")
+        return found[0]
+
+
+class HilSession:
+    """Runs experiments on the configured target, logs each run, caches results."""
+
+    def __init__(self, settings: HilSettings, reporter=None):
+        self.settings = settings
+        self.reporter = reporter
+        self._cache: dict = {}
+        self.logs: dict[int, object] = {}       # id(RunResult) → open RunLog
+        self._thresholds = None
+        self._runner = None
+
+    # --- thresholds
+    @property
+    def thresholds(self) -> dict:
+        if self._thresholds is None:
+            from .thresholds import load_thresholds
+            self._thresholds = (load_thresholds(self.settings.thresholds)
+                                if self.settings.thresholds else {})
+        return self._thresholds
+
+    # --- running
+    def _get_runner(self):
+        if self._runner is None:
+            s = self.settings
+            if s.target == "model":
+                from .model_target import run_once
+                self._runner = run_once
+            else:
+                from .bench_config import BenchConfig, load_bench
+                from .emulated_target import run_emulated
+                bench = load_bench(s.bench) if s.bench else BenchConfig(path="<defaults>")
+                changes = {k: v for k, v in (("link_type", s.link), ("timing", s.timing)) if v}
+                bench = replace(bench, **changes)
+                self.bench = bench
+                self._runner = functools.partial(run_emulated, options=bench.emulated_options())
+        return self._runner
+
+    def progress(self, line: str) -> None:
+        if self.reporter is not None:
+            self.reporter.write_line(f"[hil] {line}")
+
+    def run(self, experiment, controllers=None, overrides=None, *, full=None,
+            test: str = "") -> ResultSet:
+        from .experiments import Experiment, get_experiment
+        from .model_target import run_experiment
+        from .run_logging import log_name, write_run_log
+        exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
+        full = self.settings.full if full is None else full
+        key = (exp, tuple(controllers or ()), tuple(sorted((overrides or {}).items())), full)
+        if key in self._cache:
+            return self._cache[key]
+        t0 = time.monotonic()
+        self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
+                      f"point(s) on {self.settings.describe()}")
+        results = ResultSet(run_experiment(exp, tuple(controllers) if controllers else None,
+                                           full=full, overrides=overrides,
+                                           progress=self.progress, runner=self._get_runner()))
+        for r in results:
+            path = self.settings.session_dir / log_name(r)
+            n = 1
+            while path.exists():
+                n += 1
+                path = path.with_name(path.stem + f"_{n}.mcap")
+            extra = {"test": test, "session": self.settings.session_dir.name,
+                     "bench_file": self.settings.bench, "thresholds": {
+                         f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
+                                          "paper": t.paper, "why": t.why}
+                         for (e, m, c), t in self.thresholds.items() if e == exp.id}}
+            self.logs[id(r)] = write_run_log(r, exp, path, extra)
+        self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
+        self._cache[key] = results
+        return results
+
+    def log_of(self, result):
+        return self.logs.get(id(result))
+
+    def finish(self) -> None:
+        for log in self.logs.values():
+            try:
+                log.finish()
+            except Exception:  # noqa: BLE001 — never lose the other logs over one
+                pass
+
+
+@pytest.fixture(scope="session")
+def hil_settings(request) -> HilSettings:
+    return request.config.stash[settings_key]
+
+
+@pytest.fixture(scope="session")
+def hil_session(request) -> HilSession:
+    return request.config.stash[session_key]
+
+
+@pytest.fixture
+def measure(request, hil_session):
+    """``measure(name, value, experiment=…, controller=…, run=RunResult, unit=…, note=…)``.
+
+    The limit, unit and paper value come from thresholds.toml entry
+    [experiment.name.controller] (no entry: an INFO measurement). The measurement
+    is written to ``run``'s MCAP log and to the JUnit XML properties; the test
+    asserts on ``.passed``.
+    """
+    from .measurements import Measurement
+
+    def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
+                 paper=None):
+        thr = hil_session.thresholds.get((experiment, name, controller))
+        m = Measurement(name=name, value=float(value), unit=thr.unit if thr else unit,
+                        limit=thr.limit if thr else None,
+                        paper=thr.paper if thr and thr.paper is not None else paper,
+                        experiment=experiment, controller=controller,
+                        why=thr.why if thr else "", note=note)
+        log = hil_session.log_of(run) if run is not None else None
+        if log is not None:
+            log.measurement(m)
+        request.node.user_properties.append((f"{experiment}.{name}.{controller}",
+                                             json.dumps(m.to_dict())))
+        return m
+
+    return _measure
+
+
+def pytest_sessionstart(session):
+    config = session.config
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    config.stash[session_key] = HilSession(config.stash[settings_key], reporter)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    config = session.config
+    hs = config.stash.get(session_key, None)
+    if hs is None:
+        return
+    hs.finish()
+    s = hs.settings
+    if not hs.logs:
+        return
+    try:
+        from reports.html_report import build_report
+        build_report([s.session_dir], s.report, title="PMSM HIL acceptance report")
+        config.stash[report_key] = str(s.report)
+    except (ImportError, HilError, OSError, ConfigError) as err:
+        config.stash[report_key] = f"NOT written: {err}"
+
+
+report_key = pytest.StashKey[str]()
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    hs = config.stash.get(session_key, None)
+    if hs is None or not hs.logs:
+        return
+    where = config.stash.get(report_key, "not built")
+    terminalreporter.write_sep("-", "HIL acceptance")
+    terminalreporter.write_line(f"run logs (MCAP): {hs.settings.session_dir}")
+    terminalreporter.write_line(f"HTML report: {where}")

@@ -1,0 +1,536 @@
+"""A tiny, dependency-free SVG plotting helper for the HTML report (numpy only).
+
+Every function returns one ``<svg>`` string with a ``viewBox`` and ``width="100%"``
+so the page can inline it and the browser scales it. All text is escaped.
+
+* :func:`line_plot` — named series over a shared x axis, one or more stacked panels
+  (:class:`Panel`), ticks, axis labels with units, a legend. ``Series(step=True)``
+  draws a step plot (the horizon P, loop times).
+* :func:`histogram` — overlaid histograms of several named data sets.
+* :func:`sweep_plot` — x–y lines with markers for sweeps; x numeric or categorical.
+
+Long series (15 000 – 30 000 samples) are decimated to ``max_points`` with a
+min/max-preserving scheme: every bucket contributes its minimum and its maximum in
+time order, so the envelope of the switching ripple stays visible.
+"""
+
+from __future__ import annotations
+
+import html
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: colour cycle for series without an explicit colour (colour-blind friendly-ish)
+PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
+           "#e377c2", "#17becf", "#7f7f7f", "#bcbd22")
+
+WIDTH = 900
+PANEL_HEIGHT = 190
+MARGIN_L, MARGIN_R, MARGIN_T, MARGIN_B = 78, 18, 10, 40
+LEGEND_ROW = 18
+FONT = "font-family:sans-serif"
+_CLIP_IDS = itertools.count(1)
+
+
+def esc(text) -> str:
+    """Escape any value for use as SVG/HTML text or attribute."""
+    return html.escape(str(text), quote=True)
+
+
+@dataclass
+class Series:
+    """One named curve. ``x`` and ``y`` are array-likes of equal length (NaN = gap)."""
+
+    name: str
+    x: object
+    y: object
+    color: str | None = None
+    step: bool = False
+    dash: str | None = None          # e.g. "4 3"
+    width: float = 1.3
+    markers: bool = False
+
+
+@dataclass
+class Panel:
+    """One plot area; several panels of a :func:`line_plot` share the x axis."""
+
+    series: list = field(default_factory=list)
+    ylabel: str = ""
+    yunit: str = ""
+    ylim: tuple | None = None
+    height: int = PANEL_HEIGHT
+
+
+# ------------------------------------------------------------------ numbers
+
+def nice_ticks(lo: float, hi: float, n: int = 6) -> list[float]:
+    """About ``n`` round tick values covering [lo, hi]."""
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        return []
+    if hi < lo:
+        lo, hi = hi, lo
+    if hi == lo:
+        return [lo]
+    raw = (hi - lo) / max(1, n - 1)
+    mag = 10 ** math.floor(math.log10(raw))
+    for m in (1, 2, 2.5, 5, 10):
+        step = m * mag
+        if step >= raw:
+            break
+    first = math.ceil(lo / step - 1e-9) * step
+    ticks = []
+    v = first
+    while v <= hi + step * 1e-9 and len(ticks) < 50:
+        ticks.append(0.0 if abs(v) < step * 1e-9 else v)
+        v += step
+    return ticks
+
+
+def fmt_tick(v: float, ticks: list[float] | None = None) -> str:
+    """Short label for a tick value (``1e+03`` style only for extreme magnitudes)."""
+    if v == 0:
+        return "0"
+    a = abs(v)
+    if a >= 1e5 or a < 1e-3:
+        return f"{v:.3g}"
+    if ticks and len(ticks) > 1:
+        step = abs(ticks[1] - ticks[0])
+        decimals = max(0, -int(math.floor(math.log10(step) + 1e-9))) if step > 0 else 0
+        if step * 10 ** decimals % 1 > 1e-6 and decimals < 6:   # e.g. step 2.5
+            decimals += 1
+        return f"{v:.{min(decimals, 6)}f}"
+    return f"{v:.4g}"
+
+
+def _axis_label(label: str, unit: str) -> str:
+    return f"{label} [{unit}]" if unit else label
+
+
+def _range(values: list[np.ndarray], pad: float = 0.05) -> tuple[float, float]:
+    finite = [v[np.isfinite(v)] for v in values]
+    finite = [v for v in finite if v.size]
+    if not finite:
+        return 0.0, 1.0
+    lo = min(float(v.min()) for v in finite)
+    hi = max(float(v.max()) for v in finite)
+    if hi == lo:
+        d = abs(hi) * 0.1 or 1.0
+        return lo - d, hi + d
+    d = (hi - lo) * pad
+    return lo - d, hi + d
+
+
+# ------------------------------------------------------------------ decimation
+
+def decimate_minmax(x, y, max_points: int = 1500) -> tuple[np.ndarray, np.ndarray]:
+    """At most ``max_points`` samples: each bucket keeps its min and its max, in order.
+
+    NaNs are kept as gap markers (a bucket that contains a NaN emits one), so a
+    curve with holes still shows them.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = min(x.size, y.size)
+    x, y = x[:n], y[:n]
+    if n <= max_points or max_points < 4:
+        return x, y
+    nb = max(1, max_points // 2)
+    edges = np.linspace(0, n, nb + 1).astype(int)
+    xs, ys = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b <= a:
+            continue
+        seg = y[a:b]
+        ok = np.isfinite(seg)
+        if not ok.any():
+            xs.append(x[a]); ys.append(np.nan)
+            continue
+        i_min = a + int(np.nanargmin(seg))
+        i_max = a + int(np.nanargmax(seg))
+        for i in sorted({i_min, i_max}):
+            xs.append(x[i]); ys.append(y[i])
+        if not ok.all():
+            xs.append(x[b - 1]); ys.append(np.nan)
+    return np.asarray(xs), np.asarray(ys)
+
+
+def _step_compress(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For a step signal keep only the samples where the value changes (and the last)."""
+    if y.size < 3:
+        return x, y
+    same = np.zeros(y.size, dtype=bool)
+    same[1:] = (y[1:] == y[:-1]) | (np.isnan(y[1:]) & np.isnan(y[:-1]))
+    same[-1] = False
+    return x[~same], y[~same]
+
+
+# ------------------------------------------------------------------ drawing
+
+def _svg_open(height: float, title: str) -> list[str]:
+    # inline SVG in HTML5 needs no xmlns (and the page must not name any URL)
+    return [f'<svg viewBox="0 0 {WIDTH} {height:.0f}" '
+            f'width="100%" preserveAspectRatio="xMidYMid meet" role="img" '
+            f'class="plot" style="max-width:{WIDTH}px;{FONT}">',
+            f'<title>{esc(title)}</title>',
+            f'<rect x="0" y="0" width="{WIDTH}" height="{height:.0f}" fill="#fff"/>']
+
+
+def _legend(names_colors: list[tuple[str, str, str | None]], y0: float) -> tuple[list[str], float]:
+    """Legend entries laid out in rows from ``y0``; returns (svg parts, height used)."""
+    parts, x, y = [], MARGIN_L, y0 + 12
+    if not names_colors:
+        return parts, 0.0
+    for name, color, dash in names_colors:
+        w = 30 + 6.6 * len(name)
+        if x + w > WIDTH - MARGIN_R and x > MARGIN_L:
+            x, y = MARGIN_L, y + LEGEND_ROW
+        d = f' stroke-dasharray="{esc(dash)}"' if dash else ""
+        parts.append(f'<line x1="{x}" y1="{y - 4}" x2="{x + 20}" y2="{y - 4}" '
+                     f'stroke="{esc(color)}" stroke-width="2.5"{d}/>')
+        parts.append(f'<text x="{x + 25}" y="{y}" font-size="12">{esc(name)}</text>')
+        x += w
+    return parts, y - y0 + 8
+
+
+def _points_attr(px: np.ndarray, py: np.ndarray) -> list[str]:
+    """SVG polyline point lists, split at NaN gaps."""
+    out, cur = [], []
+    for a, b in zip(px, py):
+        if math.isfinite(a) and math.isfinite(b):
+            cur.append(f"{a:.1f},{b:.1f}")
+        elif cur:
+            out.append(" ".join(cur)); cur = []
+    if cur:
+        out.append(" ".join(cur))
+    return out
+
+
+def _step_points(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Expand (x_i, y_i) to a staircase: hold y_i until x_{i+1}."""
+    if x.size < 2:
+        return x, y
+    xs = np.empty(2 * x.size - 1)
+    ys = np.empty(2 * x.size - 1)
+    xs[0::2] = x
+    ys[0::2] = y
+    xs[1::2] = x[1:]
+    ys[1::2] = y[:-1]
+    return xs, ys
+
+
+def _y_axis(parts, ticks, ymap, top, bottom, label, unit):
+    for t in ticks:
+        py = ymap(t)
+        if top - 0.5 <= py <= bottom + 0.5:
+            parts.append(f'<line x1="{MARGIN_L}" y1="{py:.1f}" x2="{WIDTH - MARGIN_R}" '
+                         f'y2="{py:.1f}" stroke="#e4e4e4" stroke-width="1"/>')
+            parts.append(f'<text x="{MARGIN_L - 5}" y="{py + 4:.1f}" font-size="11" '
+                         f'text-anchor="end">{esc(fmt_tick(t, ticks))}</text>')
+    if label or unit:
+        cy = (top + bottom) / 2
+        parts.append(f'<text x="14" y="{cy:.1f}" font-size="12" text-anchor="middle" '
+                     f'transform="rotate(-90 14 {cy:.1f})">{esc(_axis_label(label, unit))}'
+                     f'</text>')
+
+
+def _frame(parts, top, bottom):
+    parts.append(f'<rect x="{MARGIN_L}" y="{top:.1f}" width="{WIDTH - MARGIN_L - MARGIN_R}" '
+                 f'height="{bottom - top:.1f}" fill="none" stroke="#888" stroke-width="1"/>')
+
+
+def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
+              max_points: int = 1500, xlim: tuple | None = None) -> str:
+    """Line (or step) plot of named series; ``panels`` is a :class:`Panel`, a list of
+    panels (stacked, sharing x) or a plain list of :class:`Series` (one panel)."""
+    if isinstance(panels, Panel):
+        panels = [panels]
+    elif panels and isinstance(panels[0], Series):
+        panels = [Panel(series=list(panels))]
+    panels = [p for p in panels if p is not None]
+    # colours: same name → same colour across panels
+    colors: dict[str, str] = {}
+    legend: list[tuple[str, str, str | None]] = []
+    for p in panels:
+        for s in p.series:
+            if s.name not in colors:
+                colors[s.name] = s.color or PALETTE[len(colors) % len(PALETTE)]
+                legend.append((s.name, colors[s.name], s.dash))
+    prepared = []
+    xs_all = []
+    for p in panels:
+        ser = []
+        for s in p.series:
+            x = np.asarray(s.x, dtype=float).ravel()
+            y = np.asarray(s.y, dtype=float).ravel()
+            n = min(x.size, y.size)
+            x, y = x[:n], y[:n]
+            if s.step:
+                x, y = _step_compress(x, y)
+            x, y = decimate_minmax(x, y, max_points)
+            ser.append((s, x, y))
+            xs_all.append(x)
+        prepared.append((p, ser))
+    x0, x1 = xlim or _range(xs_all, pad=0.0)
+    if x1 <= x0:
+        x1 = x0 + 1.0
+    legend_parts, legend_h = _legend(legend, 2)
+    top0 = MARGIN_T + legend_h + 4
+    total_h = top0 + sum(p.height for p in panels) + 10 * (len(panels) - 1) + MARGIN_B
+    parts = _svg_open(total_h, title or "plot")
+    parts += legend_parts
+    xspan = WIDTH - MARGIN_L - MARGIN_R
+
+    def xmap(v):
+        return MARGIN_L + (v - x0) / (x1 - x0) * xspan
+
+    xticks = nice_ticks(x0, x1, 9)
+    top = top0
+    for i, (p, ser) in enumerate(prepared):
+        bottom = top + p.height
+        y0, y1 = p.ylim or _range([y for _, _, y in ser])
+        if y1 <= y0:
+            y1 = y0 + 1.0
+
+        def ymap(v, y0=y0, y1=y1, top=top, bottom=bottom):
+            return bottom - (v - y0) / (y1 - y0) * (bottom - top)
+
+        yticks = nice_ticks(y0, y1, 5)
+        _y_axis(parts, yticks, ymap, top, bottom, p.ylabel, p.yunit)
+        for t in xticks:
+            px = xmap(t)
+            parts.append(f'<line x1="{px:.1f}" y1="{top:.1f}" x2="{px:.1f}" y2="{bottom:.1f}" '
+                         f'stroke="#f0f0f0" stroke-width="1"/>')
+        clip = f"clip{next(_CLIP_IDS)}"
+        parts.append(f'<clipPath id="{clip}"><rect x="{MARGIN_L}" y="{top:.1f}" '
+                     f'width="{xspan}" height="{p.height}"/></clipPath>')
+        parts.append(f'<g clip-path="url(#{clip})" fill="none">')
+        for s, x, y in ser:
+            if s.step:
+                x, y = _step_points(x, y)
+            px = MARGIN_L + (x - x0) / (x1 - x0) * xspan
+            py = bottom - (y - y0) / (y1 - y0) * (bottom - top)
+            d = f' stroke-dasharray="{esc(s.dash)}"' if s.dash else ""
+            for pts in _points_attr(px, py):
+                parts.append(f'<polyline points="{pts}" stroke="{esc(colors[s.name])}" '
+                             f'stroke-width="{s.width}" stroke-linejoin="round"{d}/>')
+        parts.append('</g>')
+        _frame(parts, top, bottom)
+        if p.series and not any(np.isfinite(y).any() for _, _, y in ser):
+            parts.append(f'<text x="{MARGIN_L + xspan / 2}" y="{(top + bottom) / 2}" '
+                         f'font-size="13" text-anchor="middle" fill="#999">no data</text>')
+        last = i == len(prepared) - 1
+        for t in xticks:
+            px = xmap(t)
+            parts.append(f'<line x1="{px:.1f}" y1="{bottom:.1f}" x2="{px:.1f}" '
+                         f'y2="{bottom + 4:.1f}" stroke="#888"/>')
+            if last:
+                parts.append(f'<text x="{px:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                             f'text-anchor="middle">{esc(fmt_tick(t, xticks))}</text>')
+        if last and (xlabel or xunit):
+            parts.append(f'<text x="{MARGIN_L + xspan / 2:.1f}" y="{bottom + 33:.1f}" '
+                         f'font-size="12" text-anchor="middle">'
+                         f'{esc(_axis_label(xlabel, xunit))}</text>')
+        top = bottom + 10
+    parts.append('</svg>')
+    return "\n".join(parts)
+
+
+def step_plot(series: list[Series], **kw) -> str:
+    """:func:`line_plot` with every series drawn as steps; ``ylabel``/``yunit`` go to the panel."""
+    panel = Panel(series=[Series(s.name, s.x, s.y, s.color, True, s.dash, s.width)
+                          for s in series],
+                  ylabel=kw.pop("ylabel", ""), yunit=kw.pop("yunit", ""),
+                  ylim=kw.pop("ylim", None))
+    return line_plot(panel, **kw)
+
+
+def histogram(datasets: list[tuple[str, object]], *, title: str = "", xlabel: str = "",
+              xunit: str = "", bins: int = 40, colors: dict | None = None,
+              density: bool = True, height: int = PANEL_HEIGHT) -> str:
+    """Overlaid histograms; y = share of samples in % (``density``) or counts."""
+    colors = dict(colors or {})
+    clean = []
+    for i, (name, values) in enumerate(datasets):
+        v = np.asarray(values, dtype=float).ravel()
+        v = v[np.isfinite(v)]
+        colors.setdefault(name, PALETTE[i % len(PALETTE)])
+        clean.append((name, v))
+    allv = [v for _, v in clean if v.size]
+    if allv:
+        lo = min(float(v.min()) for v in allv)
+        hi = max(float(v.max()) for v in allv)
+    else:
+        lo, hi = 0.0, 1.0
+    if hi == lo:
+        lo, hi = lo - 0.5 * (abs(lo) * 0.1 or 1), hi + 0.5 * (abs(hi) * 0.1 or 1)
+    edges = np.linspace(lo, hi, max(1, int(bins)) + 1)
+    counts = []
+    for name, v in clean:
+        c, _ = np.histogram(v, bins=edges)
+        c = c.astype(float)
+        if density and v.size:
+            c = c / v.size * 100.0
+        counts.append((name, c))
+    ymax = max((float(c.max()) for _, c in counts if c.size), default=1.0) or 1.0
+    legend_parts, legend_h = _legend([(n, colors[n], None) for n, _ in clean], 2)
+    top = MARGIN_T + legend_h + 4
+    bottom = top + height
+    total_h = bottom + MARGIN_B
+    parts = _svg_open(total_h, title or "histogram")
+    parts += legend_parts
+    xspan = WIDTH - MARGIN_L - MARGIN_R
+    pad = (hi - lo) * 0.02
+    x0, x1 = lo - pad, hi + pad
+    y0, y1 = 0.0, ymax * 1.08
+
+    def xmap(v):
+        return MARGIN_L + (v - x0) / (x1 - x0) * xspan
+
+    def ymap(v):
+        return bottom - (v - y0) / (y1 - y0) * (bottom - top)
+
+    yticks = nice_ticks(y0, y1, 5)
+    _y_axis(parts, yticks, ymap, top, bottom, "share of samples" if density else "count",
+            "%" if density else "")
+    for name, c in counts:
+        col = esc(colors[name])
+        pts = [f"{xmap(edges[0]):.1f},{ymap(0):.1f}"]
+        for k, cnt in enumerate(c):
+            pts.append(f"{xmap(edges[k]):.1f},{ymap(cnt):.1f}")
+            pts.append(f"{xmap(edges[k + 1]):.1f},{ymap(cnt):.1f}")
+        pts.append(f"{xmap(edges[-1]):.1f},{ymap(0):.1f}")
+        parts.append(f'<polygon points="{" ".join(pts)}" fill="{col}" fill-opacity="0.25" '
+                     f'stroke="{col}" stroke-width="1.5"/>')
+    _frame(parts, top, bottom)
+    xticks = nice_ticks(x0, x1, 9)
+    for t in xticks:
+        px = xmap(t)
+        parts.append(f'<line x1="{px:.1f}" y1="{bottom:.1f}" x2="{px:.1f}" y2="{bottom + 4:.1f}" '
+                     f'stroke="#888"/>')
+        parts.append(f'<text x="{px:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                     f'text-anchor="middle">{esc(fmt_tick(t, xticks))}</text>')
+    if xlabel or xunit:
+        parts.append(f'<text x="{MARGIN_L + xspan / 2:.1f}" y="{bottom + 33:.1f}" font-size="12" '
+                     f'text-anchor="middle">{esc(_axis_label(xlabel, xunit))}</text>')
+    parts.append('</svg>')
+    return "\n".join(parts)
+
+
+def sweep_plot(x, series: list[Series], *, title: str = "", xlabel: str = "",
+               xunit: str = "", ylabel: str = "", yunit: str = "",
+               logx: bool = False, logy: bool | str = "auto",
+               height: int = PANEL_HEIGHT + 30) -> str:
+    """Sweep figure: ``x`` is a list of numbers or of category labels (strings);
+    each :class:`Series` gives one y per x (``Series.x`` is ignored; NaN = missing)."""
+    categorical = any(isinstance(v, str) for v in x)
+    labels = [str(v) for v in x]
+    if categorical:
+        xv = np.arange(len(labels), dtype=float)
+    else:
+        xv = np.asarray(x, dtype=float)
+    ys = [np.asarray(s.y, dtype=float).ravel() for s in series]
+    finite = np.concatenate([y[np.isfinite(y)] for y in ys]) if ys else np.array([])
+    if logy == "auto":
+        logy = bool(finite.size and finite.min() > 0 and finite.max() / finite.min() > 100)
+    if logy and finite.size and finite.min() <= 0:
+        logy = False
+    if logx and (categorical or not xv.size or np.nanmin(xv) <= 0):
+        logx = False
+    tx = np.log10(xv) if logx else xv
+    colors, legend = {}, []
+    for i, s in enumerate(series):
+        colors[s.name] = s.color or PALETTE[i % len(PALETTE)]
+        legend.append((s.name, colors[s.name], s.dash))
+    legend_parts, legend_h = _legend(legend, 2)
+    top = MARGIN_T + legend_h + 4
+    bottom = top + height
+    longest = max((len(lb) for lb in labels), default=0)
+    rotate = categorical and (longest * 6.5 > (WIDTH - MARGIN_L - MARGIN_R) / max(1, len(labels)))
+    xlab_h = (min(longest, 40) * 5.2 + 10) if rotate else 18
+    total_h = bottom + xlab_h + (22 if (xlabel or xunit) else 6)
+    parts = _svg_open(total_h, title or "sweep")
+    parts += legend_parts
+    xspan = WIDTH - MARGIN_L - MARGIN_R
+    if categorical:
+        x0, x1 = -0.5, len(labels) - 0.5
+    else:
+        x0, x1 = _range([tx], pad=0.05)
+    ty = [np.log10(np.where(y > 0, y, np.nan)) if logy else y for y in ys]
+    y0, y1 = _range(ty, pad=0.08)
+    if not logy and finite.size and finite.min() >= 0 and y0 < 0:
+        y0 = 0.0
+
+    def xmap(v):
+        return MARGIN_L + (v - x0) / (x1 - x0) * xspan
+
+    def ymap(v):
+        return bottom - (v - y0) / (y1 - y0) * (bottom - top)
+
+    if logy:
+        yticks = [float(k) for k in range(math.floor(y0), math.ceil(y1) + 1)]
+        for t in yticks:
+            py = ymap(t)
+            if top - 0.5 <= py <= bottom + 0.5:
+                parts.append(f'<line x1="{MARGIN_L}" y1="{py:.1f}" x2="{WIDTH - MARGIN_R}" '
+                             f'y2="{py:.1f}" stroke="#e4e4e4"/>')
+                parts.append(f'<text x="{MARGIN_L - 5}" y="{py + 4:.1f}" font-size="11" '
+                             f'text-anchor="end">{esc(f"{10 ** t:g}")}</text>')
+        cy = (top + bottom) / 2
+        parts.append(f'<text x="14" y="{cy:.1f}" font-size="12" text-anchor="middle" '
+                     f'transform="rotate(-90 14 {cy:.1f})">'
+                     f'{esc(_axis_label(ylabel, yunit) + " (log)")}</text>')
+    else:
+        _y_axis(parts, nice_ticks(y0, y1, 5), ymap, top, bottom, ylabel, yunit)
+    for i, (s, y) in enumerate(zip(series, ty)):
+        col = esc(colors[s.name])
+        px = np.array([xmap(v) for v in tx])
+        py = np.array([ymap(v) if math.isfinite(v) else np.nan for v in y[:px.size]])
+        if py.size < px.size:
+            py = np.concatenate([py, np.full(px.size - py.size, np.nan)])
+        d = f' stroke-dasharray="{esc(s.dash)}"' if s.dash else ""
+        for pts in _points_attr(px, py):
+            parts.append(f'<polyline points="{pts}" fill="none" stroke="{col}" '
+                         f'stroke-width="1.6"{d}/>')
+        for a, b in zip(px, py):
+            if math.isfinite(b):
+                parts.append(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="3.5" fill="{col}"/>')
+    _frame(parts, top, bottom)
+    if categorical:
+        for k, lb in enumerate(labels):
+            px = xmap(k)
+            parts.append(f'<line x1="{px:.1f}" y1="{bottom:.1f}" x2="{px:.1f}" '
+                         f'y2="{bottom + 4:.1f}" stroke="#888"/>')
+            short = lb if len(lb) <= 40 else lb[:39] + "…"
+            if rotate:
+                parts.append(f'<text x="{px:.1f}" y="{bottom + 10:.1f}" font-size="10" '
+                             f'text-anchor="end" transform="rotate(-35 {px:.1f} '
+                             f'{bottom + 10:.1f})">{esc(short)}</text>')
+            else:
+                parts.append(f'<text x="{px:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                             f'text-anchor="middle">{esc(short)}</text>')
+    else:
+        if logx:
+            xticks = [float(k) for k in range(math.floor(x0), math.ceil(x1) + 1)]
+            vals = [x for x in sorted(set(tx.tolist()))]
+            xticks = vals if len(vals) <= 12 else xticks
+            lab = [f"{10 ** t:g}" for t in xticks]
+        else:
+            xticks = nice_ticks(x0, x1, 9)
+            lab = [fmt_tick(t, xticks) for t in xticks]
+        for t, lb in zip(xticks, lab):
+            px = xmap(t)
+            if MARGIN_L - 1 <= px <= WIDTH - MARGIN_R + 1:
+                parts.append(f'<line x1="{px:.1f}" y1="{bottom:.1f}" x2="{px:.1f}" '
+                             f'y2="{bottom + 4:.1f}" stroke="#888"/>')
+                parts.append(f'<text x="{px:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                             f'text-anchor="middle">{esc(lb)}</text>')
+    if xlabel or xunit:
+        parts.append(f'<text x="{MARGIN_L + xspan / 2:.1f}" y="{total_h - 6:.1f}" '
+                     f'font-size="12" text-anchor="middle">'
+                     f'{esc(_axis_label(xlabel, xunit) + (" (log)" if logx else ""))}</text>')
+    parts.append('</svg>')
+    return "\n".join(parts)

@@ -1,0 +1,64 @@
+"""E6 — servo stiffness K = |T_L/Δθ| (paper Fig. 11, Table 4): hold θ* = 0, 2 N·m load
+step at 0.05 s, stiffness from the settled deviation after 0.15 s, per λω/λi pair.
+
+Measured (proposed, N·m/electrical rad): 233 at every λω = λi pair, 6.5 … 70 elsewhere;
+conventional ≈ 2.4. The paper's levels (6.6 … 106) are in unstated units and load.
+"""
+
+import numpy as np
+import pytest
+
+EXP = "E6"
+PAPER = {"lambda_omega=1,lambda_i=1": 31.6162, "lambda_omega=1,lambda_i=0.6": 65.3566,
+         "lambda_omega=1,lambda_i=0.2": 105.8032, "lambda_omega=0.6,lambda_i=1": 37.1100,
+         "lambda_omega=0.6,lambda_i=0.6": 31.6480, "lambda_omega=0.6,lambda_i=0.2": 50.7884,
+         "lambda_omega=0.2,lambda_i=1": 6.5644, "lambda_omega=0.2,lambda_i=0.6": 14.5511,
+         "lambda_omega=0.2,lambda_i=0.2": 31.6480}
+
+
+@pytest.fixture(scope="module")
+def runs(hil_session):
+    return hil_session.run(EXP, test=__name__)
+
+
+def _k(runs, controller, point):
+    r = runs.get(controller=controller, point=point)
+    assert r.complete, r.error or r.trip
+    return r, r.metrics["servo_stiffness"]
+
+
+def test_stiffness_table(runs, measure):
+    for point, paper in PAPER.items():
+        r, k = _k(runs, "aave", point)
+        m = measure(f"servo_stiffness[{point}]", k, experiment=EXP, controller="aave", run=r,
+                    unit="N·m/rad", paper=paper)
+        assert m.passed, m.describe()
+
+
+def test_equal_weight_ratios_give_equal_stiffness(runs):
+    """Table 4: λω/λi = 1 at (1, 1), (0.6, 0.6), (0.2, 0.2) → equal stiffness."""
+    ks = [_k(runs, "aave", p)[1] for p in ("lambda_omega=1,lambda_i=1",
+                                           "lambda_omega=0.6,lambda_i=0.6",
+                                           "lambda_omega=0.2,lambda_i=0.2")]
+    assert max(ks) == pytest.approx(min(ks), rel=0.01)
+
+
+def test_proposed_stiffer_than_conventional(runs, measure):
+    """Headline claim: servo stiffness +42.102 % at λω = λi = 1."""
+    r, ka = _k(runs, "aave", "lambda_omega=1,lambda_i=1")
+    rc, kc = _k(runs, "nmpsc", "lambda_omega=1,lambda_i=1")
+    measure("servo_stiffness[lambda_omega=1,lambda_i=1]", kc, experiment=EXP,
+            controller="nmpsc", run=rc, unit="N·m/rad", paper=18.3050)
+    measure("stiffness_gain_pct", 100 * (ka / kc - 1), experiment=EXP, controller="aave",
+            run=r, unit="%", paper=42.102)
+    assert ka > kc
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Table 4: stiffness grows with λω/λi up to 5 (1/0.2 → 105.8). Measured: at λω = 1 the "
+    "stiffness is 233 (ratio 1), 6.8 (1.67), 6.5 (5): it falls, the opposite trend"))
+def test_stiffness_grows_with_the_weight_ratio(runs):
+    k = [_k(runs, "aave", p)[1] for p in ("lambda_omega=1,lambda_i=1",
+                                          "lambda_omega=1,lambda_i=0.6",
+                                          "lambda_omega=1,lambda_i=0.2")]
+    assert np.all(np.diff(k) > 0), k

@@ -1,0 +1,72 @@
+"""E7 — the bench experiment, 3 cycles (paper Figs 13–16, Table 5), with *realistic*
+sensing: encoder counts, speed from count differences, 12-bit ADC codes and a
+one-period computation delay — what the DSP sees.
+
+Reference assumed (not given in the paper): θ* = 10·sin(2π·1t) rad, 3 s, N2 = 4,
+2 N·m load step at 1.5 s. Measured (model/emulated, identical): position ITAE
+0.652 (literal AAVE) vs 0.642 (conventional NMPSC, N = 4) — the literal law settles at
+P = 1 and does *worse* than the conventional controller, as SPEC section 7 predicts;
+the rising-horizon variant gets 0.633 with mean P 3.46.
+"""
+
+import pytest
+
+EXP = "E7"
+PAPER_GAIN_PCT = 15.033        # Table 5: position ITAE −15.033 %
+
+
+@pytest.fixture(scope="module")
+def runs(hil_session):
+    return hil_session.run(EXP, ("aave", "nmpsc", "aave-rising"), test=__name__)
+
+
+def test_sensing_is_realistic(runs):
+    r = runs.get(controller="aave")
+    assert r.sensing == "realistic" and r.control.sensing == "codes"
+    assert r.plant.timing.compute_delay_periods == 1
+
+
+@pytest.mark.parametrize("metric", ["itae_pos", "max_static_error_rad"])
+def test_proposed_within_paper_bounds(runs, measure, metric):
+    r = runs.get(controller="aave")
+    assert r.complete, r.error or r.trip
+    m = measure(metric, r.metrics[metric], experiment=EXP, controller="aave", run=r)
+    assert m.passed, m.describe()
+
+
+def test_all_metrics_recorded(runs, measure):
+    for ctrl, paper in (("aave", {"mean_horizon": 2.973, "max_speed_rpm": 117.937,
+                                  "max_delay_s": 0.040}),
+                        ("nmpsc", {"itae_pos": 2.734, "max_static_error_rad": 0.408,
+                                   "mean_horizon": 3.0, "max_speed_rpm": 158.665,
+                                   "max_delay_s": 0.052}),
+                        ("aave-rising", {"itae_pos": 2.323, "mean_horizon": 2.973})):
+        r = runs.get(controller=ctrl)
+        assert r.complete, r.error or r.trip
+        for metric, value in paper.items():
+            measure(metric, r.metrics[metric], experiment=EXP, controller=ctrl, run=r,
+                    paper=value, unit={"itae_pos": "rad·s²", "max_delay_s": "s",
+                                       "max_static_error_rad": "rad",
+                                       "max_speed_rpm": "rpm"}.get(metric, ""))
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Table 5 claims −15.033 % position ITAE for the proposed controller; measured with "
+    "realistic sensing: literal AAVE 0.652 vs conventional NMPSC 0.642 (+1.6 %, worse): "
+    "eqs 15–22 only lower P, so it runs as MPSC (P = 1) for most of the run"))
+def test_proposed_beats_conventional_on_the_bench(runs, measure):
+    a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
+    gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
+    measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
+            unit="%", paper=PAPER_GAIN_PCT, note="strict xfail: known deviation from the paper")
+    assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
+
+
+def test_rising_variant_recovers_the_claim(runs, measure):
+    """Our documented variant (P rises while |e| grows) beats the conventional NMPSC."""
+    v, c = runs.get(controller="aave-rising"), runs.get(controller="nmpsc")
+    gain = 100 * (1 - v.metrics["itae_pos"] / c.metrics["itae_pos"])
+    measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave-rising", run=v,
+            unit="%", paper=PAPER_GAIN_PCT)
+    assert v.metrics["itae_pos"] < c.metrics["itae_pos"]
+    assert 1 < v.metrics["mean_horizon"] < 4
