@@ -134,13 +134,15 @@ class ResultSet(list):
 class HilSession:
     """Runs experiments on the configured target, logs each run, caches results."""
 
-    def __init__(self, settings: HilSettings, reporter=None):
+    def __init__(self, settings: HilSettings, reporter=None, capture=None):
         self.settings = settings
         self.reporter = reporter
+        self.capture = capture
         self._cache: dict = {}
         self.logs: dict[int, object] = {}       # id(RunResult) → open RunLog
         self._thresholds = None
         self._runner = None
+        self.current_test = ""
 
     # --- thresholds
     @property
@@ -169,7 +171,14 @@ class HilSession:
         return self._runner
 
     def progress(self, line: str) -> None:
-        if self.reporter is not None:
+        """One line on the terminal even while pytest captures output (long runs)."""
+        if self.reporter is None:
+            return
+        if self.capture is not None:
+            with self.capture.global_and_fixture_disabled():
+                self.reporter.ensure_newline()
+                self.reporter.write_line(f"[hil] {line}")
+        else:
             self.reporter.write_line(f"[hil] {line}")
 
     def run(self, experiment, controllers=None, overrides=None, *, full=None,
@@ -182,6 +191,7 @@ class HilSession:
         key = (exp, tuple(controllers or ()), tuple(sorted((overrides or {}).items())), full)
         if key in self._cache:
             return self._cache[key]
+        test = test or self.current_test
         t0 = time.monotonic()
         self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
                       f"point(s) on {self.settings.describe()}")
@@ -257,7 +267,14 @@ def measure(request, hil_session):
 def pytest_sessionstart(session):
     config = session.config
     reporter = config.pluginmanager.get_plugin("terminalreporter")
-    config.stash[session_key] = HilSession(config.stash[settings_key], reporter)
+    capture = config.pluginmanager.get_plugin("capturemanager")
+    config.stash[session_key] = HilSession(config.stash[settings_key], reporter, capture)
+
+
+def pytest_runtest_setup(item):
+    hs = item.config.stash.get(session_key, None)
+    if hs is not None:
+        hs.current_test = item.nodeid
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -27,9 +27,9 @@ import numpy as np
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b",
            "#e377c2", "#17becf", "#7f7f7f", "#bcbd22")
 
-WIDTH = 900
-PANEL_HEIGHT = 190
-MARGIN_L, MARGIN_R, MARGIN_T, MARGIN_B = 78, 18, 10, 40
+WIDTH = 640
+PANEL_HEIGHT = 170
+MARGIN_L, MARGIN_R, MARGIN_T, MARGIN_B = 62, 12, 8, 40
 LEGEND_ROW = 18
 FONT = "font-family:sans-serif"
 _CLIP_IDS = itertools.count(1)
@@ -316,7 +316,8 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
             d = f' stroke-dasharray="{esc(s.dash)}"' if s.dash else ""
             for pts in _points_attr(px, py):
                 parts.append(f'<polyline points="{pts}" stroke="{esc(colors[s.name])}" '
-                             f'stroke-width="{s.width}" stroke-linejoin="round"{d}/>')
+                             f'stroke-width="{s.width}" stroke-opacity="0.85" '
+                             f'stroke-linejoin="round"{d}/>')
         parts.append('</g>')
         _frame(parts, top, bottom)
         if p.series and not any(np.isfinite(y).any() for _, _, y in ser):
@@ -450,7 +451,8 @@ def sweep_plot(x, series: list[Series], *, title: str = "", xlabel: str = "",
     bottom = top + height
     longest = max((len(lb) for lb in labels), default=0)
     rotate = categorical and (longest * 6.5 > (WIDTH - MARGIN_L - MARGIN_R) / max(1, len(labels)))
-    xlab_h = (min(longest, 40) * 5.2 + 10) if rotate else 18
+    maxlab = 28 if rotate else 40
+    xlab_h = (min(longest, maxlab) * 3.6 + 16) if rotate else 18
     total_h = bottom + xlab_h + (22 if (xlabel or xunit) else 6)
     parts = _svg_open(total_h, title or "sweep")
     parts += legend_parts
@@ -504,7 +506,7 @@ def sweep_plot(x, series: list[Series], *, title: str = "", xlabel: str = "",
             px = xmap(k)
             parts.append(f'<line x1="{px:.1f}" y1="{bottom:.1f}" x2="{px:.1f}" '
                          f'y2="{bottom + 4:.1f}" stroke="#888"/>')
-            short = lb if len(lb) <= 40 else lb[:39] + "…"
+            short = lb if len(lb) <= maxlab else lb[:maxlab - 1] + "…"
             if rotate:
                 parts.append(f'<text x="{px:.1f}" y="{bottom + 10:.1f}" font-size="10" '
                              f'text-anchor="end" transform="rotate(-35 {px:.1f} '

@@ -13,7 +13,7 @@ EXP = "E1"
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 @pytest.mark.parametrize("controller", ["aave", "nmpsc"])

@@ -13,7 +13,7 @@ EXP = "E2"
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 @pytest.mark.parametrize("case", ["+", "-"])

@@ -16,7 +16,7 @@ EXP = "E3"
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 def _itae(runs, controller):

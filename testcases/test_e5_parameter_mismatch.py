@@ -16,12 +16,12 @@ STILL_ITAE = 7.16        # ∫ t·|θ*| dt over E1: the motor never moved
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 @pytest.fixture(scope="module")
 def nominal(hil_session):
-    return hil_session.run("E1", test=__name__)
+    return hil_session.run("E1")
 
 
 def _unstable(runs, nominal, controller, measure):

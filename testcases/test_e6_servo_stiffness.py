@@ -18,7 +18,7 @@ PAPER = {"lambda_omega=1,lambda_i=1": 31.6162, "lambda_omega=1,lambda_i=0.6": 65
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 def _k(runs, controller, point):

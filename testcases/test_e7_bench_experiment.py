@@ -17,7 +17,7 @@ PAPER_GAIN_PCT = 15.033        # Table 5: position ITAE −15.033 %
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, ("aave", "nmpsc", "aave-rising"), test=__name__)
+    return hil_session.run(EXP, ("aave", "nmpsc", "aave-rising"))
 
 
 def test_sensing_is_realistic(runs):

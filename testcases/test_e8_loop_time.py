@@ -14,7 +14,7 @@ EXP = "E8"
 
 @pytest.fixture(scope="module")
 def runs(hil_session):
-    return hil_session.run(EXP, test=__name__)
+    return hil_session.run(EXP)
 
 
 @pytest.mark.parametrize("point, controller", [("mpsc", "mpsc"), ("nmpsc N=3", "nmpsc"),

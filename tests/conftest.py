@@ -1,5 +1,7 @@
 """Shared fixtures: every test must leave no child process behind."""
 
+pytest_plugins = ["pytester"]
+
 import os
 import time
 

@@ -1,0 +1,92 @@
+"""The pytest plugin, tested with pytester: options, skips, measurements, logs, report."""
+
+import json
+import textwrap
+import xml.etree.ElementTree as ET
+
+import pytest
+
+from hil.runlog import read_run
+
+SHORT_TEST = textwrap.dedent("""
+    import dataclasses
+    from hil.experiments import EXPERIMENTS
+
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    def test_short_e1(hil_session, measure):
+        runs = hil_session.run(E1, ("aave",))
+        r = runs.get(controller="aave")
+        m = measure("itae_pos", r.metrics["itae_pos"], experiment="E1", controller="aave",
+                    run=r)
+        assert m.limit is not None and m.paper == 0.7771
+        # 0.05 s of E1 has a tiny ITAE: below the paper band, so this measurement FAILS
+        assert m.outcome == "FAIL"
+        again = hil_session.run(E1, ("aave",))
+        assert again is runs                      # cached across tests
+""")
+
+
+def test_hil_without_bench_is_a_usage_error(pytester):
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest("--hil")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--hil needs --bench FILE*"])
+
+
+def test_link_with_model_target_is_a_usage_error(pytester):
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest("--target", "model", "--link", "can")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--link/--timing apply to the emulated and hil targets*"])
+
+
+def test_hil_only_tests_skip_with_one_line_reason(pytester):
+    pytester.makepyfile("""
+        import pytest
+        @pytest.mark.hil_only
+        def test_board(): pass
+    """)
+    result = pytester.runpytest("-rs")
+    result.assert_outcomes(skipped=1)
+    result.stdout.fnmatch_lines(["*needs the real board: run with --hil --bench BENCH.toml*"])
+
+
+def test_measurements_reach_mcap_junit_and_report(pytester, tmp_path):
+    pytester.makepyfile(SHORT_TEST)
+    runs = tmp_path / "runs"
+    junit = tmp_path / "junit.xml"
+    report = tmp_path / "report.html"
+    result = pytester.runpytest("--target", "model", "--runs-dir", str(runs),
+                                "--report", str(report), f"--junitxml={junit}",
+                                "-o", f"hil_thresholds={_thresholds()}")
+    result.assert_outcomes(passed=1)
+    result.stdout.fnmatch_lines(["*[[]hil[]] E1 Sine tracking*", f"*HTML report: {report}*"])
+    logs = list(runs.rglob("*.mcap"))
+    assert len(logs) == 1
+    rec = read_run(logs[0])
+    assert rec.complete and rec.meta["experiment"] == "E1"
+    assert rec.meta["target"] == "model" and rec.meta["test"]
+    assert [m["name"] for m in rec.measurements] == ["itae_pos"]
+    assert rec.measurements[0]["outcome"] == "FAIL"
+    props = {p.get("name"): p.get("value") for p in ET.parse(junit).iter("property")}
+    assert json.loads(props["E1.itae_pos.aave"])["limit_text"] == "0.6994 … 0.8548 rad·s²"
+    assert report.exists() and "itae_pos" in report.read_text()
+
+
+def test_hil_with_absent_board_fails_clearly(pytester, tmp_path):
+    bench = tmp_path / "board.toml"
+    bench.write_text('[target]\nkind = "hil"\n[link]\ntype = "serial"\n'
+                     'url = "/dev/ttyUSB_absent"\n[dut]\nstartup_timeout_s = 1\n')
+    pytester.makepyfile(SHORT_TEST.replace("        r = runs.get",
+                                           "        assert runs[0].complete, runs[0].error\n"
+                                           "        r = runs.get"))
+    result = pytester.runpytest("--hil", "--bench", str(bench), "--runs-dir",
+                                str(tmp_path / "runs"))
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*cannot open serial port '/dev/ttyUSB_absent'*"])
+
+
+def _thresholds():
+    from pathlib import Path
+    return str(Path(__file__).resolve().parent.parent / "testcases" / "thresholds.toml")
