@@ -79,10 +79,19 @@ class _Sender:
         self.link.send_batch(msgs)
 
 
+#: lockstep runs write their log every this many periods: a killed run keeps its data
+LIVE_LOG_PERIODS = 1000
+
+
 def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str,
                  overrides: dict | None = None, plant=None, *,
-                 options: EmulatedOptions | None = None) -> RunResult:
-    """Run one (case, point, controller) against a DUT process; never leaves one behind."""
+                 options: EmulatedOptions | None = None, logger=None) -> RunResult:
+    """Run one (case, point, controller) against a DUT process; never leaves one behind.
+
+    ``logger(result) -> RunLog`` opens the run's log before the run starts; lockstep
+    runs then write it every LIVE_LOG_PERIODS periods (real-time runs only at the end,
+    so that logging never makes a period late).
+    """
     options = options or EmulatedOptions()
     plant_cfg, control = build_configs(exp, controller, point, overrides, plant)
     n = int(round(exp.duration_s / plant_cfg.ts_s))
@@ -101,6 +110,16 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
     done = 0
     t_wall = time.perf_counter()
     session = None
+    if logger is not None:
+        result.log = logger(result)
+        from .run_logging import with_derived
+        every = LIVE_LOG_PERIODS if options.timing == "lockstep" else 0
+        ts = plant_cfg.ts_s
+        flush = (lambda upto: result.log.write_blocks(with_derived({**rec, **extra}), upto, ts)) \
+            if every else None
+    else:
+        every, flush = 0, None
+    extra["_flush"] = (every, flush)
     try:
         with DutSession(options.dut, control, plant_cfg.ts_s, flags) as dut:
             session = dut
@@ -123,6 +142,7 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
         done = max(done, int(np.sum(~np.isnan(rec["applied_state"]))))
     result.host_wall_s = time.perf_counter() - t_wall
     result.periods_done = done
+    extra.pop("_flush")
     result.data = {k: v[:done].copy() for k, v in {**rec, **extra}.items()}
     result.metrics = compute_metrics(result, exp)
     if done and np.any(~np.isnan(result.data["loop_time_dut_us"])):
@@ -204,7 +224,10 @@ def _lockstep(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> i
     n = theta_ref.size
     ts = emu.config.ts_s
     load = emu.load.arrays()
+    every, flush = extra["_flush"]
     for k in range(n):
+        if every and k and k % every == 0:
+            flush(k)
         t_k = k * ts
         _record(rec, extra, k, t_k, theta_ref[k], emu, kp, load)
         meas = emu.sample()

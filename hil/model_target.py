@@ -51,6 +51,7 @@ class RunResult:
     link_stats: dict | None = None
     error: str | None = None                    # why an emulated run ended early
     events: list = field(default_factory=list)  # {"time_s", "kind", "detail"} (link events)
+    log: object = None                          # its open RunLog, when logged live
 
     @property
     def complete(self) -> bool:

@@ -185,7 +185,7 @@ class HilSession:
             test: str = "") -> ResultSet:
         from .experiments import Experiment, get_experiment
         from .model_target import run_experiment
-        from .run_logging import log_name, write_run_log
+        from .run_logging import finish_run_log, start_run_log, write_run_log
         exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
         full = self.settings.full if full is None else full
         key = (exp, tuple(controllers or ()), tuple(sorted((overrides or {}).items())), full)
@@ -195,24 +195,35 @@ class HilSession:
         t0 = time.monotonic()
         self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
                       f"point(s) on {self.settings.describe()}")
+        extra = {"test": test, "session": self.settings.session_dir.name,
+                 "bench_file": self.settings.bench, "thresholds": {
+                     f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
+                                      "paper": t.paper, "why": t.why}
+                     for (e, m, c), t in self.thresholds.items() if e == exp.id}}
+        runner = self._get_runner()
+        if self.settings.target != "model":      # long runs: log live, a kill keeps data
+            runner = functools.partial(runner, logger=lambda r: start_run_log(
+                r, exp, self._log_path(r), extra))
         results = ResultSet(run_experiment(exp, tuple(controllers) if controllers else None,
                                            full=full, overrides=overrides,
-                                           progress=self.progress, runner=self._get_runner()))
+                                           progress=self.progress, runner=runner))
         for r in results:
-            path = self.settings.session_dir / log_name(r)
-            n = 1
-            while path.exists():
-                n += 1
-                path = path.with_name(path.stem + f"_{n}.mcap")
-            extra = {"test": test, "session": self.settings.session_dir.name,
-                     "bench_file": self.settings.bench, "thresholds": {
-                         f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
-                                          "paper": t.paper, "why": t.why}
-                         for (e, m, c), t in self.thresholds.items() if e == exp.id}}
-            self.logs[id(r)] = write_run_log(r, exp, path, extra)
+            if r.log is not None:
+                self.logs[id(r)] = finish_run_log(r.log, r)
+            else:
+                self.logs[id(r)] = write_run_log(r, exp, self._log_path(r), extra)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
         return results
+
+    def _log_path(self, r) -> Path:
+        from .run_logging import log_name
+        path = self.settings.session_dir / log_name(r)
+        n = 1
+        while path.exists():
+            n += 1
+            path = path.with_name(path.stem.rsplit("__", 1)[0] + f"__{n}.mcap")
+        return path
 
     def log_of(self, result):
         return self.logs.get(id(result))

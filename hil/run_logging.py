@@ -11,6 +11,8 @@ import re
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
+
 from .dsp.loop_time import f2812_loop_time_us
 from .experiments import Experiment
 from .model_target import RunResult
@@ -58,14 +60,28 @@ def result_meta(r: RunResult) -> dict:
             "switching_digest": r.switching_digest, "host_wall_s": r.host_wall_s}
 
 
-def write_run_log(r: RunResult, exp: Experiment, path: str | Path,
+def with_derived(data: dict) -> dict:
+    """The run's arrays plus the F2812 loop-time model per period."""
+    out = dict(data)
+    if "horizon" in out and len(out["horizon"]):
+        out["f2812_model_us"] = f2812_loop_time_us(np.nan_to_num(out["horizon"], nan=0.0))
+    return out
+
+
+def start_run_log(r: RunResult, exp: Experiment, path: str | Path,
                   extra_meta: dict | None = None) -> RunLog:
-    """Log a finished run; returns the open log (measurements may follow; then finish())."""
-    log = RunLog(path, run_meta(r, exp, extra_meta))
-    data = dict(r.data)
-    if "horizon" in data and len(data["horizon"]):
-        data["f2812_model_us"] = f2812_loop_time_us(data["horizon"])
-    log.write_blocks(data, r.periods_done, r.plant.ts_s)
+    """Open the log of a run that is about to start (live logging of long runs)."""
+    return RunLog(path, run_meta(r, exp, extra_meta))
+
+
+def finish_run_log(log: RunLog, r: RunResult) -> RunLog:
+    """Write what the live log does not have yet, the events and the result record.
+
+    The log stays open: measurements may follow, then ``log.finish()``.
+    """
+    if r.dut:
+        log.add_meta("dut", {"dut": r.dut})
+    log.write_blocks(with_derived(r.data), r.periods_done, r.plant.ts_s)
     for ev in r.events:
         log.event(ev.get("time_s", 0.0), ev.get("kind", ""), ev.get("detail", ""))
     if r.trip:
@@ -76,3 +92,9 @@ def write_run_log(r: RunResult, exp: Experiment, path: str | Path,
         log.link_stats(r.link_stats, r.periods_done * r.plant.ts_s)
     log.write_result(result_meta(r))
     return log
+
+
+def write_run_log(r: RunResult, exp: Experiment, path: str | Path,
+                  extra_meta: dict | None = None) -> RunLog:
+    """Log a finished run; returns the open log (measurements may follow; then finish())."""
+    return finish_run_log(start_run_log(r, exp, path, extra_meta), r)

@@ -1,13 +1,14 @@
 """``python -m reports RUNS... -o report.html``: the HTML acceptance report from MCAP logs.
 
 RUNS are MCAP files or folders (searched recursively for ``*.mcap``). Exit status:
-0 when the page was written, 2 for a usage error (nothing to report on).
+0 when the page was written, 2 for a usage error (a missing path, nothing to report on).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from .html_report import DEFAULT_TITLE, build_report, collect_mcap
 
@@ -26,6 +27,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    missing = [p for p in args.runs if not Path(p).exists()]
+    if missing:
+        print(f"error: no such file or folder: {', '.join(missing)}", file=sys.stderr)
+        return EXIT_USAGE
     files = collect_mcap(args.runs)
     if not files:
         print(f"error: no MCAP files in {' '.join(args.runs)}", file=sys.stderr)

@@ -412,7 +412,11 @@ pre { background: #f3f4f6; padding: 6px; overflow-x: auto; font-size: 12px; max-
 .unreadable td.reason { color: var(--fail); font-family: ui-monospace, monospace;
                         font-size: 12px; }
 .scroll { overflow-x: auto; max-width: 100%; }
-table.runs td.file { min-width: 13em; overflow-wrap: anywhere; }
+table.summary td:last-child { min-width: 18em; }
+table.runs { font-size: 12.5px; }
+table.runs td.file { min-width: 9em; max-width: 18em; overflow-wrap: anywhere; }
+table.runs td.wrap { min-width: 10em; max-width: 16em; overflow-wrap: anywhere; }
+table.runs th { font-size: 12px; }
 .side { display: flex; flex-wrap: wrap; gap: 18px; align-items: flex-start; }
 """
 
@@ -640,7 +644,8 @@ def _runs_table(runs: list, base: Path) -> str:
         extra = {k: v for k, v in ps.items() if k != "controller"
                  and k.lower() not in _point(r).lower()} if isinstance(ps, dict) else {}
         point = _point(r) + (f" {_fmt_any(extra)}" if extra else "")
-        cells = [_td(_case(r)), _td(point), _td(_controller(r)), status, _td(periods, "num")]
+        cells = [_td(_case(r)), _td(point.replace(",", ", "), "wrap"), _td(_controller(r)),
+                 status, _td(periods, "num")]
         for key in ("itae_pos", "max_static_error_rad", "max_delay_s", "mean_horizon"):
             cells.append(_td(fmt_num(_num(m.get(key))) if key in m else "—", "num"))
         cells.append(_td(f"{fmt_num(_num(lt.get('f2812_model_mean')))} / "
@@ -653,10 +658,10 @@ def _runs_table(runs: list, base: Path) -> str:
         cls = "" if r.complete else ' class="row-incomplete"'
         rows.append(f"<tr{cls}>{''.join(cells)}</tr>")
     head = ["case", "point", "controller", "complete", "periods", "itae_pos [rad·s²]",
-            "max_static_error_rad", "max_delay_s", "mean_horizon",
-            "loop time F2812 model mean / max [µs]"]
+            "max static error [rad]", "max delay [s]", "mean horizon P",
+            "loop time (F2812 model) mean / max [µs]"]
     if dut_any:
-        head.append("loop time DUT mean / max [µs]")
+        head.append("loop time (DUT) mean / max [µs]")
     head += ["trip", "file"]
     return _table(head, rows, "runs")
 

@@ -1,4 +1,8 @@
-"""The pytest plugin, tested with pytester: options, skips, measurements, logs, report."""
+"""The pytest plugin, tested with pytester: options, skips, measurements, logs, report.
+
+Runs in subprocesses: an in-process pytester run unloads the modules it imported, and
+numba cannot be imported twice into one process ("duplicate registration").
+"""
 
 import json
 import textwrap
@@ -29,14 +33,14 @@ SHORT_TEST = textwrap.dedent("""
 
 def test_hil_without_bench_is_a_usage_error(pytester):
     pytester.makepyfile("def test_x(): pass")
-    result = pytester.runpytest("--hil")
+    result = pytester.runpytest_subprocess("--hil")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
     result.stderr.fnmatch_lines(["*--hil needs --bench FILE*"])
 
 
 def test_link_with_model_target_is_a_usage_error(pytester):
     pytester.makepyfile("def test_x(): pass")
-    result = pytester.runpytest("--target", "model", "--link", "can")
+    result = pytester.runpytest_subprocess("--target", "model", "--link", "can")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
     result.stderr.fnmatch_lines(["*--link/--timing apply to the emulated and hil targets*"])
 
@@ -47,7 +51,7 @@ def test_hil_only_tests_skip_with_one_line_reason(pytester):
         @pytest.mark.hil_only
         def test_board(): pass
     """)
-    result = pytester.runpytest("-rs")
+    result = pytester.runpytest_subprocess("-rs")
     result.assert_outcomes(skipped=1)
     result.stdout.fnmatch_lines(["*needs the real board: run with --hil --bench BENCH.toml*"])
 
@@ -57,7 +61,7 @@ def test_measurements_reach_mcap_junit_and_report(pytester, tmp_path):
     runs = tmp_path / "runs"
     junit = tmp_path / "junit.xml"
     report = tmp_path / "report.html"
-    result = pytester.runpytest("--target", "model", "--runs-dir", str(runs),
+    result = pytester.runpytest_subprocess("--target", "model", "--runs-dir", str(runs),
                                 "--report", str(report), f"--junitxml={junit}",
                                 "-o", f"hil_thresholds={_thresholds()}")
     result.assert_outcomes(passed=1)
@@ -81,7 +85,7 @@ def test_hil_with_absent_board_fails_clearly(pytester, tmp_path):
     pytester.makepyfile(SHORT_TEST.replace("        r = runs.get",
                                            "        assert runs[0].complete, runs[0].error\n"
                                            "        r = runs.get"))
-    result = pytester.runpytest("--hil", "--bench", str(bench), "--runs-dir",
+    result = pytester.runpytest_subprocess("--hil", "--bench", str(bench), "--runs-dir",
                                 str(tmp_path / "runs"))
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(["*cannot open serial port '/dev/ttyUSB_absent'*"])

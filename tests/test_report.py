@@ -218,7 +218,7 @@ def test_report_sensing_dut_and_link(logs):
     page = logs["html"]
     e7 = page.split('id="E7"', 1)[1].split("<section", 1)[0]
     assert "REALISTIC sensing" in e7 and "SIMD 1.0" in e7 and "crc_errors" in e7
-    assert "loop time DUT mean / max" in e7
+    assert "loop time (DUT) mean / max" in e7
     e1 = page.split('id="E1"', 1)[1].split("<section", 1)[0]
     assert "IDEAL sensing" in e1
 
@@ -242,6 +242,7 @@ def test_cli_writes_the_report(logs, tmp_path, capsys):
     assert "report:" in capsys.readouterr().out
     (tmp_path / "empty").mkdir()
     assert report_main([str(tmp_path / "empty"), "-o", str(out)]) == 2
+    assert report_main([str(tmp_path / "missing"), "-o", str(out)]) == 2
 
 
 def test_svg_decimation_keeps_ripple_envelope():

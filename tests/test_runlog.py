@@ -1,0 +1,128 @@
+"""MCAP run logs: round trip, Foxglove-friendly schema, truncation, kill mid-run, bad files."""
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from hil.experiments import EXPERIMENTS
+from hil.measurements import Limit, Measurement
+from hil.model_target import run_once
+from hil.run_logging import write_run_log
+from hil.runlog import BLOCK_CHANNELS, RunLogError, read_run
+
+
+@pytest.fixture(scope="module")
+def e1_run():
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.3)
+    return exp, run_once(exp, exp.cases[0], exp.points()[0], "aave")
+
+
+def test_round_trip_keeps_every_sample_exactly(tmp_path, e1_run):
+    exp, r = e1_run
+    log = write_run_log(r, exp, tmp_path / "e1.mcap", {"test": "t"})
+    log.measurement(Measurement("itae_pos", r.metrics["itae_pos"], "rad·s²", Limit(high=1.0),
+                                0.7771, "E1", "aave"))
+    log.finish()
+    rec = read_run(tmp_path / "e1.mcap")
+    assert rec.complete and not rec.truncated
+    for name in ("theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "horizon", "applied_state"):
+        np.testing.assert_array_equal(rec.data[name], r.data[name])
+    np.testing.assert_allclose(rec.data["f2812_model_us"], 5 + 20 * r.data["horizon"])
+    assert rec.meta["experiment"] == "E1" and rec.meta["controller"] == "aave"
+    assert rec.meta["git_revision"] and rec.meta["package_versions"]["numba"]
+    assert rec.result["metrics"]["itae_pos"] == r.metrics["itae_pos"]
+    assert rec.measurements[0]["outcome"] == "PASS"
+
+
+def test_channels_carry_json_schemas(tmp_path, e1_run):
+    """Foxglove needs a schema per channel: jsonschema-encoded, JSON messages."""
+    from mcap.reader import make_reader
+    exp, r = e1_run
+    write_run_log(r, exp, tmp_path / "s.mcap").finish()
+    with open(tmp_path / "s.mcap", "rb") as fh:
+        summary = make_reader(fh).get_summary()
+    topics = {c.topic: c for c in summary.channels.values()}
+    assert set(BLOCK_CHANNELS) <= set(topics)
+    for ch in topics.values():
+        schema = summary.schemas[ch.schema_id]
+        assert schema.encoding == "jsonschema" and ch.message_encoding == "json"
+        assert json.loads(schema.data)["type"] == "object"
+
+
+def test_truncated_file_is_read_up_to_the_last_chunk_and_marked(tmp_path, e1_run):
+    exp, r = e1_run
+    write_run_log(r, exp, tmp_path / "full.mcap").finish()
+    raw = (tmp_path / "full.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(raw[: int(len(raw) * 0.6)])
+    rec = read_run(tmp_path / "cut.mcap")
+    assert rec.truncated and not rec.complete
+    assert "file ends early" in rec.incomplete_reason
+    got = np.count_nonzero(~np.isnan(rec.data["theta_rad"]))
+    assert 0.3 * r.periods_done < got < r.periods_done
+
+
+@pytest.mark.parametrize("content, words", [
+    (b"", "not an MCAP run log"),
+    (b"\x89MCAP0\r\n" + b"\x00" * 40, "not"),
+    (b"PK\x03\x04 a zip file, not an mcap", "invalid magic"),
+])
+def test_files_that_are_not_ours_raise_a_clear_error(tmp_path, content, words):
+    p = tmp_path / "x.mcap"
+    p.write_bytes(content)
+    with pytest.raises(RunLogError, match=words):
+        read_run(p)
+
+
+def test_valid_mcap_from_elsewhere_is_refused(tmp_path):
+    from mcap.writer import Writer
+    with open(tmp_path / "other.mcap", "wb") as fh:
+        w = Writer(fh)
+        w.start()
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        w.add_message(cid, 0, b"{}", 0)
+        w.finish()
+    with pytest.raises(RunLogError, match="not a run log of this bench"):
+        read_run(tmp_path / "other.mcap")
+
+
+KILL_SCRIPT = r"""
+import sys
+from hil.experiments import EXPERIMENTS
+from hil.emulated_target import run_emulated
+from hil.run_logging import start_run_log
+E1 = EXPERIMENTS["E1"]
+run_emulated(E1, E1.cases[0], E1.points()[0], "nmpsc",
+             logger=lambda r: start_run_log(r, E1, sys.argv[1]))
+"""
+
+
+def test_a_run_killed_mid_way_leaves_a_readable_incomplete_log(tmp_path):
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(path)])
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if path.exists() and path.stat().st_size > 600_000:
+                break
+            time.sleep(0.05)
+        else:
+            pytest.fail("the run never wrote its log")
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    rec = read_run(path)
+    assert not rec.complete and rec.truncated
+    periods = np.count_nonzero(~np.isnan(rec.data["theta_rad"]))
+    assert periods >= 1000 and periods % 100 == 0
+    assert rec.meta["controller"] == "nmpsc"
