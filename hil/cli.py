@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
                                        "its link spec")
     run.add_argument("--bench", help="bench file (TOML), see bench.example.toml")
     run.add_argument("--json", action="store_true", help="print the results as JSON")
+    sub.add_parser("report", add_help=False,
+                   help="HTML acceptance report from MCAP run logs (see hil report --help)")
     dsp = sub.add_parser("dsp-sim", add_help=False,
                          help="the simulated DSP build as a process (see hil dsp-sim --help)")
     dsp.add_argument("rest", nargs=argparse.REMAINDER)
@@ -167,6 +169,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["dsp-sim"]:      # its own parser, so `hil dsp-sim --help` is its help
         from .dsp.sim import main as dsp_main
         return dsp_main(argv[1:])
+    if argv[:1] == ["report"]:       # reports/cli.py: `hil report RUNS... -o report.html`
+        from reports.cli import main as report_main
+        return report_main(argv[1:], prog="hil report")
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -86,7 +86,9 @@ class Measurement:
     @classmethod
     def from_dict(cls, d: dict) -> "Measurement":
         lim = d.get("limit")
-        return cls(name=str(d["name"]), value=float(d["value"]), unit=d.get("unit", ""),
+        value = d.get("value")
+        return cls(name=str(d["name"]), value=float("nan") if value is None else float(value),
+                   unit=d.get("unit", ""),
                    limit=Limit(**lim) if lim else None, paper=d.get("paper"),
                    experiment=d.get("experiment", ""), controller=d.get("controller", ""),
                    why=d.get("why", ""), note=d.get("note", ""))

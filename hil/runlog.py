@@ -75,6 +75,17 @@ def _json_default(obj):
     return str(obj)
 
 
+def _finite_or_none(obj):
+    """JSON has no NaN/inf: recursively turn them into null (never crash a log)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
 def _clean(values: np.ndarray) -> list:
     """JSON has no NaN: missing values become null."""
     arr = np.asarray(values, dtype=float)
@@ -117,7 +128,7 @@ class RunLog:
         t_ns = max(0, int(round(t_s * 1e9)))
         self._seq += 1
         self._w.add_message(self._channels[topic], log_time=t_ns, publish_time=t_ns,
-                            data=json.dumps(payload, default=_json_default,
+                            data=json.dumps(_finite_or_none(payload), default=_json_default,
                                             allow_nan=False).encode(), sequence=self._seq)
 
     def _flush(self) -> None:
@@ -162,24 +173,23 @@ class RunLog:
         self._flush()
 
     def measurement(self, m) -> None:
-        d = m.to_dict()
-        if d["value"] is not None and isinstance(d["value"], float) and math.isnan(d["value"]):
-            d["value"] = None
-        self._add(MEASUREMENT_TOPIC, 0.0, d)
+        self._add(MEASUREMENT_TOPIC, 0.0, m.to_dict())
         self._flush()
 
     def link_stats(self, stats: dict, time_s: float) -> None:
         self._add(LINK_STATS_TOPIC, time_s, stats)
+        self._flush()
 
     def finish(self, result: dict | None = None) -> None:
         """Write the ``result`` record (unless already written) and the summary; idempotent."""
         if self._finished:
             return
         self._finished = True
-        if result is not None or not self._result_written:
+        if result is None and not self._result_written:
+            result = {"complete": False, "error": "log finished without a result"}
+        if result is not None:
             self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
-                                            for k, v in (result or {"complete": False,
-                                                                    "error": "no result"}).items()})
+                                            for k, v in result.items()})
         self._w.finish()
         self._fh.close()
 
@@ -271,8 +281,8 @@ def read_run(path: str | Path) -> RunRecord:
                         profile_ok = True
                     elif record.name == "result":
                         rec.result = values
-                    else:                      # later additions, e.g. the DUT ident
-                        rec.meta.update(values)
+                    elif record.name == "dut":  # the DUT ident, known after the handshake
+                        rec.meta["dut"] = values.get("dut")
                 elif isinstance(record, Footer):
                     seen_footer = True
         except (McapError, EOFError, ValueError, KeyError, OSError) as err:

@@ -15,8 +15,8 @@ from .html_report import DEFAULT_TITLE, build_report, collect_mcap
 EXIT_OK, EXIT_USAGE = 0, 2
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m reports",
+def build_parser(prog: str = "python -m reports") -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=prog,
                                 description="self-contained HTML report from MCAP run logs")
     p.add_argument("runs", nargs="+", help="MCAP files or folders holding them")
     p.add_argument("-o", "--output", default="report.html",
@@ -25,8 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+def main(argv: list[str] | None = None, prog: str = "python -m reports") -> int:
+    args = build_parser(prog).parse_args(argv)
     missing = [p for p in args.runs if not Path(p).exists()]
     if missing:
         print(f"error: no such file or folder: {', '.join(missing)}", file=sys.stderr)

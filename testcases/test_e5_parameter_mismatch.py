@@ -39,9 +39,11 @@ def _unstable(runs, nominal, controller, measure):
 @pytest.mark.xfail(strict=True, reason=(
     "measured on the coarse grid: with the controller's Rs ×10 or ×50, Ls ×0.1 or ψm ×25 "
     "the proposed controller never leaves the zero vector (ITAE 7.16 = the motor never "
-    "moves: the mismatched model predicts that no active vector lowers the cost over "
-    "N2 = 100 steps, and P cannot fall while ω = 0). The paper reports stability over "
-    "the whole ranges."))
+    "moves). With Ts·Rs/Ls > 2 (3.4 at Rs ×10 or Ls ×0.1) the explicit Heun prediction "
+    "(eq. 9) diverges over N2 = 100 steps and every active vector's cost is inf, so V0 "
+    "wins; at ψm ×25 the model's torque constant makes the predicted speed loop diverge "
+    "likewise. P cannot fall while ω = 0, so the horizon stays at 100. The paper reports "
+    "stability over the whole ranges."))
 def test_proposed_stable_over_the_papers_ranges(runs, nominal, measure):
     bound, bad = _unstable(runs, nominal, "aave", measure)
     assert not bad, f"not tracking (ITAE > {bound:.3f}): {bad}"
