@@ -283,3 +283,25 @@ def test_report_renders_in_headless_chromium(logs, tmp_path):
     keep = os.environ.get("HIL_REPORT_SHOT")        # for looking at it by hand
     if keep:
         shutil.copy(shot, keep)
+
+
+def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
+    """The DUT crashes mid-run: the run's log and the report keep what was logged."""
+    import shlex
+    import sys as _sys
+
+    from hil.dut_process import DutOptions
+    from hil.emulated_target import EmulatedOptions, run_emulated
+    from hil.run_logging import write_run_log
+    from reports.html_report import build_report
+
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.1)
+    fake = shlex.quote(str(Path(__file__).resolve().parent / "fake_dut.py"))
+    cmd = (f"{shlex.quote(_sys.executable)} {fake} --link {{link}} "
+           f"--controller-json {{controller_json}} --die-after 400")
+    r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave",
+                     options=EmulatedOptions(dut=DutOptions(dut_cmd=cmd), response_timeout_s=0.2))
+    assert not r.complete and r.periods_done == 400
+    write_run_log(r, exp, tmp_path / "died.mcap").finish()
+    html = build_report([tmp_path], tmp_path / "r.html").read_text()
+    assert "INCOMPLETE" in html and "lost at period 400" in html
