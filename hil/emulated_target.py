@@ -47,6 +47,9 @@ class EmulatedOptions:
     retries: int = 2                      # lockstep: re-sends of a period before giving up
     max_silent_periods: int = 2000        # realtime: no actuation at all (not even a late
                                           # one) for this many periods = DUT dead
+    #: fault injection after the handshake: (tx FaultSpec, rx FaultSpec, seed), see
+    #: drivers/faulty_link.py; None in normal runs
+    faults: tuple | None = None
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
@@ -125,6 +128,10 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             session = dut
             result.dut = dut.ident.firmware
             dut.reset()
+            if options.faults is not None:
+                from drivers.faulty_link import FaultyLink
+                tx, rx, seed = options.faults
+                dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
             emu = PlantEmulator(plant_cfg, case.load)
             loop = _lockstep if options.timing == "lockstep" else _realtime
             t_wall = time.perf_counter()
@@ -134,6 +141,8 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
                 sender.send(done, theta_ref[done - 1], emu.sample(), SENSE_TRIPPED)
             result.link_stats = dut.link.stats.as_dict()
             result.events = _events(dut.link)
+            if options.faults is not None:
+                result.link_stats["faults_injected"] = dict(dut.link.injected)
     except (DutError, LinkError) as err:
         result.error = str(err)
         if session is not None and session.link is not None:

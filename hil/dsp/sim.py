@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (ACT_OVERRUN, PROTOCOL_VERSION, Actuation, Command, Control, Hello,
+from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, Actuation, Command, Control, Hello,
                               Ident, Reference, SensorCur, SensorPos, TruthId, TruthIq,
                               TruthOmega, TruthTheta)
 from drivers.registry import open_link
@@ -55,6 +55,13 @@ class SimulatedDsp:
         self.last_answer: Actuation | None = None
         self.raw_count = None       # last 32-bit count from the wire
         self.count = 0              # multi-turn count, unwrapped as firmware does
+        # a sample is complete only as REFERENCE (+ 4 TRUTH) → SENSOR_POS → SENSOR_CUR,
+        # all since the last computed one: REFERENCE and TRUTH carry no sequence number,
+        # so order is what tells a fresh value from a late or reordered one
+        self.truth_expected = False
+        self.have_ref = False
+        self.truth_seen: set = set()
+        self.pos_ok = False
         self.mismatched_samples = 0
         controller_reset(self.c, self.x)
 
@@ -64,6 +71,8 @@ class SimulatedDsp:
             return self._compute(msg)
         if isinstance(msg, SensorPos):
             self.pos_seq = msg.seq
+            self.pos_ok = self.have_ref and (not self.truth_expected
+                                             or len(self.truth_seen) == len(_TRUTH_SLOT))
             if self.raw_count is None:
                 self.count = msg.encoder_count
             else:   # difference modulo 2**32: the 32-bit counter may wrap
@@ -73,16 +82,19 @@ class SimulatedDsp:
             return None
         if isinstance(msg, Reference):
             self.theta_ref = msg.theta_ref_rad
+            self.have_ref = True
             return None
         slot = _TRUTH_SLOT.get(type(msg))
         if slot is not None:
             self.meas[slot] = msg.value
+            self.truth_seen.add(slot)
             return None
         if isinstance(msg, Hello):
             if msg.version != PROTOCOL_VERSION:
                 log.error("bench speaks protocol %d, this firmware %d", msg.version,
                           PROTOCOL_VERSION)
             self.ts_ns = msg.ts_ns
+            self.truth_expected = bool(msg.flags & FLAG_TRUTH)
             return Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
                          fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME)
         if isinstance(msg, Control):
@@ -97,13 +109,19 @@ class SimulatedDsp:
         return None
 
     def _compute(self, msg: SensorCur):
-        if msg.seq != self.pos_seq:
-            self.mismatched_samples += 1     # SENSOR_POS of this period lost: skip it
-            return None
         if self.last_answer is not None and msg.seq == self.last_answer.seq:
             # the bench re-sent a period (our answer was lost or late): answer again
             # without running the controller twice, so its state stays exact
             return self.last_answer
+        if msg.seq != self.pos_seq or not self.pos_ok:
+            # SENSOR_POS, REFERENCE or a TRUTH frame of this period lost or out of order:
+            # stay silent, the bench re-sends the period (lockstep) or counts it late
+            self.mismatched_samples += 1
+            self.pos_ok = False
+            return None
+        self.have_ref = False
+        self.truth_seen = set()
+        self.pos_ok = False
         self.meas[PL.M_ADC_A] = msg.adc_a
         self.meas[PL.M_ADC_B] = msg.adc_b
         self.meas[PL.M_VDC] = msg.vdc_dv / 10.0
