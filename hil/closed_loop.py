@@ -25,7 +25,7 @@ RECORD_COLUMNS = ("time_s", "theta_ref_rad", "theta_rad", "omega_rad_s", "i_d_a"
                   "theta_meas_rad", "omega_meas_rad_s")
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def run_closed_loop(prm, c, x0, theta_ref, load_t, load_v, record):
     """Run len(theta_ref) periods; fill ``record`` (n, NR); return (periods done, trip code).
 

@@ -169,13 +169,21 @@ def compute_metrics(r: RunResult, exp: Experiment) -> dict:
 def run_experiment(exp: Experiment, controllers: tuple | None = None, *, full: bool = False,
                    overrides: dict | None = None, plant: PlantConfig | None = None,
                    progress: Callable[[str], None] | None = None,
-                   runner: Callable[..., RunResult] | None = None) -> list[RunResult]:
+                   runner: Callable[..., RunResult] | None = None,
+                   workers: int = 1) -> list[RunResult]:
     """Every case × sweep point × controller of ``exp``; ``progress`` gets one line per run.
 
     ``runner`` runs one (exp, case, point, controller, overrides, plant); the default is
     this module's :func:`run_once` (the model target), :mod:`hil.emulated_target`
     supplies one for the emulated DSP.
+
+    ``workers`` > 1 runs the points of the model target on that many threads: the
+    closed-loop kernel releases the GIL (``nogil=True``), and every run is
+    deterministic, so the results are identical to a serial run, in the same order.
     """
+    if workers > 1 and runner is not None:
+        raise ConfigError("workers > 1 parallelises the model target only; the emulated "
+                          "target parallelises across pytest-xdist workers (-n)")
     runner = runner or run_once
     results = []
     points = exp.points(full)
@@ -185,8 +193,17 @@ def run_experiment(exp: Experiment, controllers: tuple | None = None, *, full: b
             pinned = point.settings_dict.get("controller")
             for ctrl in ((pinned,) if pinned else (controllers or exp.controllers)):
                 jobs.append((case, point, ctrl))
+    if workers > 1:
+        from concurrent.futures import ThreadPoolExecutor
+        run_once(exp, exp.cases[0], exp.points(full)[0], jobs[0][2], overrides, plant)  # compile
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(runner, exp, case, point, ctrl, overrides, plant)
+                       for case, point, ctrl in jobs]
+            outcomes = [f.result() for f in futures]
+    else:
+        outcomes = None
     for i, (case, point, ctrl) in enumerate(jobs, 1):
-        r = runner(exp, case, point, ctrl, overrides, plant)
+        r = outcomes[i - 1] if outcomes else runner(exp, case, point, ctrl, overrides, plant)
         results.append(r)
         if progress:
             status = "ok" if r.complete else f"INCOMPLETE ({r.trip or r.error})"

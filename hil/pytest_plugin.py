@@ -43,6 +43,8 @@ class HilSettings:
     report: Path
     full: bool
     thresholds: Path | None
+    worker: str = ""             # pytest-xdist worker id ("" when not distributed)
+    sweep_workers: int = 1
 
     def describe(self) -> str:
         if self.target == "model":
@@ -55,7 +57,9 @@ def pytest_addoption(parser):
     g = parser.getgroup("hil", "PMSM HIL bench")
     g.addoption("--hil", action="store_true", default=None,
                 help="run against the real board (needs --bench)")
-    g.addoption("--bench", help="bench file (TOML), see bench.example.toml")
+    g.addoption("--bench", action="append",
+                help="bench file (TOML), see bench.example.toml; with pytest-xdist give one "
+                     "per worker (repeat the option): worker gwN uses the N-th")
     g.addoption("--target", choices=TARGETS, help="model | emulated (default) | hil")
     g.addoption("--link", choices=("serial", "can"), help="emulated/hil transport")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
@@ -63,6 +67,8 @@ def pytest_addoption(parser):
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/report.html)")
     g.addoption("--full", action="store_true", default=None,
                 help="the paper's full sweep grids (slow)")
+    g.addoption("--sweep-workers", type=int, default=1,
+                help="model target: run sweep points on this many threads (default 1)")
     for name, default, help_ in (("hil_target", "emulated", "default target"),
                                  ("hil_runs_dir", "runs", "default MCAP folder"),
                                  ("hil_thresholds", "", "thresholds TOML (default: "
@@ -86,18 +92,65 @@ def _resolve(config) -> HilSettings:
                                 "not to --target model")
     root = Path(config.rootpath)
     runs_dir = Path(opt("--runs-dir") or root / config.getini("hil_runs_dir"))
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
+    worker_input = getattr(config, "workerinput", None)
+    if worker_input is not None and "hil_session_dir" in worker_input:
+        stamp = Path(worker_input["hil_session_dir"]).name   # one folder for all workers
+    else:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
+    bench = _bench_for_worker(opt("--bench"), worker_input)
+    workers = opt("--sweep-workers")
+    if workers < 1:
+        raise pytest.UsageError(f"--sweep-workers {workers}: must be ≥ 1")
+    if workers > 1 and target != "model":
+        raise pytest.UsageError("--sweep-workers applies to --target model; the emulated and "
+                                "hil targets parallelise with pytest-xdist (-n N)")
     thr = config.getini("hil_thresholds")
     thresholds = Path(thr) if thr else root / "testcases" / "thresholds.toml"
     return HilSettings(target=target, link=opt("--link"), timing=opt("--timing"),
-                       bench=opt("--bench"), runs_dir=runs_dir,
+                       bench=bench, runs_dir=runs_dir, worker=worker_input.get(
+                           "workerid", "") if worker_input else "", sweep_workers=workers,
                        session_dir=runs_dir / stamp,
                        report=Path(opt("--report") or runs_dir / "report.html"),
                        full=bool(opt("--full")),
                        thresholds=thresholds if thresholds.exists() else None)
 
 
+def _bench_for_worker(benches, worker_input) -> str | None:
+    """The bench file of this process: the N-th --bench on xdist worker gwN."""
+    if not benches:
+        return None
+    if len(benches) == 1:
+        return benches[0]
+    if worker_input is None:
+        raise pytest.UsageError(f"{len(benches)} --bench files but no pytest-xdist workers: "
+                                f"run with -n {len(benches)} (one bench per worker) or give "
+                                "one --bench")
+    wid = worker_input.get("workerid", "gw0")
+    index = int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else 0
+    if index >= len(benches):
+        raise pytest.UsageError(f"worker {wid} has no bench file: {len(benches)} --bench "
+                                f"given for more workers; give one per worker (-n "
+                                f"{len(benches)}) so two boards never share a port")
+    return benches[index]
+
+
+def _keep_files_together(config) -> None:
+    """Under pytest-xdist keep each test file on one worker (``--dist loadfile``): the
+    experiments are module-scoped fixtures, so splitting a file would run them twice.
+    (The scheduler is chosen at session start, after every pytest_configure.)"""
+    opt = config.option
+    if getattr(opt, "dist", "no") == "load":
+        opt.dist = "loadfile"
+
+
+def pytest_configure_node(node):
+    """xdist controller → worker: share one session folder for every worker's logs."""
+    s = node.config.stash[settings_key]
+    node.workerinput["hil_session_dir"] = str(s.session_dir)
+
+
 def pytest_configure(config):
+    _keep_files_together(config)
     config.addinivalue_line("markers", "hil_only: needs the real board (--hil)")
     config.addinivalue_line("markers", "experiment(id): the paper experiment a test checks")
     config.stash[settings_key] = _resolve(config)
@@ -165,6 +218,10 @@ class HilSession:
                 from .emulated_target import run_emulated
                 bench = load_bench(s.bench) if s.bench else BenchConfig(path="<defaults>")
                 changes = {k: v for k, v in (("link_type", s.link), ("timing", s.timing)) if v}
+                if s.worker and bench.link_type == "can" and not s.link == "serial":
+                    # one multicast group per xdist worker: runs never hear each other
+                    index = int(s.worker[2:]) if s.worker[2:].isdigit() else 0
+                    changes["can_channel"] = f"239.74.163.{10 + index}"
                 bench = replace(bench, **changes)
                 self.bench = bench
                 self._runner = functools.partial(run_emulated, options=bench.emulated_options())
@@ -196,6 +253,7 @@ class HilSession:
         self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
                       f"point(s) on {self.settings.describe()}")
         extra = {"test": test, "session": self.settings.session_dir.name,
+                 "worker": self.settings.worker or "main",
                  "bench_file": self.settings.bench, "thresholds": {
                      f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
                                       "paper": t.paper, "why": t.why}
@@ -204,9 +262,12 @@ class HilSession:
         if self.settings.target != "model":      # long runs: log live, a kill keeps data
             runner = functools.partial(runner, logger=lambda r: start_run_log(
                 r, exp, self._log_path(r), extra))
+        workers = self.settings.sweep_workers if self.settings.target == "model" else 1
         results = ResultSet(run_experiment(exp, tuple(controllers) if controllers else None,
                                            full=full, overrides=overrides,
-                                           progress=self.progress, runner=runner))
+                                           progress=self.progress,
+                                           runner=None if workers > 1 else runner,
+                                           workers=workers))
         for r in results:
             if r.log is not None:
                 self.logs[id(r)] = finish_run_log(r.log, r)
@@ -218,7 +279,8 @@ class HilSession:
 
     def _log_path(self, r) -> Path:
         from .run_logging import log_name
-        path = self.settings.session_dir / log_name(r)
+        prefix = f"{self.settings.worker}_" if self.settings.worker else ""
+        path = self.settings.session_dir / log_name(r, prefix)
         n = 1
         while path.exists():
             n += 1
@@ -295,7 +357,9 @@ def pytest_sessionfinish(session, exitstatus):
         return
     hs.finish()
     s = hs.settings
-    if not hs.logs:
+    if hasattr(config, "workerinput"):
+        return                    # a worker: the controller builds one report for all
+    if not any(s.session_dir.glob("*.mcap")):
         return
     try:
         from reports.html_report import build_report
@@ -310,9 +374,9 @@ report_key = pytest.StashKey[str]()
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     hs = config.stash.get(session_key, None)
-    if hs is None or not hs.logs:
+    if hs is None or report_key not in config.stash:
         return
-    where = config.stash.get(report_key, "not built")
+    where = config.stash[report_key]
     terminalreporter.write_sep("-", "HIL acceptance")
     terminalreporter.write_line(f"run logs (MCAP): {hs.settings.session_dir}")
     terminalreporter.write_line(f"HTML report: {where}")
