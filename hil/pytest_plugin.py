@@ -97,7 +97,9 @@ def _resolve(config) -> HilSettings:
         stamp = Path(worker_input["hil_session_dir"]).name   # one folder for all workers
     else:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S") + f"-{os.getpid()}"
-    bench = _bench_for_worker(opt("--bench"), worker_input)
+    distributed = bool(getattr(config.option, "numprocesses", None)
+                       or getattr(config.option, "tx", None))
+    bench = _bench_for_worker(opt("--bench"), worker_input, distributed)
     workers = opt("--sweep-workers")
     if workers < 1:
         raise pytest.UsageError(f"--sweep-workers {workers}: must be ≥ 1")
@@ -115,12 +117,14 @@ def _resolve(config) -> HilSettings:
                        thresholds=thresholds if thresholds.exists() else None)
 
 
-def _bench_for_worker(benches, worker_input) -> str | None:
+def _bench_for_worker(benches, worker_input, distributed=False) -> str | None:
     """The bench file of this process: the N-th --bench on xdist worker gwN."""
     if not benches:
         return None
     if len(benches) == 1:
         return benches[0]
+    if worker_input is None and distributed:
+        return None                 # the xdist controller runs no tests itself
     if worker_input is None:
         raise pytest.UsageError(f"{len(benches)} --bench files but no pytest-xdist workers: "
                                 f"run with -n {len(benches)} (one bench per worker) or give "

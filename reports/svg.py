@@ -35,6 +35,13 @@ FONT = "font-family:sans-serif"
 _CLIP_IDS = itertools.count(1)
 
 
+def reset_ids() -> None:
+    """Start the clip-path ids again at 1: a page built twice is then byte-identical
+    (call once at the start of each page; ids are unique within one page only)."""
+    global _CLIP_IDS
+    _CLIP_IDS = itertools.count(1)
+
+
 def esc(text) -> str:
     """Escape any value for use as SVG/HTML text or attribute."""
     return html.escape(str(text), quote=True)

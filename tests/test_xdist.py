@@ -1,0 +1,96 @@
+"""Scale-out: pytest-xdist workers, two popen gateways, one bench per worker, one report.
+
+Each worker gets its own pty and DSP process (and CAN group), logs go into one session
+folder with worker-prefixed names, and the controller builds one report from the MCAP
+files — the report never depends on which process ran what.
+"""
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from hil.experiments import EXPERIMENTS
+from hil.model_target import run_experiment
+from hil.runlog import read_run
+
+pytest.importorskip("xdist", reason="pytest-xdist is a dev dependency: pip install -e '.[dev]'")
+
+MODULE = textwrap.dedent("""
+    import dataclasses
+    from hil.experiments import EXPERIMENTS
+    EXP = dataclasses.replace(EXPERIMENTS["{eid}"], duration_s=0.03)
+
+    def test_{eid}(hil_session, measure):
+        runs = hil_session.run(EXP, ("aave",))
+        assert all(r.complete for r in runs), [r.error for r in runs]
+        measure("itae_pos", runs[0].metrics["itae_pos"], experiment="{eid}",
+                controller="aave", run=runs[0], unit="rad·s²")
+""")
+
+
+def _write_modules(pytester):
+    for eid in ("E1", "E2", "E7"):
+        pytester.makepyfile(**{f"test_{eid.lower()}": MODULE.format(eid=eid)})
+
+
+def _logs(runs_dir: Path):
+    sessions = [d for d in runs_dir.iterdir() if d.is_dir()]
+    assert len(sessions) == 1, sessions          # one shared folder for all workers
+    return sorted(sessions[0].glob("*.mcap"))
+
+
+@pytest.mark.parametrize("dist_args", [["-n", "2"], ["-d", "--tx", "popen", "--tx", "popen"]],
+                         ids=["n2", "two-popen-gateways"])
+def test_workers_share_one_session_and_one_report(pytester, tmp_path, dist_args):
+    _write_modules(pytester)
+    runs = tmp_path / "runs"
+    report = tmp_path / "report.html"
+    result = pytester.runpytest_subprocess(*dist_args, "--runs-dir", str(runs), "--report",
+                                           str(report), "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=3)
+    logs = _logs(runs)
+    assert len(logs) == 4                       # E1, E2 (+, −), E7 — each exactly once
+    workers = {read_run(p).meta["worker"] for p in logs}
+    assert workers == {"gw0", "gw1"}
+    assert all(p.name.startswith(("gw0_", "gw1_")) for p in logs)
+    duts = {read_run(p).meta["dut"] for p in logs}
+    assert duts == {"SIMD 1.0"}                 # every worker talked to its own DSP process
+    html = report.read_text()
+    for eid in ("E1", "E2", "E7"):
+        assert f'id="{eid}"' in html
+    result.stdout.fnmatch_lines([f"*HTML report: {report}*"])
+
+
+def test_one_bench_file_per_worker(pytester, tmp_path):
+    _write_modules(pytester)
+    benches = []
+    for name in ("bench-a", "bench-b"):
+        p = tmp_path / f"{name}.toml"
+        p.write_text('[target]\nkind = "emulated"\n[dut]\nexpect_name = "SIMD"\n')
+        benches += ["--bench", str(p)]
+    runs = tmp_path / "runs"
+    result = pytester.runpytest_subprocess("-n", "2", *benches, "--runs-dir", str(runs),
+                                           "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=3)
+    mapping = {read_run(p).meta["worker"]: read_run(p).meta["bench_file"] for p in _logs(runs)}
+    assert mapping == {"gw0": benches[1], "gw1": benches[3]}
+
+
+def test_several_benches_without_workers_is_a_usage_error(pytester, tmp_path):
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest_subprocess("--bench", "a.toml", "--bench", "b.toml")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*2 --bench files but no pytest-xdist workers*"])
+
+
+def test_threaded_sweep_equals_serial_sweep():
+    """In-process parallel sweep points (numba kernel without the GIL) change nothing."""
+    exp = EXPERIMENTS["E6"]
+    serial = run_experiment(exp)
+    threaded = run_experiment(exp, workers=2)
+    assert [(r.point, r.controller) for r in serial] == \
+        [(r.point, r.controller) for r in threaded]
+    for a, b in zip(serial, threaded):
+        assert a.switching_digest == b.switching_digest
+        assert a.metrics["servo_stiffness"] == b.metrics["servo_stiffness"]
