@@ -1,0 +1,777 @@
+"""Fuzzing the bench's input paths: anything that arrives gives a result or a typed error.
+
+Targets: the serial deframer and frame decoder (alone and through ``SerialLink.recv``),
+the message codec, the CAN receive path (python-can ``virtual`` bus), the bench and
+threshold TOML loaders, and the MCAP run-log reader. Property, for every target: either
+a decoded result or a typed error (``FrameError``, ``ConfigError``, ``RunLogError`` — all
+``HilError``), counted where the target counts; never another exception, never a hang
+(each example runs under a SIGALRM guard), and bounded memory (the deframer's buffer,
+tracemalloc peaks of the reader).
+
+Deterministic: ``derandomize=True`` and no example database, so every run tries the
+same inputs. The number of inputs tried per target is printed (``pytest -s``) and
+recorded with ``record_property`` (``fuzz_inputs``), so it lands in the JUnit XML that
+``benchmarks/reliability_report.py`` reads.
+
+Bugs found are pinned by strict xfails with the minimal failing input in their reason
+(``test_bug_*``); the property tests exclude exactly those inputs and say so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import os
+import signal
+import time
+import tracemalloc
+from collections import Counter
+from contextlib import contextmanager
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from drivers.can_link import DEFAULT_BASE_ID, CanLink
+from drivers.errors import FrameError
+from drivers.framing import MAX_PACKET, Deframer, decode_frame, encode_frame
+from drivers.protocol import (MESSAGE_TYPES, TRUTH_TYPES, Actuation, Control, Hello, Ident,
+                              Message, MsgId, Reference, SensorCur, SensorPos, decode)
+from drivers.serial_link import SerialLink
+from hil.bench_config import BenchConfig, load_bench, parse_bench
+from hil.runlog import RunLogError, RunRecord, read_run
+from hil.thresholds import load_thresholds, parse_thresholds
+from plant_rt.errors import ConfigError, HilError
+
+#: inputs tried per target (every call of the property body, shrinking included)
+TRIED: Counter = Counter()
+#: wall-clock bound of one example: a hang fails the test instead of blocking the suite
+EXAMPLE_TIMEOUT_S = 5.0
+
+
+def fuzz_settings(n: int):
+    return settings(max_examples=n, derandomize=True, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
+                                           HealthCheck.filter_too_much])
+
+
+class Hang(BaseException):
+    """Raised by the SIGALRM guard; a BaseException so no ``except Exception`` hides it."""
+
+
+@contextmanager
+def bounded(seconds: float = EXAMPLE_TIMEOUT_S):
+    def on_alarm(signum, frame):
+        raise Hang(f"example still running after {seconds} s")
+    old = signal.signal(signal.SIGALRM, on_alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def report(record_property, target: str, **extra) -> None:
+    n = TRIED[target]
+    record_property("fuzz_target", target)
+    record_property("fuzz_inputs", n)
+    for k, v in extra.items():
+        record_property(k, json.dumps(v) if not isinstance(v, (int, float, str)) else v)
+    more = "".join(f", {k} {v}" for k, v in extra.items())
+    print(f"\nfuzz {target}: {n} inputs tried{more}")
+
+
+# ------------------------------------------------------------------ strategies
+
+u8, u16 = st.integers(0, 0xFF), st.integers(0, 0xFFFF)
+u32, i32 = st.integers(0, 2**32 - 1), st.integers(-2**31, 2**31 - 1)
+any_float = st.floats(allow_nan=True, allow_infinity=True)
+MESSAGES = st.one_of(
+    st.builds(Hello, version=u16, ts_ns=u32, flags=u8, reserved=u8),
+    st.builds(Ident, version=u16, fw_major=u8, fw_minor=u8,
+              name=st.binary(min_size=4, max_size=4)),
+    st.builds(Control, command=u8, reason=u8),
+    st.builds(Reference, theta_ref_rad=any_float),
+    *(st.builds(cls, value=any_float) for cls in TRUTH_TYPES),
+    st.builds(SensorPos, seq=u16, encoder_count=i32, status=u8, reserved=u8),
+    st.builds(SensorCur, seq=u16, adc_a=u16, adc_b=u16, vdc_dv=u16),
+    st.builds(Actuation, seq=u16, state=st.integers(0, 7), flags=u8, horizon=u16,
+              loop_time_100ns=u16),
+)
+
+
+@st.composite
+def corrupted_frame(draw):
+    frame = bytearray(encode_frame(draw(MESSAGES)))
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(frame) - 1))
+        frame[i] = draw(u8)
+    return bytes(frame)
+
+
+#: one piece of a byte stream: a valid frame, a corrupted one, garbage, delimiters
+SEGMENT = st.one_of(
+    st.tuples(st.just("frame"), MESSAGES),
+    st.tuples(st.just("raw"), corrupted_frame()),
+    st.tuples(st.just("raw"), st.binary(max_size=3 * MAX_PACKET)),
+    st.tuples(st.just("raw"), st.binary(max_size=3 * MAX_PACKET).map(
+        lambda b: b.replace(b"\x00", b"\x01"))),                 # long runs, no delimiter
+    st.tuples(st.just("raw"), st.sampled_from([b"\x00", b"\x00\x00", b"\x01\x00"])),
+)
+
+
+def build_stream(segments) -> tuple[bytes, list]:
+    """The bytes, and the messages a correct deframer must recover: every valid frame
+    that starts the stream or follows a 0x00 (a frame carries its own delimiter)."""
+    out = bytearray()
+    expected = []
+    for kind, item in segments:
+        if kind == "frame":
+            if not out or out[-1] == 0:
+                expected.append(item)
+            out += encode_frame(item)
+        else:
+            out += item
+    return bytes(out), expected
+
+
+def chunked(data: bytes, cuts: list[int]) -> list[bytes]:
+    pos = sorted({c % (len(data) + 1) for c in cuts} | {0, len(data)})
+    return [data[a:b] for a, b in zip(pos, pos[1:]) if b > a]
+
+
+def same_message(a: Message, b: Message) -> bool:
+    return a.ID == b.ID and a.pack() == b.pack()     # pack(): NaN-safe equality
+
+
+# ------------------------------------------------------------------ serial framing
+
+def test_fuzz_deframer_and_decode_frame(record_property):
+    outcome = Counter()
+
+    @fuzz_settings(600)
+    @given(st.lists(SEGMENT, max_size=25), st.lists(st.integers(0, 10_000), max_size=30))
+    def prop(segments, cuts):
+        TRIED["deframer"] += 1
+        stream, expected = build_stream(segments)
+        chunks = chunked(stream, cuts)
+        with bounded():
+            d = Deframer()
+            decoded = []
+            for chunk in chunks:
+                for packet in d.feed(chunk):
+                    # memory: a packet is at most what was buffered plus this chunk
+                    assert len(packet) <= MAX_PACKET + len(chunk)
+                    try:
+                        msg = decode_frame(packet)
+                    except FrameError as err:
+                        outcome[type(err).__name__] += 1
+                        continue
+                    assert isinstance(msg, Message) and type(msg) is MESSAGE_TYPES[msg.ID]
+                    decoded.append(msg)
+                    outcome["ok"] += 1
+                assert len(d._buf) <= MAX_PACKET       # bounded between feeds
+        # resynchronisation: every frame after a delimiter is recovered, in order
+        it = iter(decoded)
+        for want in expected:
+            assert any(same_message(want, got) for got in it), \
+                f"valid frame {want} after a delimiter was not recovered"
+
+    prop()
+    report(record_property, "deframer", outcomes=dict(outcome))
+
+
+class BytesPort:
+    """A pyserial-like port that returns the given chunks, one per read (no fd)."""
+
+    def __init__(self, chunks):
+        self.chunks = list(chunks)
+        self.timeout = 0
+
+    def fileno(self):
+        raise OSError("no file descriptor")
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.chunks[0]) if self.chunks else 0
+
+    def read(self, n: int) -> bytes:
+        return self.chunks.pop(0) if self.chunks else b""
+
+    def write(self, data: bytes) -> int:
+        return len(data)
+
+    def close(self) -> None:
+        pass
+
+
+def test_fuzz_serial_link_recv_counts_every_packet(record_property):
+    """Through the whole receive path: every packet is a message or exactly one count."""
+    totals = Counter()
+
+    @fuzz_settings(300)
+    @given(st.lists(SEGMENT, max_size=20), st.lists(st.integers(0, 10_000), max_size=20),
+           st.sampled_from(["bench", "dut"]))
+    def prop(segments, cuts, role):
+        TRIED["serial_link"] += 1
+        stream, _ = build_stream(segments)
+        chunks = chunked(stream, cuts)
+        ref = Deframer()
+        n_packets = sum(len(ref.feed(c)) for c in chunks)
+        link = SerialLink("fuzz://", role=role, port=BytesPort(chunks))
+        got = []
+        with bounded():
+            for _ in range(10 * (n_packets + len(chunks)) + 10):
+                msg = link.recv(0.0)
+                if msg is not None:
+                    assert msg.ID in link._accepts
+                    got.append(msg)
+                elif not link._port.chunks and not link._pending:
+                    break
+            else:
+                raise AssertionError("recv never drained its input")
+        s = link.stats
+        assert s.received == len(got)
+        assert s.received + s.crc_errors + s.framing_errors + s.unknown_ids \
+            + s.wrong_direction == n_packets
+        assert s.timeouts == 0 and len(link._deframer._buf) <= MAX_PACKET
+        link.shutdown()
+        for k, v in s.as_dict().items():
+            totals[k] += v
+
+    prop()
+    report(record_property, "serial_link", counters={k: v for k, v in totals.items() if v})
+
+
+# ------------------------------------------------------------------ message codec
+
+def test_fuzz_protocol_decode(record_property):
+    outcome = Counter()
+
+    @fuzz_settings(2000)
+    @given(st.one_of(st.sampled_from([int(i) for i in MsgId]), st.integers(-2**70, 2**70)),
+           st.one_of(st.binary(min_size=8, max_size=8), st.binary(max_size=20)))
+    def prop(msg_id, payload):
+        TRIED["protocol_decode"] += 1
+        with bounded():
+            try:
+                msg = decode(msg_id, payload)
+            except FrameError as err:
+                outcome[type(err).__name__] += 1
+                return
+        outcome["ok"] += 1
+        assert msg.ID == msg_id and len(payload) == 8
+        assert decode(msg_id, msg.pack()).pack() == msg.pack()   # stable round trip
+
+    prop()
+    report(record_property, "protocol_decode", outcomes=dict(outcome))
+
+
+def test_fuzz_protocol_round_trip(record_property):
+    @fuzz_settings(400)
+    @given(MESSAGES)
+    def prop(msg):
+        TRIED["protocol_round_trip"] += 1
+        with bounded():
+            frame = encode_frame(msg)
+            assert len(frame) <= 13 and frame.count(0) == 1 and frame[-1] == 0
+            assert same_message(decode_frame(frame[:-1]), msg)
+            assert same_message(decode(int(msg.ID), msg.pack()), msg)
+
+    prop()
+    report(record_property, "protocol_round_trip")
+
+
+# ------------------------------------------------------------------ CAN receive path
+
+def test_fuzz_can_link_recv(record_property):
+    can = pytest.importorskip("can")
+    channel = f"fuzz-{os.getpid()}"
+    sender = can.Bus(interface="virtual", channel=channel)
+    link = CanLink("virtual", channel, role="bench")
+    outcome = Counter()
+    frame = st.fixed_dictionaries({
+        "arbitration_id": st.one_of(st.integers(DEFAULT_BASE_ID, DEFAULT_BASE_ID + 0x21),
+                                    st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF)),
+        "is_extended_id": st.booleans(),
+        "data": st.one_of(st.binary(min_size=8, max_size=8), st.binary(max_size=8)),
+        "is_remote_frame": st.sampled_from([False, False, False, True]),
+        "is_error_frame": st.sampled_from([False, False, False, True]),
+    })
+
+    @fuzz_settings(500)
+    @given(st.lists(frame, min_size=1, max_size=4))
+    def prop(frames):
+        TRIED["can_link"] += 1
+        for f in frames:
+            before = link.stats.as_dict()
+            sender.send(can.Message(check=False, **f))
+            with bounded():
+                msg = link.recv(0.0)
+            after = link.stats.as_dict()
+            delta = {k: after[k] - before[k] for k in after if after[k] != before[k]}
+            counted = {k: v for k, v in delta.items() if k != "received"}
+            msg_id = f["arbitration_id"] - DEFAULT_BASE_ID
+            plain = not (f["is_extended_id"] or f["is_remote_frame"] or f["is_error_frame"])
+            if msg is None:
+                # not a message: exactly one error counter moved by exactly one
+                assert len(counted) == 1 and list(counted.values()) == [1], (f, delta)
+                outcome[next(iter(counted))] += 1
+            else:
+                assert delta == {"received": 1}, (f, delta)
+                assert plain and msg.ID == msg_id and msg.ID in link._accepts
+                assert msg.pack() == bytes(f["data"])
+                outcome["received"] += 1
+            if plain and msg_id == MsgId.ACTUATION and len(f["data"]) == 8 \
+                    and f["data"][2] <= 7:
+                assert isinstance(msg, Actuation)      # a valid actuation always gets in
+
+    try:
+        prop()
+    finally:
+        link.shutdown()
+        sender.shutdown()
+    report(record_property, "can_link", outcomes=dict(outcome))
+
+
+# ------------------------------------------------------------------ bench / thresholds
+
+#: TOML-like values; integers bounded to ±2**1000 (bigger ones: test_bug_*_huge_integer)
+BIG = 2**1000
+scalar = st.one_of(st.none(), st.booleans(), st.integers(-BIG, BIG), any_float,
+                   st.text(max_size=12), st.binary(max_size=4), st.dates(), st.datetimes(),
+                   st.sampled_from(["emulated", "hil", "sil", "serial", "can", "lockstep",
+                                    "realtime", "/dev/ttyUSB0", "SIMD", ""]),
+                   st.integers(0, 200), st.floats(0, 1e6))
+nested = st.recursive(scalar, lambda inner: st.lists(inner, max_size=4)
+                      | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+                      max_leaves=12)
+BENCH_KEYS = {"target": ["kind"],
+              "link": ["type", "url", "baudrate", "interface", "channel", "bitrate"],
+              "dut": ["command", "expect_name", "startup_timeout_s"],
+              "timing": ["mode", "fs_hz", "response_timeout_s", "retries"]}
+bench_docs = st.one_of(
+    st.dictionaries(st.text(max_size=8), nested, max_size=5),
+    st.dictionaries(st.sampled_from(sorted(BENCH_KEYS)) | st.text(max_size=4),
+                    st.dictionaries(st.sampled_from(sorted({k for v in BENCH_KEYS.values()
+                                                            for k in v})) | st.text(max_size=4),
+                                    scalar | nested, max_size=6) | nested,
+                    max_size=4))
+THRESHOLD_KEYS = ["min", "max", "unit", "paper", "why"]
+entry = st.dictionaries(st.sampled_from(THRESHOLD_KEYS) | st.text(max_size=4),
+                        scalar | nested, max_size=6)
+threshold_docs = st.one_of(
+    st.dictionaries(st.text(max_size=6), nested, max_size=4),
+    st.dictionaries(st.text(max_size=4), st.dictionaries(
+        st.text(max_size=4), st.dictionaries(st.text(max_size=4), entry | nested, max_size=3)
+        | nested, max_size=3) | nested, max_size=3))
+
+
+def test_fuzz_parse_bench(record_property):
+    outcome = Counter()
+
+    @fuzz_settings(1500)
+    @given(bench_docs)
+    def prop(doc):
+        TRIED["parse_bench"] += 1
+        with bounded():
+            try:
+                cfg = parse_bench(doc, "fuzz.toml")
+            except ConfigError as err:
+                assert "fuzz.toml" in str(err)           # every error names the file
+                outcome["ConfigError"] += 1
+                return
+        assert isinstance(cfg, BenchConfig)
+        cfg.emulated_options()
+        outcome["ok"] += 1
+
+    prop()
+    report(record_property, "parse_bench", outcomes=dict(outcome))
+
+
+def test_fuzz_parse_thresholds(record_property):
+    outcome = Counter()
+
+    @fuzz_settings(1500)
+    @given(threshold_docs)
+    def prop(doc):
+        TRIED["parse_thresholds"] += 1
+        with bounded():
+            try:
+                out = parse_thresholds(doc, "fuzz.toml")
+            except ConfigError as err:
+                assert "fuzz.toml" in str(err)
+                outcome["ConfigError"] += 1
+                return
+        assert isinstance(out, dict)
+        outcome["ok" if out else "ok_empty"] += 1
+
+    prop()
+    report(record_property, "parse_thresholds", outcomes=dict(outcome))
+
+
+#: TOML-ish text: fragments of real bench/threshold files, shuffled and mutated
+TOML_FRAGMENTS = ["[target]\n", "kind = \"emulated\"\n", "kind = \"hil\"\n", "[link]\n",
+                  "type = \"serial\"\n", "url = \"/dev/ttyUSB0\"\n", "baudrate = 12000000\n",
+                  "[timing]\n", "mode = \"realtime\"\n", "fs_hz = 1e4\n", "retries = 3\n",
+                  "response_timeout_s = 0.5\n", "[dut]\n", "command = \"x {link}\"\n",
+                  "[E1.itae_pos.aave]\n", "max = 0.855\n", "min = -1\n", "unit = \"rad\"\n",
+                  "why = \"paper\"\n", "paper = 0.7771\n", "a = [1, 2, [3]]\n",
+                  "b = { c = 1 }\n", "t = 1979-05-27T07:32:00Z\n", "x = nan\n", "y = inf\n",
+                  "\"\"\"", "'", "[[arr]]\n", "=", "\n", "#", "[", "]", "{", "}"]
+toml_text = st.one_of(
+    st.text(max_size=200),
+    st.lists(st.sampled_from(TOML_FRAGMENTS) | st.text(max_size=6), max_size=20).map("".join))
+
+
+def _check_loader(tmp_path, loader, outcome, text: str, kind: str):
+    path = tmp_path / f"fuzz-{kind}.toml"
+    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    with bounded():
+        try:
+            loader(path)
+        except ConfigError as err:
+            assert str(path) in str(err)
+            outcome["ConfigError"] += 1
+            return
+    outcome["ok"] += 1
+
+
+def test_fuzz_load_bench_file(tmp_path, record_property):
+    """Arbitrary UTF-8 text as a bench file (non-UTF-8 bytes: test_bug_*_not_utf8)."""
+    outcome = Counter()
+
+    @fuzz_settings(400)
+    @given(toml_text)
+    def prop(text):
+        TRIED["load_bench"] += 1
+        _check_loader(tmp_path, load_bench, outcome, _utf8_safe(text), "bench")
+
+    prop()
+    report(record_property, "load_bench", outcomes=dict(outcome))
+
+
+def test_fuzz_load_thresholds_file(tmp_path, record_property):
+    outcome = Counter()
+
+    @fuzz_settings(400)
+    @given(toml_text)
+    def prop(text):
+        TRIED["load_thresholds"] += 1
+        _check_loader(tmp_path, load_thresholds, outcome, _utf8_safe(text), "thresholds")
+
+    prop()
+    report(record_property, "load_thresholds", outcomes=dict(outcome))
+
+
+def _utf8_safe(text: str) -> str:
+    """Drop lone surrogates: they have no UTF-8 encoding."""
+    return text.encode("utf-8", "ignore").decode("utf-8")
+
+
+# --- bugs found (strict xfails: they turn into failures once fixed, then drop the mark)
+
+BUG_NOT_UTF8 = ("load_bench/load_thresholds let UnicodeDecodeError escape for a file that "
+                "is not UTF-8 (minimal input: the single byte b'\\x80'); tomllib.load "
+                "decodes before parsing and only TOMLDecodeError/OSError are caught. Fix: "
+                "also catch UnicodeDecodeError → ConfigError('… is not UTF-8 text')")
+BUG_DEEP = ("load_bench/load_thresholds let RecursionError escape for deeply nested TOML "
+            "(minimal input: 'a = ' + '[' * 1000); tomllib recurses per nesting level. "
+            "Fix: catch RecursionError → ConfigError('… is nested too deeply')")
+BUG_HUGE_BENCH = ("parse_bench/load_bench raise OverflowError for an integer beyond float "
+                  "range, which tomllib accepts (minimal input: [dut] startup_timeout_s = "
+                  "10**309, also [timing] fs_hz / response_timeout_s): float() of the int "
+                  "overflows. Fix: range-check before float(), or catch OverflowError → "
+                  "ConfigError naming the key")
+BUG_HUGE_THRESH = ("parse_thresholds/load_thresholds raise OverflowError for min/max beyond "
+                   "float range (minimal input: [E.m.c] max = 10**309, unit/why set): "
+                   "Limit.__post_init__ calls math.isnan on the int. Fix in hil/measurements.py "
+                   "Limit: check isinstance(v, float) before math.isnan, or reject "
+                   "abs(v) > sys.float_info.max with ConfigError")
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_NOT_UTF8)
+@pytest.mark.parametrize("loader", [load_bench, load_thresholds], ids=["bench", "thresholds"])
+def test_bug_loaders_not_utf8(tmp_path, loader):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b"\x80")
+    with pytest.raises(ConfigError):
+        loader(path)
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_DEEP)
+@pytest.mark.parametrize("loader", [load_bench, load_thresholds], ids=["bench", "thresholds"])
+def test_bug_loaders_deep_nesting(tmp_path, loader):
+    path = tmp_path / "deep.toml"
+    path.write_text("a = " + "[" * 1000)
+    with pytest.raises(ConfigError):
+        loader(path)
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_HUGE_BENCH)
+def test_bug_parse_bench_huge_integer(tmp_path):
+    path = tmp_path / "huge.toml"
+    path.write_text("[dut]\nstartup_timeout_s = 1" + "0" * 309 + "\n")
+    with pytest.raises(ConfigError):
+        load_bench(path)
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_HUGE_THRESH)
+def test_bug_parse_thresholds_huge_integer():
+    with pytest.raises(ConfigError):
+        parse_thresholds({"E": {"m": {"c": {"max": 10**309, "unit": "", "why": "x"}}}})
+
+
+# ------------------------------------------------------------------ MCAP run-log reader
+
+@pytest.fixture(scope="module")
+def real_log(tmp_path_factory) -> bytes:
+    """A real, complete run log: E1 for 0.03 s on the model target, written as the
+    plugin writes it (with events and link stats, so every channel is present)."""
+    from hil.experiments import EXPERIMENTS
+    from hil.model_target import run_once
+    from hil.run_logging import write_run_log
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.03)
+    r = run_once(exp, exp.cases[0], exp.points()[0], "aave")
+    r.events = [{"time_s": 0.01, "kind": "crc", "detail": "CRC mismatch"}]
+    r.link_stats = {"sent": 1, "received": 1, "late": 0}
+    path = tmp_path_factory.mktemp("fuzzlog") / "E1.mcap"
+    log = write_run_log(r, exp, path)
+    log.finish()
+    data = path.read_bytes()
+    assert read_run(path).complete
+    return data
+
+
+def _read(tmp_path, data: bytes, outcome, kind: str, mem_limit: int | None = None):
+    path = tmp_path / f"fuzz-{kind}.mcap"
+    path.write_bytes(data)
+    if mem_limit:
+        tracemalloc.start()
+    try:
+        with bounded():
+            try:
+                rec = read_run(path)
+            except RunLogError as err:
+                outcome["RunLogError"] += 1
+                return None
+    finally:
+        if mem_limit:
+            _, peak = tracemalloc.get_traced_memory()
+            tracemalloc.stop()
+            assert peak < mem_limit, f"read_run used {peak / 2**20:.1f} MiB on " \
+                                     f"{len(data)} bytes"
+    assert isinstance(rec, RunRecord)
+    outcome["complete" if rec.complete else "incomplete"] += 1
+    if not rec.complete:
+        assert rec.incomplete_reason
+    return rec
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def test_fuzz_read_run_arbitrary_bytes(tmp_path, real_log, record_property):
+    outcome = Counter()
+
+    @fuzz_settings(300)
+    @given(st.one_of(st.binary(max_size=2000),
+                     st.binary(max_size=500).map(lambda b: MCAP_MAGIC + b),
+                     st.integers(0, 2000).flatmap(
+                         lambda n: st.binary(max_size=300).map(
+                             lambda b: real_log[:n] + b))))
+    def prop(data):
+        TRIED["read_run_bytes"] += 1
+        _read(tmp_path, data, outcome, "bytes")
+
+    prop()
+    report(record_property, "read_run_bytes", outcomes=dict(outcome))
+
+
+@st.composite
+def mutated(draw, base: bytes):
+    data = bytearray(base)
+    for _ in range(draw(st.integers(1, 8))):
+        op = draw(st.sampled_from(["set", "set", "flip", "delete", "insert", "zero_run"]))
+        i = draw(st.integers(0, max(0, len(data) - 1)))
+        if op == "set":
+            data[i] = draw(u8)
+        elif op == "flip":
+            data[i] ^= 1 << draw(st.integers(0, 7))
+        elif op == "delete":
+            del data[i:i + draw(st.integers(1, 64))]
+        elif op == "insert":
+            data[i:i] = draw(st.binary(min_size=1, max_size=32))
+        else:
+            data[i:i + 8] = b"\xff" * 8 if draw(st.booleans()) else b"\x00" * 8
+        if not data:
+            break
+    return bytes(data)
+
+
+def test_fuzz_read_run_mutated_log(tmp_path, real_log, record_property):
+    outcome = Counter()
+
+    @fuzz_settings(300)
+    @given(st.data())
+    def prop(data):
+        TRIED["read_run_mutated"] += 1
+        _read(tmp_path, data.draw(mutated(real_log)), outcome, "mutated",
+              mem_limit=64 * 2**20)
+
+    prop()
+    report(record_property, "read_run_mutated", outcomes=dict(outcome),
+           log_bytes=len(real_log))
+
+
+def test_fuzz_read_run_truncated_log(tmp_path, real_log, record_property):
+    """Every truncation point of a real log: readable (then incomplete) or a typed error,
+    and never more periods than the complete log has."""
+    outcome = Counter()
+    full = read_run(_write(tmp_path, real_log)).data["theta_rad"].size
+    step = max(1, len(real_log) // 400)
+    for n in list(range(0, len(real_log), step)) + [len(real_log) - 1]:
+        TRIED["read_run_truncated"] += 1
+        rec = _read(tmp_path, real_log[:n], outcome, "truncated")
+        if rec is not None:
+            assert not rec.complete and rec.truncated
+            assert rec.data.get("theta_rad", []).__len__() <= full
+    report(record_property, "read_run_truncated", outcomes=dict(outcome),
+           log_bytes=len(real_log))
+
+
+def _write(tmp_path, data: bytes):
+    p = tmp_path / "base.mcap"
+    p.write_bytes(data)
+    return p
+
+
+# --- valid MCAP containers with hostile content on our topics
+
+json_value = st.recursive(st.none() | st.booleans() | st.integers(-2**40, 2**40)
+                          | st.floats(allow_nan=False) | st.text(max_size=6),
+                          lambda inner: st.lists(inner, max_size=4)
+                          | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+                          max_leaves=10)
+block_payload = st.one_of(
+    json_value,
+    st.fixed_dictionaries({"k0": st.integers(-5, 400) | json_value, "t0_s": st.floats(0, 1)
+                           | json_value, "ts_s": st.floats(0, 1) | json_value},
+                          optional={"theta_rad": st.lists(st.floats(allow_nan=False)
+                                                          | st.none(), max_size=20)
+                                    | json_value,
+                                    "omega_rad_s": st.lists(st.floats(0, 1), max_size=20)}))
+
+
+def _foreign_mcap(messages, with_run: bool, metadata_values) -> bytes:
+    from mcap.writer import Writer
+    buf = io.BytesIO()
+    w = Writer(buf)
+    w.start(profile="fuzz", library="fuzz")
+    sid = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+    chans = {}
+    if with_run:
+        w.add_metadata("run", {"experiment": json.dumps("E1")})
+    for name, value in metadata_values:
+        w.add_metadata(name, {"x": value})
+    for topic, payload in messages:
+        if topic not in chans:
+            chans[topic] = w.register_channel(topic=topic, message_encoding="json",
+                                              schema_id=sid)
+        w.add_message(chans[topic], log_time=0, publish_time=0,
+                      data=json.dumps(payload).encode())
+    w.finish()
+    return buf.getvalue()
+
+
+hostile = st.tuples(
+    st.lists(st.tuples(st.sampled_from(["/plant_state", "/events", "/measurements",
+                                        "/link_stats", "/other"]), block_payload),
+             max_size=5),
+    st.booleans(),
+    st.lists(st.tuples(st.sampled_from(["run", "result", "dut", "other"]),
+                       st.text(max_size=10) | json_value.map(json.dumps)), max_size=3))
+BUG_HOSTILE = ("read_run lets TypeError/KeyError/ValueError escape, or allocates without "
+               "bound, for a valid MCAP file with a 'run' metadata record whose block-topic "
+               "messages are JSON of another shape (minimal input: one '/plant_state' "
+               "message whose JSON is 0 — _assemble indexes m['k0'] outside the try; "
+               "{'k0': 10**12, 't0_s': 0, 'ts_s': 0, 'theta_rad': [0]} asks np.full for "
+               "10**12 floats). Fix in hil/runlog.py: validate each block payload while "
+               "reading (a dict with an int k0 in 0 … 10**8, list fields of numbers/null, "
+               "numeric t0_s/ts_s) and skip-and-mark-truncated (or raise RunLogError) "
+               "otherwise; likewise non-dict metadata JSON is fine but a 'dut' value must "
+               "not be assumed to be a dict")
+
+
+def test_fuzz_read_run_hostile_content(tmp_path, record_property):
+    """Valid MCAP containers whose messages on our topics are arbitrary JSON.
+
+    Inputs that the known bug (test_bug_read_run_hostile_block) breaks are counted as
+    ``known_bug`` rather than failing here; anything else must hold the property."""
+    outcome = Counter()
+
+    @fuzz_settings(300)
+    @given(hostile)
+    def prop(args):
+        TRIED["read_run_hostile"] += 1
+        messages, with_run, meta = args
+        data = _foreign_mcap(messages, with_run, meta)
+        path = tmp_path / "hostile.mcap"
+        path.write_bytes(data)
+        with bounded():
+            try:
+                rec = read_run(path)
+            except RunLogError:
+                outcome["RunLogError"] += 1
+                return
+            except (TypeError, KeyError, ValueError, AttributeError, IndexError) as err:
+                if _hits_known_bug(messages):
+                    outcome["known_bug"] += 1
+                    return
+                raise AssertionError(f"{type(err).__name__}: {err}") from err
+        assert isinstance(rec, RunRecord)
+        outcome["read"] += 1
+
+    prop()
+    report(record_property, "read_run_hostile", outcomes=dict(outcome))
+
+
+def _hits_known_bug(messages) -> bool:
+    """A block message that is not {k0: int ≥ 0, t0_s: number, ts_s: number, fields: lists}."""
+    for topic, m in messages:
+        if topic != "/plant_state":
+            continue
+        if not isinstance(m, dict) or not isinstance(m.get("k0"), int) or m["k0"] < 0:
+            return True
+        if not all(isinstance(m.get(k), (int, float)) for k in ("t0_s", "ts_s")):
+            return True
+        for f in ("theta_rad", "omega_rad_s"):
+            if f in m and not (isinstance(m[f], list)
+                               and all(v is None or isinstance(v, (int, float))
+                                       for v in m[f])):
+                return True
+        if not any(f in m for f in ("theta_rad", "omega_rad_s")):
+            return True
+    return False
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_HOSTILE)
+@pytest.mark.parametrize("payload", [0, {"k0": 0, "t0_s": 0.0, "ts_s": 1e-4}],
+                         ids=["not-a-dict", "no-fields"])
+def test_bug_read_run_hostile_block(tmp_path, payload):
+    path = tmp_path / "hostile.mcap"
+    path.write_bytes(_foreign_mcap([("/plant_state", payload)], True, []))
+    try:
+        read_run(path)
+    except RunLogError:
+        pass
+
+
+def test_fuzz_summary(record_property):
+    """Runs last in this file: the totals (also printed with -s)."""
+    total = sum(TRIED.values())
+    record_property("fuzz_total_inputs", total)
+    print("\nfuzz inputs per target: " + ", ".join(f"{k} {v}" for k, v in sorted(TRIED.items()))
+          + f"; total {total}")
