@@ -41,6 +41,9 @@ class DutOptions:
     expect_name: str | None = None             # e.g. "SIMD": refuse another firmware
     #: a real board (target hil): open this link, start no process
     link_spec: object = None
+    #: (controller params, DUT link spec) → argv, for DUTs configured by command-line
+    #: arguments per run (the SIL firmware build, hil/sil.py)
+    dut_argv: object = None
 
 
 class DutSession:
@@ -86,7 +89,9 @@ class DutSession:
             dut_link = f"can:{self.options.can_interface}:{self.options.can_channel}"
             self.link = CanLink(self.options.can_interface, self.options.can_channel,
                                 role="bench")
-        if self.options.dut_cmd:
+        if self.options.dut_argv is not None:
+            cmd = list(self.options.dut_argv(self.control, dut_link))
+        elif self.options.dut_cmd:
             cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link).replace(
                 "{controller_json}", shlex.quote(json.dumps(self.control.to_dict()))))
         else:

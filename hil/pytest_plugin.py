@@ -27,7 +27,7 @@ import pytest
 
 from plant_rt.errors import ConfigError, HilError
 
-TARGETS = ("model", "emulated", "hil")
+TARGETS = ("model", "emulated", "hil", "sil")
 settings_key = pytest.StashKey["HilSettings"]()
 session_key = pytest.StashKey["HilSession"]()
 
@@ -45,6 +45,7 @@ class HilSettings:
     thresholds: Path | None
     worker: str = ""             # pytest-xdist worker id ("" when not distributed)
     sweep_workers: int = 1
+    sil_numeric: str = "float"
 
     def describe(self) -> str:
         if self.target == "model":
@@ -60,7 +61,10 @@ def pytest_addoption(parser):
     g.addoption("--bench", action="append",
                 help="bench file (TOML), see bench.example.toml; with pytest-xdist give one "
                      "per worker (repeat the option): worker gwN uses the N-th")
-    g.addoption("--target", choices=TARGETS, help="model | emulated (default) | hil")
+    g.addoption("--target", choices=TARGETS,
+                help="model | emulated (default) | hil | sil (the C firmware's host build)")
+    g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
+                help="--target sil: the firmware's numeric type (default float)")
     g.addoption("--link", choices=("serial", "can"), help="emulated/hil transport")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
@@ -111,6 +115,7 @@ def _resolve(config) -> HilSettings:
     return HilSettings(target=target, link=opt("--link"), timing=opt("--timing"),
                        bench=bench, runs_dir=runs_dir, worker=worker_input.get(
                            "workerid", "") if worker_input else "", sweep_workers=workers,
+                       sil_numeric=opt("--sil-numeric"),
                        session_dir=runs_dir / stamp,
                        report=Path(opt("--report") or runs_dir / "report.html"),
                        full=bool(opt("--full")),
@@ -228,8 +233,22 @@ class HilSession:
                     changes["can_channel"] = f"239.74.163.{10 + index}"
                 bench = replace(bench, **changes)
                 self.bench = bench
-                self._runner = functools.partial(run_emulated, options=bench.emulated_options())
+                options = bench.emulated_options()
+                if s.target == "sil":
+                    options = replace(options, dut=replace(options.dut,
+                                                           dut_argv=self._sil_argv()))
+                self._runner = functools.partial(run_emulated, options=options)
         return self._runner
+
+    def _sil_argv(self):
+        """Build the C firmware once per session; argv per run from the run's settings."""
+        from .sil import SilUnavailable, build, dut_argv
+        try:
+            binary = build(self.settings.sil_numeric)
+        except SilUnavailable as err:
+            pytest.skip(f"--target sil: {err}")
+        self.progress(f"SIL firmware ({self.settings.sil_numeric}): {binary}")
+        return lambda control, link: dut_argv(binary, control, link)
 
     def progress(self, line: str) -> None:
         """One line on the terminal even while pytest captures output (long runs)."""

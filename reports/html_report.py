@@ -173,6 +173,88 @@ def _exp_rank(exp: str) -> tuple:
     return (EXPERIMENT_ORDER.index(exp), "") if exp in EXPERIMENT_ORDER else (99, exp)
 
 
+_NUM_PART = re.compile(r"(\d+(?:\.\d+)?(?:[eE][-+]?\d+)?)")
+
+
+def _natural(text: str) -> tuple:
+    """Sort key that orders ``kp=25`` before ``kp=150`` (numbers compared as numbers)."""
+    out = []
+    for i, part in enumerate(_NUM_PART.split(str(text))):
+        if i % 2:
+            try:
+                out.append((0, float(part), part))
+                continue
+            except ValueError:
+                pass
+        out.append((1, 0.0, part))
+    return tuple(out)
+
+
+def run_key(rec) -> tuple[str, str, str, str]:
+    """What identifies a run across sessions and machines: (experiment, case, point,
+    controller). Two logs with the same key are the same run made twice (two machines,
+    two workers, a rerun): the report shows both, the comparison matches them."""
+    return (_exp_id(rec), _case(rec), _point(rec), _controller(rec))
+
+
+def _session(rec) -> str:
+    return str(_meta(rec, "session", ""))
+
+
+def _worker(rec) -> str:
+    return str(_meta(rec, "worker", ""))
+
+
+def _origin(rec) -> str:
+    """``session / worker`` of a run (what tells two logs of one run key apart)."""
+    parts = [p for p in (_session(rec), _worker(rec)) if p]
+    return " / ".join(parts) or "—"
+
+
+def _host(rec) -> str:
+    for key in ("host", "hostname", "machine", "node"):
+        v = _meta(rec, key)
+        if v:
+            return str(v)
+    return ""
+
+
+def _machine(rec) -> str:
+    """The machine a run was made on, as far as its log says (host name, Python)."""
+    pv = _meta(rec, "package_versions")
+    py = pv.get("python") if isinstance(pv, dict) else None
+    parts = [p for p in (_host(rec), f"python {py}" if py else "") if p]
+    return ", ".join(parts)
+
+
+def run_sort_key(rec) -> tuple:
+    """A total order on runs that depends on their content only (never on the order the
+    files were found or given in): experiment, case, controller, point, then where the
+    run came from (session, worker, start time) and finally the file path."""
+    return (_exp_rank(_exp_id(rec)), _case(rec), _ctrl_rank(_controller(rec)),
+            _controller(rec), _natural(_point(rec)), _session(rec), _worker(rec),
+            str(_meta(rec, "started_utc", "")), os.path.abspath(rec.path))
+
+
+def sort_runs(runs: list) -> list:
+    return sorted(runs, key=run_sort_key)
+
+
+def duplicate_keys(runs: list) -> set:
+    """Run keys that occur more than once among ``runs``."""
+    seen, dup = set(), set()
+    for r in runs:
+        k = run_key(r)
+        (dup if k in seen else seen).add(k)
+    return dup
+
+
+def _show_origin(runs: list) -> bool:
+    """Label runs by session / worker: when one run key occurs more than once, or the
+    runs come from more than one session (a merged report)."""
+    return bool(duplicate_keys(runs)) or len({_session(r) for r in runs}) > 1
+
+
 def _series_data(rec, name):
     d = rec.data.get(name)
     t = rec.data.get("time_s")
@@ -417,6 +499,8 @@ table.runs { font-size: 12.5px; }
 table.runs td.file { min-width: 9em; max-width: 18em; overflow-wrap: anywhere; }
 table.runs td.wrap { min-width: 10em; max-width: 16em; overflow-wrap: anywhere; }
 table.runs th { font-size: 12px; }
+span.badge.dup { background: #fff1de; color: #8a4b00; border: 1px solid #d07a00;
+                 font-size: 11px; }
 .side { display: flex; flex-wrap: wrap; gap: 18px; align-items: flex-start; }
 """
 
@@ -461,6 +545,21 @@ def _distinct(runs: list, key: str) -> list:
     return vals
 
 
+def _sorted_values(values) -> list:
+    """Distinct values in a fixed order (sorted by their JSON text)."""
+    out = {}
+    for v in values:
+        out.setdefault(json.dumps(v, sort_keys=True, default=str), v)
+    return [out[k] for k in sorted(out)]
+
+
+def _list_html(values, none: str = "—") -> str:
+    vals = [v for v in _sorted_values(values) if v not in (None, "")]
+    if not vals:
+        return esc(none)
+    return ", ".join(esc(_fmt_any(v)) for v in vals)
+
+
 def _distinct_html(runs: list, key: str, none: str = "—") -> str:
     vals = _distinct(runs, key)
     if not vals or vals == [None]:
@@ -474,19 +573,12 @@ def _header(title: str, runs: list, bad: list, files: list, base: Path) -> str:
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")
     items = [("generated", esc(now)),
              ("MCAP files", esc(f"{len(files)} ({len(runs)} run logs, {len(bad)} unreadable)"))]
-    for key, label in (("target", "target"), ("timing", "timing"), ("link", "link"),
-                       ("dut", "DUT firmware"), ("bench_file", "bench file"),
-                       ("git_revision", "git revision"), ("session", "session")):
-        items.append((label, _distinct_html(runs, key,
-                                            none="none (model)" if key == "dut" else "—")))
-    started = sorted(str(v) for v in _distinct(runs, "started_utc") if v)
-    if started:
-        items.append(("runs started", esc(started[0] if len(started) == 1
-                                          else f"{started[0]} … {started[-1]}")))
-    pv = [v for v in _distinct(runs, "package_versions") if isinstance(v, dict)]
-    if pv:
-        items.append(("package versions", "<br>".join(
-            esc(", ".join(f"{k} {v}" for k, v in d.items())) for d in pv)))
+    items += _provenance_items(runs)
+    dup = duplicate_keys(runs)
+    if dup:
+        items.append(("merged", esc(f"{len(dup)} run key(s) (experiment, case, point, "
+                                    "controller) logged more than once: each log is its "
+                                    "own row, labelled by session / worker")))
     tests = [v for v in _distinct(runs, "test") if v]
     if tests:
         items.append(("tests", esc(f"{len(tests)} pytest node(s)")))
@@ -508,6 +600,28 @@ def _header(title: str, runs: list, bad: list, files: list, base: Path) -> str:
     return (f"<header><h1>{esc(title)}</h1>{_kv(items)}{file_list}</header>")
 
 
+def _provenance_items(runs: list) -> list[tuple[str, str]]:
+    """Header lines saying where the runs come from: every value found, sorted."""
+    items = []
+    for key, label in (("target", "target"), ("timing", "timing"), ("link", "link"),
+                       ("dut", "DUT firmware"), ("bench_file", "bench file"),
+                       ("git_revision", "git revision"), ("session", "session(s)"),
+                       ("worker", "worker(s)")):
+        vals = [_meta(r, key) for r in runs]
+        items.append((label, _list_html(vals, none="none (model)" if key == "dut" else "—")))
+    items.append(("machine(s)", _list_html([_machine(r) for r in runs])))
+    started = sorted(str(v) for v in _distinct(runs, "started_utc") if v)
+    if started:
+        items.append(("runs started", esc(started[0] if len(started) == 1
+                                          else f"{started[0]} … {started[-1]}")))
+    pv = [v for v in _sorted_values(_meta(r, "package_versions") for r in runs)
+          if isinstance(v, dict)]
+    if pv:
+        items.append(("package versions", "<br>".join(
+            esc(", ".join(f"{k} {v}" for k, v in d.items())) for d in pv)))
+    return items
+
+
 def _all_measurements(runs: list) -> list[tuple[dict, object]]:
     out = []
     for r in runs:
@@ -518,7 +632,8 @@ def _all_measurements(runs: list) -> list[tuple[dict, object]]:
     return out
 
 
-def _measurement_rows(meas: list[tuple[dict, object]], base: Path, with_exp: bool = True):
+def _measurement_rows(meas: list[tuple[dict, object]], base: Path, with_exp: bool = True,
+                      origin: bool = False):
     rows = []
     for m, r in meas:
         out = _outcome(m)
@@ -530,8 +645,10 @@ def _measurement_rows(meas: list[tuple[dict, object]], base: Path, with_exp: boo
         cells = []
         if with_exp:
             cells.append(_td(f'<a href="#{esc(exp)}">{esc(exp)}</a>', raw=True))
-        cells += [_td(m.get("name", "?")), _td(m.get("controller") or "—"),
-                  _td(f"{fmt_num(_num(m.get('value')) if m.get('value') is not None else None)}"
+        cells += [_td(m.get("name", "?")), _td(m.get("controller") or "—")]
+        if origin:
+            cells.append(_td(_origin(r), "nowrap"))
+        cells += [_td(f"{fmt_num(_num(m.get('value')) if m.get('value') is not None else None)}"
                       f" {unit}".strip(), "num"),
                   _td(_limit_text(m), "nowrap"),
                   _td(fmt_num(_num(m.get("paper"))) if m.get("paper") is not None else "—",
@@ -584,9 +701,11 @@ def _summary(runs: list, bad: list, base: Path) -> str:
                       for r in incomplete)
         parts.append(f"<h3>Incomplete runs</h3><ul>{lis}</ul>")
     if meas:
-        parts.append(_table(["experiment", "metric", "controller", "measured", "limit",
-                             "paper", "outcome", "why / note"],
-                            _measurement_rows(meas, base), "summary"))
+        origin = _show_origin(runs)
+        parts.append(_table(["experiment", "metric", "controller"]
+                            + (["session / worker"] if origin else [])
+                            + ["measured", "limit", "paper", "outcome", "why / note"],
+                            _measurement_rows(meas, base, origin=origin), "summary"))
     else:
         parts.append('<p class="muted">No measurements in these logs.</p>')
     parts.append("</section>")
@@ -629,6 +748,11 @@ def _point_params(rec) -> dict:
 def _runs_table(runs: list, base: Path) -> str:
     rows = []
     dut_any = any(_dut_loop_time(r) is not None for r in runs)
+    origin = _show_origin(runs)
+    dup = duplicate_keys(runs)
+    counts: dict = {}
+    for r in runs:
+        counts[run_key(r)] = counts.get(run_key(r), 0) + 1
     for r in runs:
         m = _metrics(r)
         lt = m.get("loop_time_us") if isinstance(m.get("loop_time_us"), dict) else {}
@@ -644,8 +768,13 @@ def _runs_table(runs: list, base: Path) -> str:
         extra = {k: v for k, v in ps.items() if k != "controller"
                  and k.lower() not in _point(r).lower()} if isinstance(ps, dict) else {}
         point = _point(r) + (f" {_fmt_any(extra)}" if extra else "")
-        cells = [_td(_case(r)), _td(point.replace(",", ", "), "wrap"), _td(_controller(r)),
-                 status, _td(periods, "num")]
+        cells = [_td(_case(r)), _td(point.replace(",", ", "), "wrap"), _td(_controller(r))]
+        if origin:
+            twice = (f' <span class="badge dup" title="this run key (experiment, case, '
+                     f'point, controller) was logged {counts[run_key(r)]} times">logged '
+                     f'{counts[run_key(r)]}×</span>' if run_key(r) in dup else "")
+            cells.append(_td(esc(_origin(r)) + twice, "nowrap", raw=True))
+        cells += [status, _td(periods, "num")]
         for key in ("itae_pos", "max_static_error_rad", "max_delay_s", "mean_horizon"):
             cells.append(_td(fmt_num(_num(m.get(key))) if key in m else "—", "num"))
         cells.append(_td(f"{fmt_num(_num(lt.get('f2812_model_mean')))} / "
@@ -657,7 +786,8 @@ def _runs_table(runs: list, base: Path) -> str:
         cells.append(_td(_file_link(r.path, base, short=True), "file", raw=True))
         cls = "" if r.complete else ' class="row-incomplete"'
         rows.append(f"<tr{cls}>{''.join(cells)}</tr>")
-    head = ["case", "point", "controller", "complete", "periods", "itae_pos [rad·s²]",
+    head = ["case", "point", "controller"] + (["session / worker"] if origin else []) + [
+            "complete", "periods", "itae_pos [rad·s²]",
             "max static error [rad]", "max delay [s]", "mean horizon P",
             "loop time (F2812 model) mean / max [µs]"]
     if dut_any:
@@ -726,8 +856,11 @@ def _colors_for(runs: list) -> dict:
 
 def _labels_for(runs: list) -> dict:
     out, seen = {}, {}
+    dup = duplicate_keys(runs)
     for r in runs:
         lab = _run_label(r)
+        if run_key(r) in dup:
+            lab = f"{lab} [{_origin(r)}]"
         seen[lab] = seen.get(lab, 0) + 1
         if seen[lab] > 1:
             lab = f"{lab} #{seen[lab]}"
@@ -818,9 +951,53 @@ def _time_plots(runs: list, case: str, max_points: int = 1500, compact: bool = F
     return f'<div class="plot-grid">{"".join(figs)}</div>'
 
 
+def sweep_groups(runs: list) -> list[tuple[str, list, list]]:
+    """The x axes of one case's sweep figures: ``(axis name, points, x values)`` — one
+    numeric axis per parameter name, else one categorical axis of point labels."""
+    groups = []
+    params = {}
+    for r in runs:
+        params.setdefault(_point(r), _point_params(r))
+    single = all(len(p) == 1 and isinstance(next(iter(p.values())), (int, float))
+                 for p in params.values()) and params
+    if single:
+        keys = list(dict.fromkeys(next(iter(p)) for p in params.values()))
+        for k in keys:
+            pts = sorted((p for p, pp in params.items() if k in pp),
+                         key=lambda p: params[p][k])
+            groups.append((k, pts, [float(params[p][k]) for p in pts]))
+    else:
+        pts = list(params)
+        keys = [tuple(params[p]) for p in pts]
+        if keys and all(k == keys[0] and k for k in keys):   # a grid: short labels
+            labels = [", ".join(fmt_num(v) if isinstance(v, float) else str(v)
+                                for v in params[p].values()) for p in pts]
+            groups.append((", ".join(keys[0]), pts, labels))
+        else:
+            groups.append(("sweep point", pts, pts))
+    return groups
+
+
+def sweep_metrics(exp: str, runs: list) -> list[str]:
+    return [m for m in SWEEP_METRICS.get(exp, ("itae_pos",))
+            if any(_metric_value(r, m) is not None for r in runs)]
+
+
+def sweep_values(runs: list, controller: str, pts: list, metric: str) -> list[float]:
+    """One y per point: the metric of ``controller``'s run there (mean if several)."""
+    ys = []
+    for p in pts:
+        vals = [v for r in runs if _controller(r) == controller and _point(r) == p
+                and (v := _metric_value(r, metric)) is not None]
+        ys.append(float(np.mean(vals)) if vals else float("nan"))
+    return ys
+
+
+ORIGIN_DASHES = (None, "6 3", "2 2", "8 3 2 3", "4 4")
+
+
 def _sweep_plots(exp: str, runs: list) -> str:
-    metrics = [m for m in SWEEP_METRICS.get(exp, ("itae_pos",))
-               if any(_metric_value(r, m) is not None for r in runs)]
+    metrics = sweep_metrics(exp, runs)
     if not metrics:
         return '<p class="muted">No metrics to plot (runs incomplete?).</p>'
     figs = []
@@ -828,39 +1005,21 @@ def _sweep_plots(exp: str, runs: list) -> str:
     for case in cases:
         cr = [r for r in runs if _case(r) == case]
         ctrls = sorted({_controller(r) for r in cr}, key=lambda c: (_ctrl_rank(c), c))
-        # the x groups: one numeric axis per parameter name, else categorical labels
-        groups = []
-        params = {_point(r): _point_params(r) for r in cr}
-        single = all(len(p) == 1 and isinstance(next(iter(p.values())), (int, float))
-                     for p in params.values()) and params
-        if single:
-            keys = list(dict.fromkeys(next(iter(p)) for p in params.values()))
-            for k in keys:
-                pts = sorted((p for p, pp in params.items() if k in pp),
-                             key=lambda p: params[p][k])
-                groups.append((k, pts, [float(params[p][k]) for p in pts]))
-        else:
-            pts = list(dict.fromkeys(_point(r) for r in cr))
-            keys = [tuple(params[p]) for p in pts]
-            if keys and all(k == keys[0] and k for k in keys):   # a grid: short labels
-                labels = [", ".join(fmt_num(v) if isinstance(v, float) else str(v)
-                                    for v in params[p].values()) for p in pts]
-                groups.append((", ".join(keys[0]), pts, labels))
-            else:
-                groups.append(("sweep point", pts, pts))
-        for key, pts, xs in groups:
+        # the same run key logged by several sessions / workers: one curve per origin
+        origins = sorted({_origin(r) for r in cr}) if duplicate_keys(cr) else [None]
+        for key, pts, xs in sweep_groups(cr):
             numeric = not isinstance(xs[0], str)
             logx = bool(numeric and min(xs) > 0 and max(xs) / min(xs) > 20)
             for metric in metrics:
                 ser = []
                 for c in ctrls:
-                    ys = []
-                    for p in pts:
-                        vals = [v for r in cr if _controller(r) == c and _point(r) == p
-                                and (v := _metric_value(r, metric)) is not None]
-                        ys.append(float(np.mean(vals)) if vals else float("nan"))
-                    if any(math.isfinite(y) for y in ys):
-                        ser.append(svg.Series(c, xs, ys, CONTROLLER_COLORS.get(c)))
+                    for i, o in enumerate(origins):
+                        sel = cr if o is None else [r for r in cr if _origin(r) == o]
+                        ys = sweep_values(sel, c, pts, metric)
+                        if any(math.isfinite(y) for y in ys):
+                            ser.append(svg.Series(c if o is None else f"{c} [{o}]", xs, ys,
+                                                  CONTROLLER_COLORS.get(c),
+                                                  dash=ORIGIN_DASHES[i % len(ORIGIN_DASHES)]))
                 if not ser:
                     continue
                 cap = f"{exp} {case}: {metric} vs {key}"
@@ -872,8 +1031,11 @@ def _sweep_plots(exp: str, runs: list) -> str:
 
 def _events_and_links(runs: list) -> str:
     out = []
+    origin = _show_origin(runs)
     for r in runs:
         lab = f"{_run_label(r)} {_case(r)}".strip()
+        if origin:
+            lab += f" [{_origin(r)}]"
         ev = [e for e in r.events if isinstance(e, dict)]
         stats = r.result.get("link_stats") if isinstance(r.result, dict) else None
         stats = stats or r.link_stats or None
@@ -922,7 +1084,7 @@ def _params_details(runs: list) -> str:
 
 
 def _experiment_section(exp: str, runs: list, base: Path) -> str:
-    runs = sorted(runs, key=lambda r: (_case(r), _ctrl_rank(_controller(r)), _controller(r)))
+    runs = sort_runs(runs)
     first = runs[0]
     title = _meta(first, "title", "")
     figure = _meta(first, "figure", "")
@@ -947,8 +1109,11 @@ def _experiment_section(exp: str, runs: list, base: Path) -> str:
     meas = [(m, r) for r in runs for m in r.measurements if isinstance(m, dict)]
     if meas:
         parts.append("<h3>Measurements</h3>")
-        parts.append(_table(["metric", "controller", "measured", "limit", "paper", "outcome",
-                             "why / note"], _measurement_rows(meas, base, with_exp=False)))
+        origin = _show_origin(runs)
+        parts.append(_table(["metric", "controller"]
+                            + (["session / worker"] if origin else [])
+                            + ["measured", "limit", "paper", "outcome", "why / note"],
+                            _measurement_rows(meas, base, with_exp=False, origin=origin)))
     parts.append("<h3>Runs</h3>")
     parts.append(_runs_table(runs, base))
     parts.append("<h3>Paper values beside ours</h3>")
@@ -980,6 +1145,10 @@ def render_report(runs: list, bad: list, files: list, title: str = DEFAULT_TITLE
                   base: str | Path = ".") -> str:
     """The page as a string; ``base`` is the folder the links to MCAP files start from."""
     base = Path(base)
+    svg.reset_ids()
+    runs = sort_runs(runs)                  # the page never depends on the order of files
+    bad = sorted(bad, key=lambda b: (os.path.abspath(b.path), b.reason))
+    files = sorted(files, key=lambda f: os.path.abspath(f))
     by_exp: dict[str, list] = {}
     for r in runs:
         by_exp.setdefault(_exp_id(r), []).append(r)
@@ -1016,4 +1185,4 @@ def build_report(paths, out, title: str = DEFAULT_TITLE) -> Path:
 
 
 __all__ = ["build_report", "collect_mcap", "load_runs", "render_report", "fmt_num",
-           "resolve_paper_value", "Unreadable"]
+           "resolve_paper_value", "run_key", "sort_runs", "Unreadable"]
