@@ -45,6 +45,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from textout import rule as _rule, table as _table  # noqa: E402  (benchmarks/)
 
 REPO = Path(__file__).resolve().parent.parent
 if importlib.util.find_spec("plant_rt") is None:     # not pip-installed: use this checkout
@@ -180,21 +181,6 @@ def run_can_in_netns(spec: dict) -> tuple[dict | None, str | None, bool]:
 # ---------------------------------------------------------------------------------------
 # printing
 # ---------------------------------------------------------------------------------------
-
-def _rule(width: int = 78) -> None:
-    print("-" * width)
-
-
-def _table(headers: list[str], rows: list[list[str]], align: str) -> None:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
-
-    def fmt(cells):
-        return "  ".join(c.ljust(w) if a == "l" else c.rjust(w)
-                         for c, w, a in zip(cells, widths, align))
-    print("  " + fmt(headers))
-    print("  " + "  ".join("-" * w for w in widths))
-    for r in rows:
-        print("  " + fmt(r))
 
 
 def _f(v: float, spec: str = ".0f") -> str:

@@ -46,6 +46,7 @@ if importlib.util.find_spec("plant_rt") is None:     # not pip-installed: use th
     sys.path.insert(0, str(REPO))
 
 from plain_plant import simulate_switching_plain  # noqa: E402  (benchmarks/ is sys.path[0])
+from textout import rule as _rule, table as _table  # noqa: E402
 
 TARGET_RATIO = 50.0
 TARGET_E1_S = 1.0
@@ -119,22 +120,6 @@ def _switching_sequence(n: int, ts: float, f_hz: float = 20.0, every: int = 4) -
     sector = np.floor(2 * np.pi * f_hz * k * ts / (np.pi / 3) + 0.5).astype(np.int64) % 6
     zero = np.where(k % 2 == 0, 0, 7)
     return np.where(k % every == 0, sector + 1, zero).astype(np.int64)
-
-
-def _rule(width: int = 78) -> None:
-    print("-" * width)
-
-
-def _table(headers: list[str], rows: list[list[str]], align: str) -> None:
-    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(headers)]
-
-    def fmt(cells):
-        return "  ".join(c.ljust(w) if a == "l" else c.rjust(w)
-                         for c, w, a in zip(cells, widths, align))
-    print("  " + fmt(headers))
-    print("  " + "  ".join("-" * w for w in widths))
-    for r in rows:
-        print("  " + fmt(r))
 
 
 def main(argv=None) -> int:

@@ -10,7 +10,7 @@ frames; the role filter of :class:`~drivers.link.Link` drops them.
 
 from __future__ import annotations
 
-from .errors import FrameError, LinkError, UnknownIdError
+from .errors import FrameError, LinkError, UnknownIdError, require
 from .link import Link
 from .protocol import MESSAGE_TYPES, Message, decode
 
@@ -18,12 +18,7 @@ DEFAULT_BASE_ID = 0x100
 
 
 def _can():
-    try:
-        import can
-    except ImportError as err:  # pragma: no cover - declared dependency
-        raise LinkError("CAN link unavailable: install python-can (pip install python-can)") \
-            from err
-    return can
+    return require("can", "python-can", "CAN link")
 
 
 class CanLink(Link):

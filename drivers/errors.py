@@ -7,6 +7,16 @@ class LinkError(HilError):
     """A transport failed (port missing, bus down, peer vanished)."""
 
 
+def require(module: str, package: str, what: str):
+    """Import an optional transport library, or say exactly what to install."""
+    import importlib
+    try:
+        return importlib.import_module(module)
+    except ImportError as err:
+        raise LinkError(f"{what} unavailable: install {package} (pip install {package})") \
+            from err
+
+
 class LinkTimeout(LinkError, TimeoutError):
     """No expected frame arrived within the timeout."""
 

@@ -14,19 +14,14 @@ import time
 import tty
 from collections import deque
 
-from .errors import FrameError, LinkError
+from .errors import FrameError, LinkError, require
 from .framing import Deframer, decode_frame, encode_frame
 from .link import Link
 from .protocol import Message
 
 
 def _serial():
-    try:
-        import serial  # pyserial
-    except ImportError as err:  # pragma: no cover - declared dependency
-        raise LinkError("serial link unavailable: install pyserial (pip install pyserial)") \
-            from err
-    return serial
+    return require("serial", "pyserial", "serial link")
 
 
 class SerialLink(Link):

@@ -63,6 +63,16 @@ def ramp_load(start_s: float, end_s: float, start_nm: float, end_nm: float) -> L
     return LoadTable((start_s, end_s), (start_nm, end_nm))
 
 
+@njit(inline="always", cache=True)
+def _on_segment(i, t, times_s, torques_nm):
+    """Linear interpolation on segment i; a zero-length segment is a step (its end value)."""
+    t0 = times_s[i]
+    t1 = times_s[i + 1]
+    if t1 <= t0:
+        return torques_nm[i + 1]
+    return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)
+
+
 @njit(cache=True)
 def load_torque_at(t, times_s, torques_nm):
     """Interpolate the breakpoint table at ``t`` (held constant outside it)."""
@@ -74,11 +84,7 @@ def load_torque_at(t, times_s, torques_nm):
     i = 0
     while i + 1 < n and times_s[i + 1] <= t:
         i += 1
-    t0 = times_s[i]
-    t1 = times_s[i + 1]
-    if t1 <= t0:
-        return torques_nm[i + 1]
-    return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)
+    return _on_segment(i, t, times_s, torques_nm)
 
 
 @njit(cache=True)
@@ -96,8 +102,4 @@ def load_torque_before(t, times_s, torques_nm):
     i = 0
     while i + 1 < n and times_s[i + 1] < t:
         i += 1
-    t0 = times_s[i]
-    t1 = times_s[i + 1]
-    if t1 <= t0:
-        return torques_nm[i + 1]
-    return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)
+    return _on_segment(i, t, times_s, torques_nm)
