@@ -75,6 +75,10 @@ def load_bench(path: str | Path) -> BenchConfig:
     except FileNotFoundError:
         raise ConfigError(f"bench file {where} not found (copy bench.example.toml and edit "
                           "it)") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"bench file {where} is not UTF-8 text: {err}") from err
+    except RecursionError:
+        raise ConfigError(f"bench file {where} is nested too deeply to be a bench file") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"bench file {where} is not valid TOML: {err}") from err
     except OSError as err:
@@ -97,6 +101,8 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
             if isinstance(v, bool) or not isinstance(v, types):
                 want = types.__name__ if isinstance(types, type) else "number"
                 raise ConfigError(f"{where}: [{table}] {key} = {v!r} must be a {want}")
+            if isinstance(v, int) and abs(v) > 10**15:
+                raise ConfigError(f"{where}: [{table}] {key} = {v} is out of range")
     get = lambda t, k, d=None: doc.get(t, {}).get(k, d)  # noqa: E731
     kind = get("target", "kind", "emulated")
     _choice(where, "target", "kind", kind, TARGETS)

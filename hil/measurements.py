@@ -8,6 +8,7 @@ is the text the report shows ("≤ 0.855 rad·s²"). NaN never passes.
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import asdict, dataclass
 
 from plant_rt.errors import ConfigError
@@ -24,8 +25,8 @@ class Limit:
         for name in ("low", "high"):
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                                  or math.isnan(v)):
-                raise ConfigError(f"Limit.{name} = {v!r} must be a number")
+                                  or abs(v) > sys.float_info.max or math.isnan(v)):
+                raise ConfigError(f"Limit.{name} = {v!r} must be a finite number")
         if self.low is not None and self.high is not None and self.low > self.high:
             raise ConfigError(f"inverted limit: low {self.low} > high {self.high}")
         if self.low is None and self.high is None:

@@ -7,6 +7,7 @@ nothing of experiments, and apart from the runners so that they stay free of I/O
 from __future__ import annotations
 
 import datetime as _dt
+import platform
 import re
 from dataclasses import asdict
 from pathlib import Path
@@ -48,6 +49,7 @@ def run_meta(r: RunResult, exp: Experiment, extra: dict | None = None) -> dict:
         "paper": [asdict(p) for p in exp.paper], "package_versions": package_versions(),
         "started_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "duration_s": exp.duration_s, "steady_after_s": exp.steady_after_s,
+        "host": platform.node(),
     }
     meta.update(extra or {})
     return meta

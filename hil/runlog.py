@@ -86,6 +86,23 @@ def _finite_or_none(obj):
     return obj
 
 
+def _metadata(values: dict) -> dict:
+    """MCAP metadata is str → str: strict JSON per value (NaN/inf become null)."""
+    return {k: json.dumps(_finite_or_none(_plain(v)), default=_json_default, allow_nan=False)
+            for k, v in values.items()}
+
+
+def _plain(obj):
+    """NumPy scalars/arrays → Python, so _finite_or_none sees floats."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, (np.floating, np.integer, np.ndarray)):
+        return _json_default(obj)
+    return obj
+
+
 def _clean(values: np.ndarray) -> list:
     """JSON has no NaN: missing values become null."""
     arr = np.asarray(values, dtype=float)
@@ -115,8 +132,7 @@ class RunLog:
         self._written = 0            # periods already written as blocks
         self._finished = False
         self._result_written = False
-        self._w.add_metadata("run", {k: json.dumps(v, default=_json_default)
-                                     for k, v in meta.items()})
+        self._w.add_metadata("run", _metadata(meta))
         self._flush()
 
     def _register(self, topic, schema):
@@ -156,14 +172,12 @@ class RunLog:
 
     def add_meta(self, name: str, values: dict) -> None:
         """A further metadata record (merged into ``meta`` by the reader)."""
-        self._w.add_metadata(name, {k: json.dumps(v, default=_json_default)
-                                    for k, v in values.items()})
+        self._w.add_metadata(name, _metadata(values))
         self._flush()
 
     def write_result(self, result: dict) -> None:
         """The ``result`` record, written as soon as the run ends (before measurements)."""
-        self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
-                                        for k, v in result.items()})
+        self._w.add_metadata("result", _metadata(result))
         self._result_written = True
         self._flush()
 
@@ -188,8 +202,7 @@ class RunLog:
         if result is None and not self._result_written:
             result = {"complete": False, "error": "log finished without a result"}
         if result is not None:
-            self._w.add_metadata("result", {k: json.dumps(v, default=_json_default)
-                                            for k, v in result.items()})
+            self._w.add_metadata("result", _metadata(result))
         self._w.finish()
         self._fh.close()
 
@@ -223,10 +236,11 @@ class RunRecord:
     link_stats: dict = field(default_factory=dict)
     truncated: bool = False
     read_error: str | None = None
+    malformed: int = 0              # messages of an unexpected shape, skipped
 
     @property
     def complete(self) -> bool:
-        return (not self.truncated and self.read_error is None
+        return (not self.truncated and self.read_error is None and not self.malformed
                 and bool(self.result.get("complete")))
 
     @property
@@ -235,6 +249,8 @@ class RunRecord:
             return self.read_error
         if self.truncated:
             return "file ends early (run killed or crashed): data up to the last chunk"
+        if self.malformed:
+            return f"{self.malformed} malformed message(s) skipped"
         if not self.result:
             return "no result record"
         if not self.result.get("complete"):
@@ -259,7 +275,7 @@ def read_run(path: str | Path) -> RunRecord:
     profile_ok = False
     with fh:
         try:
-            reader = StreamReader(fh, record_size_limit=64 * 2**20)
+            reader = StreamReader(_BoundedReader(fh), record_size_limit=64 * 2**20)
             for record in reader.records:
                 if isinstance(record, Channel):
                     channels[record.id] = record.topic
@@ -267,7 +283,12 @@ def read_run(path: str | Path) -> RunRecord:
                     topic = channels.get(record.channel_id)
                     payload = json.loads(record.data)
                     if topic in BLOCK_CHANNELS:
-                        blocks.setdefault(topic, []).append(payload)
+                        if _valid_block(topic, payload):
+                            blocks.setdefault(topic, []).append(payload)
+                        else:
+                            rec.malformed += 1
+                    elif not isinstance(payload, dict):
+                        rec.malformed += 1
                     elif topic == EVENT_TOPIC:
                         rec.events.append(payload)
                     elif topic == MEASUREMENT_TOPIC:
@@ -275,7 +296,7 @@ def read_run(path: str | Path) -> RunRecord:
                     elif topic == LINK_STATS_TOPIC:
                         rec.link_stats = payload
                 elif isinstance(record, Metadata):
-                    values = {k: json.loads(v) for k, v in record.metadata.items()}
+                    values = {k: _loads_or_text(v) for k, v in record.metadata.items()}
                     if record.name == "run":
                         rec.meta.update(values)
                         profile_ok = True
@@ -301,6 +322,78 @@ def read_run(path: str | Path) -> RunRecord:
         rec.truncated = True
     rec.data = _assemble(blocks)
     return rec
+
+
+MAX_PERIODS = 10**8          # ≈ 2.8 h at 10 kHz: a k0 beyond is not one of our files
+MAX_BLOCK = 10**6
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _valid_block(topic: str, m) -> bool:
+    """A block message as the writer makes them; anything else is skipped and counted."""
+    if not isinstance(m, dict):
+        return False
+    k0 = m.get("k0")
+    if not isinstance(k0, int) or isinstance(k0, bool) or not 0 <= k0 < MAX_PERIODS:
+        return False
+    if not (_number(m.get("t0_s")) and _number(m.get("ts_s"))):
+        return False
+    fields = [m[f] for f in BLOCK_CHANNELS[topic] if f in m]
+    if not fields:
+        return False
+    for values in fields:
+        if not isinstance(values, list) or len(values) > MAX_BLOCK \
+                or k0 + len(values) > MAX_PERIODS \
+                or not all(v is None or _number(v) for v in values):
+            return False
+    return True
+
+
+def _loads_or_text(value: str):
+    try:
+        return json.loads(value)
+    except ValueError:
+        return value
+
+
+class _BoundedReader:
+    """File reader that never asks for more than the bytes left.
+
+    mcap's StreamReader reads string fields with ``read(length)``; CPython allocates
+    ``length`` bytes before reading, so a corrupted length prefix (fuzzing found one)
+    would allocate gigabytes for a kilobyte file. (Not an io.RawIOBase: StreamReader
+    would wrap that in a BufferedReader, which allocates the requested size again.)
+    """
+
+    def __init__(self, fh):
+        self._fh = fh
+        fh.seek(0, os.SEEK_END)
+        self._size = fh.tell()
+        fh.seek(0)
+
+    def readable(self) -> bool:
+        return True
+
+    def read(self, n: int = -1) -> bytes:
+        left = self._size - self._fh.tell()
+        return self._fh.read(left if n is None or n < 0 else min(n, left))
+
+    def readinto(self, b) -> int:
+        data = self.read(len(b))
+        b[:len(data)] = data
+        return len(data)
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset, whence=os.SEEK_SET):
+        return self._fh.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._fh.tell()
 
 
 def _assemble(blocks: dict) -> dict:

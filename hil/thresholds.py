@@ -41,6 +41,10 @@ def load_thresholds(path: str | Path) -> dict[tuple[str, str, str], Threshold]:
             doc = tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"thresholds file {p} not found") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"thresholds file {p} is not UTF-8 text: {err}") from err
+    except RecursionError:
+        raise ConfigError(f"thresholds file {p} is nested too deeply to be a thresholds file") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"thresholds file {p} is not valid TOML: {err}") from err
     return parse_thresholds(doc, str(p))

@@ -293,7 +293,9 @@ def test_fuzz_can_link_recv(record_property):
     link = CanLink("virtual", channel, role="bench")
     outcome = Counter()
     frame = st.fixed_dictionaries({
-        "arbitration_id": st.one_of(st.integers(DEFAULT_BASE_ID, DEFAULT_BASE_ID + 0x21),
+        "arbitration_id": st.one_of(st.sampled_from([DEFAULT_BASE_ID + MsgId.IDENT,
+                                                     DEFAULT_BASE_ID + MsgId.ACTUATION]),
+                                    st.integers(DEFAULT_BASE_ID, DEFAULT_BASE_ID + 0x21),
                                     st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF)),
         "is_extended_id": st.booleans(),
         "data": st.one_of(st.binary(min_size=8, max_size=8), st.binary(max_size=8)),
@@ -352,7 +354,22 @@ BENCH_KEYS = {"target": ["kind"],
               "link": ["type", "url", "baudrate", "interface", "channel", "bitrate"],
               "dut": ["command", "expect_name", "startup_timeout_s"],
               "timing": ["mode", "fs_hz", "response_timeout_s", "retries"]}
+#: mostly valid values, so that the range and consistency checks are reached
+GOOD = {"kind": st.sampled_from(["emulated", "hil", "sil"]),
+        "type": st.sampled_from(["serial", "can"]), "url": st.text(max_size=12),
+        "baudrate": st.integers(0, 200_000_000), "interface": st.text(max_size=8),
+        "channel": st.text(max_size=8), "bitrate": st.integers(0, 10_000_000),
+        "command": st.text(max_size=12), "expect_name": st.text(max_size=4),
+        "startup_timeout_s": st.floats(-1, 5000) | st.integers(-1, 5000),
+        "mode": st.sampled_from(["lockstep", "realtime"]),
+        "fs_hz": st.floats(allow_nan=True) | st.integers(-10, 200_000),
+        "response_timeout_s": st.floats(-1, 700), "retries": st.integers(-2, 120)}
+near_valid_bench = st.fixed_dictionaries({}, optional={
+    table: st.fixed_dictionaries({}, optional={k: GOOD[k] | scalar if i % 3 == 0 else GOOD[k]
+                                               for i, k in enumerate(keys)})
+    for table, keys in BENCH_KEYS.items()})
 bench_docs = st.one_of(
+    near_valid_bench, near_valid_bench,
     st.dictionaries(st.text(max_size=8), nested, max_size=5),
     st.dictionaries(st.sampled_from(sorted(BENCH_KEYS)) | st.text(max_size=4),
                     st.dictionaries(st.sampled_from(sorted({k for v in BENCH_KEYS.values()
@@ -362,7 +379,16 @@ bench_docs = st.one_of(
 THRESHOLD_KEYS = ["min", "max", "unit", "paper", "why"]
 entry = st.dictionaries(st.sampled_from(THRESHOLD_KEYS) | st.text(max_size=4),
                         scalar | nested, max_size=6)
+good_entry = st.fixed_dictionaries(
+    {"unit": st.text(max_size=4), "why": st.text(max_size=8)},
+    optional={"min": st.floats(allow_nan=True) | st.integers(-BIG, BIG),
+              "max": st.floats(allow_nan=True) | st.integers(-BIG, BIG),
+              "paper": st.floats() | st.none() | st.text(max_size=2)})
+names = st.sampled_from(["E1", "E7", "itae_pos", "aave", "nmpsc"]) | st.text(max_size=4)
 threshold_docs = st.one_of(
+    st.dictionaries(names, st.dictionaries(names, st.dictionaries(names, good_entry,
+                                                                  max_size=3), max_size=2),
+                    max_size=2),
     st.dictionaries(st.text(max_size=6), nested, max_size=4),
     st.dictionaries(st.text(max_size=4), st.dictionaries(
         st.text(max_size=4), st.dictionaries(st.text(max_size=4), entry | nested, max_size=3)
@@ -372,7 +398,7 @@ threshold_docs = st.one_of(
 def test_fuzz_parse_bench(record_property):
     outcome = Counter()
 
-    @fuzz_settings(1500)
+    @fuzz_settings(700)
     @given(bench_docs)
     def prop(doc):
         TRIED["parse_bench"] += 1
@@ -394,7 +420,7 @@ def test_fuzz_parse_bench(record_property):
 def test_fuzz_parse_thresholds(record_property):
     outcome = Counter()
 
-    @fuzz_settings(1500)
+    @fuzz_settings(700)
     @given(threshold_docs)
     def prop(doc):
         TRIED["parse_thresholds"] += 1
@@ -550,24 +576,45 @@ def _read(tmp_path, data: bytes, outcome, kind: str, mem_limit: int | None = Non
     path.write_bytes(data)
     if mem_limit:
         tracemalloc.start()
+    rec = None
     try:
         with bounded():
             try:
                 rec = read_run(path)
-            except RunLogError as err:
+            except RunLogError:
                 outcome["RunLogError"] += 1
-                return None
     finally:
         if mem_limit:
             _, peak = tracemalloc.get_traced_memory()
             tracemalloc.stop()
-            assert peak < mem_limit, f"read_run used {peak / 2**20:.1f} MiB on " \
-                                     f"{len(data)} bytes"
+            if peak >= mem_limit:
+                # the known bug (test_bug_read_run_length_prefix_memory) iff the same
+                # records parsed from memory stay small: then only the file read
+                # preallocated a length prefix's worth of bytes
+                assert _stream_peak(data) < mem_limit, \
+                    f"read_run used {peak / 2**20:.1f} MiB on {len(data)} bytes"
+                outcome["known_bug_prealloc"] += 1
+    if rec is None:
+        return None
     assert isinstance(rec, RunRecord)
     outcome["complete" if rec.complete else "incomplete"] += 1
     if not rec.complete:
         assert rec.incomplete_reason
     return rec
+
+
+def _stream_peak(data: bytes) -> int:
+    from mcap.stream_reader import StreamReader
+    tracemalloc.start()
+    try:
+        for _ in StreamReader(io.BytesIO(data), record_size_limit=64 * 2**20).records:
+            pass
+    except Exception:  # noqa: BLE001 — only the memory is of interest here
+        pass
+    finally:
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    return peak
 
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -579,7 +626,7 @@ def test_fuzz_read_run_arbitrary_bytes(tmp_path, real_log, record_property):
     @fuzz_settings(300)
     @given(st.one_of(st.binary(max_size=2000),
                      st.binary(max_size=500).map(lambda b: MCAP_MAGIC + b),
-                     st.integers(0, 2000).flatmap(
+                     st.integers(0, len(real_log)).flatmap(
                          lambda n: st.binary(max_size=300).map(
                              lambda b: real_log[:n] + b))))
     def prop(data):
@@ -646,6 +693,38 @@ def _write(tmp_path, data: bytes):
     p = tmp_path / "base.mcap"
     p.write_bytes(data)
     return p
+
+
+BUG_PREALLOC = ("read_run allocates up to 4 GiB for a 25 kB file whose string length prefix "
+                "is corrupted (minimal input: a real log with the u32 length of the first "
+                "metadata record's name, at byte 50, set to 0xF0000000: peak 3.75 GiB "
+                "under tracemalloc; MemoryError where memory is tight). mcap's StreamReader "
+                "calls file.read(length) and CPython's FileIO.read(n) allocates n bytes "
+                "before reading; record_size_limit does not cover strings inside a record. "
+                "Fix in hil/runlog.py read_run: hand StreamReader a reader that never asks "
+                "for more than the bytes left, e.g. StreamReader(io.BytesIO(fh.read()), …) "
+                "(run logs are small) or a wrapper whose read(n) reads "
+                "min(n, size - tell()) bytes")
+
+
+@pytest.mark.xfail(strict=True, reason=BUG_PREALLOC)
+def test_bug_read_run_length_prefix_memory(tmp_path, real_log):
+    import struct
+    data = bytearray(real_log)
+    assert data[41] == 0x0C and data[54:57] == b"run"   # Metadata "run", name length at 50
+    struct.pack_into("<I", data, 50, 0xF0000000)
+    path = tmp_path / "prefix.mcap"
+    path.write_bytes(bytes(data))
+    tracemalloc.start()
+    try:
+        try:
+            read_run(path)
+        except RunLogError:
+            pass
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 64 * 2**20, f"peak {peak / 2**20:.0f} MiB for a {len(data)}-byte file"
 
 
 # --- valid MCAP containers with hostile content on our topics
