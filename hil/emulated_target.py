@@ -113,16 +113,14 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
     done = 0
     t_wall = time.perf_counter()
     session = None
+    flush = None
     if logger is not None:
         result.log = logger(result)
-        from .run_logging import with_derived
-        every = LIVE_LOG_PERIODS if options.timing == "lockstep" else 0
-        ts = plant_cfg.ts_s
-        flush = (lambda upto: result.log.write_blocks(with_derived({**rec, **extra}), upto, ts)) \
-            if every else None
-    else:
-        every, flush = 0, None
-    extra["_flush"] = (every, flush)
+        if options.timing == "lockstep":
+            from .run_logging import with_derived
+
+            def flush(upto: int) -> None:
+                result.log.write_blocks(with_derived({**rec, **extra}), upto, plant_cfg.ts_s)
     try:
         with DutSession(options.dut, control, plant_cfg.ts_s, flags) as dut:
             session = dut
@@ -136,7 +134,8 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             loop = _lockstep if options.timing == "lockstep" else _realtime
             t_wall = time.perf_counter()
             sender = _Sender(dut.link, truth)
-            done = loop(dut, emu, sender, theta_ref, rec, extra, options, result, control.kp)
+            done = loop(_Run(dut, emu, sender, theta_ref, rec, extra, options, result,
+                             control.kp, flush))
             if result.trip:   # tell the DUT, as the drive's fault line would
                 sender.send(done, theta_ref[done - 1], emu.sample(), SENSE_TRIPPED)
             result.link_stats = dut.link.stats.as_dict()
@@ -151,7 +150,6 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
         done = max(done, int(np.sum(~np.isnan(rec["applied_state"]))))
     result.host_wall_s = time.perf_counter() - t_wall
     result.periods_done = done
-    extra.pop("_flush")
     result.data = {k: v[:done].copy() for k, v in {**rec, **extra}.items()}
     result.metrics = compute_metrics(result, exp)
     if done and np.any(~np.isnan(result.data["loop_time_dut_us"])):
@@ -217,26 +215,47 @@ def _lost(dut, k: int, ts: float, err: Exception) -> DutError:
                     f"{err}{status}{dut.stderr_tail()}")
 
 
+@dataclass
+class _Run:
+    """Everything a timing loop works on, for one run."""
+
+    dut: DutSession
+    emu: PlantEmulator
+    sender: _Sender
+    theta_ref: np.ndarray
+    rec: dict                 # RECORD_COLUMNS arrays
+    extra: dict               # emulated-only arrays (lateness, DUT loop time, …)
+    options: EmulatedOptions
+    result: RunResult
+    kp: float
+    flush: object = None      # flush(upto): write the live log (lockstep only)
+
+
 def _guarded(loop):
     """Run a timing loop; a LinkError becomes a DutError naming period, seq and time."""
-    def wrapper(dut, emu, sender, theta_ref, rec, extra, options, result, kp):
+    def wrapper(run: _Run) -> int:
         try:
-            return loop(dut, emu, sender, theta_ref, rec, extra, options, result, kp)
+            return loop(run, **_unpack(run))
         except LinkError as err:
-            raise _lost(dut, emu.period, emu.config.ts_s, err) from err
+            raise _lost(run.dut, run.emu.period, run.emu.config.ts_s, err) from err
     return wrapper
 
 
+def _unpack(run: _Run) -> dict:
+    return {"dut": run.dut, "emu": run.emu, "sender": run.sender, "theta_ref": run.theta_ref,
+            "rec": run.rec, "extra": run.extra, "options": run.options, "result": run.result,
+            "kp": run.kp}
+
+
 @_guarded
-def _lockstep(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
+def _lockstep(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
     link = dut.link
     n = theta_ref.size
     ts = emu.config.ts_s
     load = emu.load.arrays()
-    every, flush = extra["_flush"]
     for k in range(n):
-        if every and k and k % every == 0:
-            flush(k)
+        if run.flush is not None and k and k % LIVE_LOG_PERIODS == 0:
+            run.flush(k)
         t_k = k * ts
         _record(rec, extra, k, t_k, theta_ref[k], emu, kp, load)
         meas = emu.sample()
@@ -279,7 +298,7 @@ def _spin_until(t_ns: int) -> None:
 
 
 @_guarded
-def _realtime(dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
+def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
     link = dut.link
     n = theta_ref.size
     ts = emu.config.ts_s

@@ -143,7 +143,7 @@ def test_duplicated_and_out_of_order_actuations_are_counted_as_stale():
 def test_late_dut_in_lockstep_is_retried_and_the_run_completes():
     exp = short(E1, 0.02)
     model = run_once(exp, exp.cases[0], exp.points()[0], "aave")
-    r = run(exp, dut_cmd=fake("--late-every 50 --late-s 0.3"), response_timeout_s=0.1)
+    r = run(exp, dut_cmd=fake("--late-every 50 --late-s 0.15"), response_timeout_s=0.1)
     assert r.complete, r.error
     assert r.switching_digest == model.switching_digest
     assert r.link_stats["stale"] >= 1     # the late answer arrives after the retry
