@@ -306,6 +306,9 @@ def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
     load = emu.load.arrays()
     held = 0
     silent = 0
+    # warm up the bench's own jitted paths outside the paced loop (first call ≈ 4 ms)
+    PlantEmulator(emu.config, emu.load).step(0)
+    load_torque_at(0.0, load[0], load[1])
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
     _record(rec, extra, 0, 0.0, theta_ref[0], emu, kp, load)

@@ -41,12 +41,16 @@ def load_thresholds(path: str | Path) -> dict[tuple[str, str, str], Threshold]:
             doc = tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"thresholds file {p} not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"thresholds file {p} is a directory, not a TOML file") from None
     except UnicodeDecodeError as err:
         raise ConfigError(f"thresholds file {p} is not UTF-8 text: {err}") from err
     except RecursionError:
         raise ConfigError(f"thresholds file {p} is nested too deeply to be a thresholds file") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"thresholds file {p} is not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"cannot read thresholds file {p}: {err}") from err
     return parse_thresholds(doc, str(p))
 
 

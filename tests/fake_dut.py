@@ -3,6 +3,12 @@
     python tests/fake_dut.py --link serial:/dev/pts/N [--die-after K] [--silent-after K]
         [--late-every K --late-s S] [--duplicate] [--stale-first] [--garbage-every K]
         [--version V] [--unknown-can-id] [--controller-json JSON]
+        [--close-port-after K] [--constant-state S]
+
+``--close-port-after K`` closes the DUT's end of the link (the pty slave, or its CAN
+socket) after K answers and stays alive, as a board whose UART or CAN controller died
+would; ``--constant-state S`` answers every sample with switching state S (a stuck
+gate driver: one active vector for ever).
 
 Each fault is a real behaviour on the real transport (bytes on a pty, frames on a
 CAN bus), so the bench under test is exercised end to end.
@@ -35,6 +41,8 @@ def main() -> int:
     ap.add_argument("--garbage-every", type=int)
     ap.add_argument("--version", type=int)
     ap.add_argument("--unknown-can-id", action="store_true")
+    ap.add_argument("--close-port-after", type=int)
+    ap.add_argument("--constant-state", type=int)
     a = ap.parse_args()
     dsp = SimulatedDsp(ControllerParams.from_dict(json.loads(a.controller_json)))
     link = open_link(a.link, role="dut")
@@ -54,6 +62,16 @@ def main() -> int:
             answered += 1
             if a.die_after is not None and answered > a.die_after:
                 os._exit(3)                      # crash: no goodbye, port closed by the OS
+            if a.close_port_after is not None and answered > a.close_port_after:
+                link.shutdown()                  # the port goes away, the process stays
+                print(f"fake_dut: closed {a.link} at {time.time():.6f}", file=sys.stderr,
+                      flush=True)
+                while True:
+                    time.sleep(1.0)
+            if a.constant_state is not None:
+                reply = Actuation(seq=reply.seq, state=a.constant_state, flags=reply.flags,
+                                  horizon=reply.horizon,
+                                  loop_time_100ns=reply.loop_time_100ns)
             if a.silent_after is not None and answered > a.silent_after:
                 continue                         # alive but mute
             if a.late_every and answered % a.late_every == 0:

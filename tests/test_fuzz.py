@@ -13,8 +13,12 @@ same inputs. The number of inputs tried per target is printed (``pytest -s``) an
 recorded with ``record_property`` (``fuzz_inputs``), so it lands in the JUnit XML that
 ``benchmarks/reliability_report.py`` reads.
 
-Bugs found are pinned by strict xfails with the minimal failing input in their reason
-(``test_bug_*``); the property tests exclude exactly those inputs and say so.
+Bugs this file found (minimal inputs in ``FOUND``, each now a regression test
+``test_found_*``; fixed in c8e320c): non-UTF-8 and deeply nested TOML and integers
+beyond float range escaping the loaders as UnicodeDecodeError / RecursionError /
+OverflowError; read_run preallocating a corrupted length prefix (3.75 GiB for a 25 kB
+file) and letting TypeError/ValueError escape for valid MCAP files with foreign JSON on
+our topics. Still open (strict xfail): ``test_bug_load_thresholds_on_a_directory``.
 """
 
 from __future__ import annotations
@@ -340,9 +344,10 @@ def test_fuzz_can_link_recv(record_property):
 
 # ------------------------------------------------------------------ bench / thresholds
 
-#: TOML-like values; integers bounded to ±2**1000 (bigger ones: test_bug_*_huge_integer)
+#: TOML-like values (tomllib returns integers of any size, so some are beyond float range)
 BIG = 2**1000
-scalar = st.one_of(st.none(), st.booleans(), st.integers(-BIG, BIG), any_float,
+HUGE = st.sampled_from([10**309, -10**309, 2**1024, 10**400])
+scalar = st.one_of(st.none(), st.booleans(), st.integers(-BIG, BIG), HUGE, any_float,
                    st.text(max_size=12), st.binary(max_size=4), st.dates(), st.datetimes(),
                    st.sampled_from(["emulated", "hil", "sil", "serial", "can", "lockstep",
                                     "realtime", "/dev/ttyUSB0", "SIMD", ""]),
@@ -360,9 +365,9 @@ GOOD = {"kind": st.sampled_from(["emulated", "hil", "sil"]),
         "baudrate": st.integers(0, 200_000_000), "interface": st.text(max_size=8),
         "channel": st.text(max_size=8), "bitrate": st.integers(0, 10_000_000),
         "command": st.text(max_size=12), "expect_name": st.text(max_size=4),
-        "startup_timeout_s": st.floats(-1, 5000) | st.integers(-1, 5000),
+        "startup_timeout_s": st.floats(-1, 5000) | st.integers(-1, 5000) | HUGE,
         "mode": st.sampled_from(["lockstep", "realtime"]),
-        "fs_hz": st.floats(allow_nan=True) | st.integers(-10, 200_000),
+        "fs_hz": st.floats(allow_nan=True) | st.integers(-10, 200_000) | HUGE,
         "response_timeout_s": st.floats(-1, 700), "retries": st.integers(-2, 120)}
 near_valid_bench = st.fixed_dictionaries({}, optional={
     table: st.fixed_dictionaries({}, optional={k: GOOD[k] | scalar if i % 3 == 0 else GOOD[k]
@@ -381,8 +386,8 @@ entry = st.dictionaries(st.sampled_from(THRESHOLD_KEYS) | st.text(max_size=4),
                         scalar | nested, max_size=6)
 good_entry = st.fixed_dictionaries(
     {"unit": st.text(max_size=4), "why": st.text(max_size=8)},
-    optional={"min": st.floats(allow_nan=True) | st.integers(-BIG, BIG),
-              "max": st.floats(allow_nan=True) | st.integers(-BIG, BIG),
+    optional={"min": st.floats(allow_nan=True) | st.integers(-BIG, BIG) | HUGE,
+              "max": st.floats(allow_nan=True) | st.integers(-BIG, BIG) | HUGE,
               "paper": st.floats() | st.none() | st.text(max_size=2)})
 names = st.sampled_from(["E1", "E7", "itae_pos", "aave", "nmpsc"]) | st.text(max_size=4)
 threshold_docs = st.one_of(
@@ -450,11 +455,19 @@ TOML_FRAGMENTS = ["[target]\n", "kind = \"emulated\"\n", "kind = \"hil\"\n", "[l
 toml_text = st.one_of(
     st.text(max_size=200),
     st.lists(st.sampled_from(TOML_FRAGMENTS) | st.text(max_size=6), max_size=20).map("".join))
+#: file contents: TOML-ish text (UTF-8), arbitrary bytes, text with bytes spliced in
+toml_bytes = st.one_of(
+    toml_text.map(lambda t: t.encode("utf-8", "surrogatepass")),
+    st.binary(max_size=300),
+    st.tuples(toml_text, st.binary(min_size=1, max_size=4)).map(
+        lambda tb: tb[0].encode("utf-8", "surrogatepass") + tb[1]),
+    st.integers(1, 3000).map(lambda n: b"a = " + b"[" * n),
+    st.integers(300, 420).map(lambda n: b"[timing]\nfs_hz = 1" + b"0" * n + b"\n"))
 
 
-def _check_loader(tmp_path, loader, outcome, text: str, kind: str):
+def _check_loader(tmp_path, loader, outcome, data: bytes, kind: str):
     path = tmp_path / f"fuzz-{kind}.toml"
-    path.write_bytes(text.encode("utf-8", "surrogatepass"))
+    path.write_bytes(data)
     with bounded():
         try:
             loader(path)
@@ -466,14 +479,14 @@ def _check_loader(tmp_path, loader, outcome, text: str, kind: str):
 
 
 def test_fuzz_load_bench_file(tmp_path, record_property):
-    """Arbitrary UTF-8 text as a bench file (non-UTF-8 bytes: test_bug_*_not_utf8)."""
+    """Arbitrary bytes as a bench file."""
     outcome = Counter()
 
     @fuzz_settings(400)
-    @given(toml_text)
-    def prop(text):
+    @given(toml_bytes)
+    def prop(data):
         TRIED["load_bench"] += 1
-        _check_loader(tmp_path, load_bench, outcome, _utf8_safe(text), "bench")
+        _check_loader(tmp_path, load_bench, outcome, data, "bench")
 
     prop()
     report(record_property, "load_bench", outcomes=dict(outcome))
@@ -483,71 +496,77 @@ def test_fuzz_load_thresholds_file(tmp_path, record_property):
     outcome = Counter()
 
     @fuzz_settings(400)
-    @given(toml_text)
-    def prop(text):
+    @given(toml_bytes)
+    def prop(data):
         TRIED["load_thresholds"] += 1
-        _check_loader(tmp_path, load_thresholds, outcome, _utf8_safe(text), "thresholds")
+        _check_loader(tmp_path, load_thresholds, outcome, data, "thresholds")
 
     prop()
     report(record_property, "load_thresholds", outcomes=dict(outcome))
 
 
-def _utf8_safe(text: str) -> str:
-    """Drop lone surrogates: they have no UTF-8 encoding."""
-    return text.encode("utf-8", "ignore").decode("utf-8")
+# --- bugs found by this file (fixed in c8e320c): minimal inputs, kept as regressions
+
+FOUND = {
+    "not_utf8": "load_bench/load_thresholds let UnicodeDecodeError escape for a file that "
+                "is not UTF-8 (minimal input: the single byte b'\\x80'): tomllib.load "
+                "decodes before parsing and only TOMLDecodeError/OSError were caught",
+    "deep_nesting": "load_bench/load_thresholds let RecursionError escape for deeply nested "
+                    "TOML (minimal input: 'a = ' + '[' * 1000): tomllib recurses per level",
+    "huge_integer": "parse_bench raised OverflowError for an integer beyond float range, "
+                    "which tomllib accepts ([dut] startup_timeout_s = 10**309: float() of "
+                    "the int); parse_thresholds likewise for min/max (Limit called "
+                    "math.isnan on the int)",
+    "prealloc": "read_run allocated 3.75 GiB (tracemalloc peak) for a 25 kB log whose "
+                "first metadata record's u32 name length (byte 50) was set to 0xF0000000: "
+                "mcap's StreamReader calls file.read(length), and CPython's FileIO.read(n) "
+                "allocates n bytes first; record_size_limit does not cover strings",
+    "hostile_block": "read_run let TypeError/ValueError escape for a valid MCAP file with "
+                     "a 'run' metadata record whose '/plant_state' message was the JSON 0 "
+                     "(_assemble indexed m['k0'] outside the try), or a block without "
+                     "fields (max() of nothing); {'k0': 10**12, …} asked np.full for 10**12 "
+                     "floats",
+}
 
 
-# --- bugs found (strict xfails: they turn into failures once fixed, then drop the mark)
-
-BUG_NOT_UTF8 = ("load_bench/load_thresholds let UnicodeDecodeError escape for a file that "
-                "is not UTF-8 (minimal input: the single byte b'\\x80'); tomllib.load "
-                "decodes before parsing and only TOMLDecodeError/OSError are caught. Fix: "
-                "also catch UnicodeDecodeError → ConfigError('… is not UTF-8 text')")
-BUG_DEEP = ("load_bench/load_thresholds let RecursionError escape for deeply nested TOML "
-            "(minimal input: 'a = ' + '[' * 1000); tomllib recurses per nesting level. "
-            "Fix: catch RecursionError → ConfigError('… is nested too deeply')")
-BUG_HUGE_BENCH = ("parse_bench/load_bench raise OverflowError for an integer beyond float "
-                  "range, which tomllib accepts (minimal input: [dut] startup_timeout_s = "
-                  "10**309, also [timing] fs_hz / response_timeout_s): float() of the int "
-                  "overflows. Fix: range-check before float(), or catch OverflowError → "
-                  "ConfigError naming the key")
-BUG_HUGE_THRESH = ("parse_thresholds/load_thresholds raise OverflowError for min/max beyond "
-                   "float range (minimal input: [E.m.c] max = 10**309, unit/why set): "
-                   "Limit.__post_init__ calls math.isnan on the int. Fix in hil/measurements.py "
-                   "Limit: check isinstance(v, float) before math.isnan, or reject "
-                   "abs(v) > sys.float_info.max with ConfigError")
-
-
-@pytest.mark.xfail(strict=True, reason=BUG_NOT_UTF8)
 @pytest.mark.parametrize("loader", [load_bench, load_thresholds], ids=["bench", "thresholds"])
-def test_bug_loaders_not_utf8(tmp_path, loader):
-    path = tmp_path / "latin1.toml"
-    path.write_bytes(b"\x80")
+@pytest.mark.parametrize("data, why", [(b"\x80", "not_utf8"),
+                                       (b"a = " + b"[" * 1000, "deep_nesting"),
+                                       (b"[dut]\nstartup_timeout_s = 1" + b"0" * 309 + b"\n",
+                                        "huge_integer"),
+                                       (b"[E.m.c]\nmax = 1" + b"0" * 309
+                                        + b"\nunit = ''\nwhy = 'x'\n", "huge_integer")],
+                         ids=["not-utf8", "deep", "huge-bench", "huge-threshold"])
+def test_found_loader_inputs_are_config_errors(tmp_path, loader, data, why):
+    path = tmp_path / "found.toml"
+    path.write_bytes(data)
     with pytest.raises(ConfigError):
         loader(path)
 
 
-@pytest.mark.xfail(strict=True, reason=BUG_DEEP)
-@pytest.mark.parametrize("loader", [load_bench, load_thresholds], ids=["bench", "thresholds"])
-def test_bug_loaders_deep_nesting(tmp_path, loader):
-    path = tmp_path / "deep.toml"
-    path.write_text("a = " + "[" * 1000)
+def test_found_huge_integer_in_parsed_dicts():
     with pytest.raises(ConfigError):
-        loader(path)
-
-
-@pytest.mark.xfail(strict=True, reason=BUG_HUGE_BENCH)
-def test_bug_parse_bench_huge_integer(tmp_path):
-    path = tmp_path / "huge.toml"
-    path.write_text("[dut]\nstartup_timeout_s = 1" + "0" * 309 + "\n")
-    with pytest.raises(ConfigError):
-        load_bench(path)
-
-
-@pytest.mark.xfail(strict=True, reason=BUG_HUGE_THRESH)
-def test_bug_parse_thresholds_huge_integer():
+        parse_bench({"dut": {"startup_timeout_s": 10**309}})
     with pytest.raises(ConfigError):
         parse_thresholds({"E": {"m": {"c": {"max": 10**309, "unit": "", "why": "x"}}}})
+
+
+BUG_DIRECTORY = ("load_thresholds lets IsADirectoryError (an OSError) escape when the path "
+                 "is a directory or unreadable (minimal input: load_thresholds('/tmp')); "
+                 "load_bench turns the same into ConfigError('cannot read bench file …'). "
+                 "Fix in hil/thresholds.py load_thresholds: add `except OSError as err: raise "
+                 "ConfigError(f\"cannot read thresholds file {p}: {err}\") from err` after "
+                 "the FileNotFoundError clause")
+
+
+def test_fixed_load_thresholds_on_a_directory(tmp_path):
+    with pytest.raises(ConfigError):
+        load_thresholds(tmp_path)
+
+
+def test_load_bench_on_a_directory_is_a_config_error(tmp_path):
+    with pytest.raises(ConfigError):
+        load_bench(tmp_path)
 
 
 # ------------------------------------------------------------------ MCAP run-log reader
@@ -587,13 +606,9 @@ def _read(tmp_path, data: bytes, outcome, kind: str, mem_limit: int | None = Non
         if mem_limit:
             _, peak = tracemalloc.get_traced_memory()
             tracemalloc.stop()
-            if peak >= mem_limit:
-                # the known bug (test_bug_read_run_length_prefix_memory) iff the same
-                # records parsed from memory stay small: then only the file read
-                # preallocated a length prefix's worth of bytes
-                assert _stream_peak(data) < mem_limit, \
-                    f"read_run used {peak / 2**20:.1f} MiB on {len(data)} bytes"
-                outcome["known_bug_prealloc"] += 1
+            outcome["peak_kib_max"] = max(outcome["peak_kib_max"], peak // 1024)
+            assert peak < mem_limit, f"read_run used {peak / 2**20:.1f} MiB on " \
+                                     f"{len(data)} bytes"
     if rec is None:
         return None
     assert isinstance(rec, RunRecord)
@@ -601,20 +616,6 @@ def _read(tmp_path, data: bytes, outcome, kind: str, mem_limit: int | None = Non
     if not rec.complete:
         assert rec.incomplete_reason
     return rec
-
-
-def _stream_peak(data: bytes) -> int:
-    from mcap.stream_reader import StreamReader
-    tracemalloc.start()
-    try:
-        for _ in StreamReader(io.BytesIO(data), record_size_limit=64 * 2**20).records:
-            pass
-    except Exception:  # noqa: BLE001 — only the memory is of interest here
-        pass
-    finally:
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-    return peak
 
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -695,20 +696,8 @@ def _write(tmp_path, data: bytes):
     return p
 
 
-BUG_PREALLOC = ("read_run allocates up to 4 GiB for a 25 kB file whose string length prefix "
-                "is corrupted (minimal input: a real log with the u32 length of the first "
-                "metadata record's name, at byte 50, set to 0xF0000000: peak 3.75 GiB "
-                "under tracemalloc; MemoryError where memory is tight). mcap's StreamReader "
-                "calls file.read(length) and CPython's FileIO.read(n) allocates n bytes "
-                "before reading; record_size_limit does not cover strings inside a record. "
-                "Fix in hil/runlog.py read_run: hand StreamReader a reader that never asks "
-                "for more than the bytes left, e.g. StreamReader(io.BytesIO(fh.read()), …) "
-                "(run logs are small) or a wrapper whose read(n) reads "
-                "min(n, size - tell()) bytes")
-
-
-@pytest.mark.xfail(strict=True, reason=BUG_PREALLOC)
-def test_bug_read_run_length_prefix_memory(tmp_path, real_log):
+def test_found_read_run_length_prefix_memory(tmp_path, real_log):
+    """FOUND["prealloc"]: memory stays bounded by the file, not by a length prefix."""
     import struct
     data = bytearray(real_log)
     assert data[41] == 0x0C and data[54:57] == b"run"   # Metadata "run", name length at 50
@@ -772,23 +761,9 @@ hostile = st.tuples(
     st.booleans(),
     st.lists(st.tuples(st.sampled_from(["run", "result", "dut", "other"]),
                        st.text(max_size=10) | json_value.map(json.dumps)), max_size=3))
-BUG_HOSTILE = ("read_run lets TypeError/KeyError/ValueError escape, or allocates without "
-               "bound, for a valid MCAP file with a 'run' metadata record whose block-topic "
-               "messages are JSON of another shape (minimal input: one '/plant_state' "
-               "message whose JSON is 0 — _assemble indexes m['k0'] outside the try; "
-               "{'k0': 10**12, 't0_s': 0, 'ts_s': 0, 'theta_rad': [0]} asks np.full for "
-               "10**12 floats). Fix in hil/runlog.py: validate each block payload while "
-               "reading (a dict with an int k0 in 0 … 10**8, list fields of numbers/null, "
-               "numeric t0_s/ts_s) and skip-and-mark-truncated (or raise RunLogError) "
-               "otherwise; likewise non-dict metadata JSON is fine but a 'dut' value must "
-               "not be assumed to be a dict")
-
-
 def test_fuzz_read_run_hostile_content(tmp_path, record_property):
-    """Valid MCAP containers whose messages on our topics are arbitrary JSON.
-
-    Inputs that the known bug (test_bug_read_run_hostile_block) breaks are counted as
-    ``known_bug`` rather than failing here; anything else must hold the property."""
+    """Valid MCAP containers whose messages on our topics are arbitrary JSON: read (and
+    then never complete if a block was malformed) or RunLogError, in bounded memory."""
     outcome = Counter()
 
     @fuzz_settings(300)
@@ -796,56 +771,39 @@ def test_fuzz_read_run_hostile_content(tmp_path, record_property):
     def prop(args):
         TRIED["read_run_hostile"] += 1
         messages, with_run, meta = args
-        data = _foreign_mcap(messages, with_run, meta)
-        path = tmp_path / "hostile.mcap"
-        path.write_bytes(data)
-        with bounded():
-            try:
-                rec = read_run(path)
-            except RunLogError:
-                outcome["RunLogError"] += 1
-                return
-            except (TypeError, KeyError, ValueError, AttributeError, IndexError) as err:
-                if _hits_known_bug(messages):
-                    outcome["known_bug"] += 1
-                    return
-                raise AssertionError(f"{type(err).__name__}: {err}") from err
-        assert isinstance(rec, RunRecord)
-        outcome["read"] += 1
+        rec = _read(tmp_path, _foreign_mcap(messages, with_run, meta), outcome, "hostile",
+                    mem_limit=64 * 2**20)
+        if rec is not None and any(t == "/plant_state" and not _well_formed(m)
+                                   for t, m in messages):
+            assert not rec.complete
 
     prop()
     report(record_property, "read_run_hostile", outcomes=dict(outcome))
 
 
-def _hits_known_bug(messages) -> bool:
-    """A block message that is not {k0: int ≥ 0, t0_s: number, ts_s: number, fields: lists}."""
-    for topic, m in messages:
-        if topic != "/plant_state":
-            continue
-        if not isinstance(m, dict) or not isinstance(m.get("k0"), int) or m["k0"] < 0:
-            return True
-        if not all(isinstance(m.get(k), (int, float)) for k in ("t0_s", "ts_s")):
-            return True
-        for f in ("theta_rad", "omega_rad_s"):
-            if f in m and not (isinstance(m[f], list)
-                               and all(v is None or isinstance(v, (int, float))
-                                       for v in m[f])):
-                return True
-        if not any(f in m for f in ("theta_rad", "omega_rad_s")):
-            return True
-    return False
+def _well_formed(m) -> bool:
+    """A block message as our writer makes them."""
+    if not isinstance(m, dict) or not isinstance(m.get("k0"), int) or m["k0"] < 0:
+        return False
+    if not all(isinstance(m.get(k), (int, float)) and not isinstance(m.get(k), bool)
+               for k in ("t0_s", "ts_s")):
+        return False
+    fields = [m[f] for f in ("theta_rad", "omega_rad_s") if f in m]
+    return bool(fields) and all(isinstance(v, list) and all(
+        x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in v)
+        for v in fields)
 
 
-@pytest.mark.xfail(strict=True, reason=BUG_HOSTILE)
-@pytest.mark.parametrize("payload", [0, {"k0": 0, "t0_s": 0.0, "ts_s": 1e-4}],
-                         ids=["not-a-dict", "no-fields"])
-def test_bug_read_run_hostile_block(tmp_path, payload):
+@pytest.mark.parametrize("payload", [0, {"k0": 0, "t0_s": 0.0, "ts_s": 1e-4},
+                                     {"k0": 10**12, "t0_s": 0, "ts_s": 0, "theta_rad": [0]}],
+                         ids=["not-a-dict", "no-fields", "huge-k0"])
+def test_found_read_run_hostile_block(tmp_path, payload):
+    """FOUND["hostile_block"]: read, marked incomplete (malformed), small arrays."""
     path = tmp_path / "hostile.mcap"
     path.write_bytes(_foreign_mcap([("/plant_state", payload)], True, []))
-    try:
-        read_run(path)
-    except RunLogError:
-        pass
+    rec = read_run(path)
+    assert not rec.complete and rec.incomplete_reason
+    assert all(v.size < 10**6 for v in rec.data.values())
 
 
 def test_fuzz_summary(record_property):

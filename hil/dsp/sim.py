@@ -70,9 +70,15 @@ class SimulatedDsp:
         if isinstance(msg, SensorCur):
             return self._compute(msg)
         if isinstance(msg, SensorPos):
+            if self.pos_ok and msg.seq == self.pos_seq:
+                return None                  # a duplicated SENSOR_POS: already have it
             self.pos_seq = msg.seq
             self.pos_ok = self.have_ref and (not self.truth_expected
                                              or len(self.truth_seen) == len(_TRUTH_SLOT))
+            # REFERENCE/TRUTH are consumed by the SENSOR_POS that follows them: a stray
+            # late frame can then never pass for the next period's
+            self.have_ref = False
+            self.truth_seen = set()
             if self.raw_count is None:
                 self.count = msg.encoder_count
             else:   # difference modulo 2**32: the 32-bit counter may wrap
@@ -105,6 +111,9 @@ class SimulatedDsp:
             self.periods = 0
             self.last_answer = None
             self.raw_count = None
+            self.have_ref = False
+            self.truth_seen = set()
+            self.pos_ok = False
             return None
         return None
 
@@ -112,6 +121,7 @@ class SimulatedDsp:
         if self.last_answer is not None and msg.seq == self.last_answer.seq:
             # the bench re-sent a period (our answer was lost or late): answer again
             # without running the controller twice, so its state stays exact
+            self.pos_ok = False
             return self.last_answer
         if msg.seq != self.pos_seq or not self.pos_ok:
             # SENSOR_POS, REFERENCE or a TRUTH frame of this period lost or out of order:
@@ -119,8 +129,6 @@ class SimulatedDsp:
             self.mismatched_samples += 1
             self.pos_ok = False
             return None
-        self.have_ref = False
-        self.truth_seen = set()
         self.pos_ok = False
         self.meas[PL.M_ADC_A] = msg.adc_a
         self.meas[PL.M_ADC_B] = msg.adc_b
@@ -165,6 +173,7 @@ def main(argv=None) -> int:
         control = ControllerParams.from_dict(json.loads(args.controller_json))
         # compile (or load from cache) before the first frame arrives
         warm = SimulatedDsp(control)
+        warm.handle(Reference(0.0))
         warm.handle(SensorPos(seq=0))
         warm.handle(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
         dsp = SimulatedDsp(control)

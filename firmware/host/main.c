@@ -1,0 +1,617 @@
+/*
+ * main.c - the host (SIL) main of the reference firmware: the only file with OS calls.
+ *
+ *   pmsm_fw --link serial:/dev/pts/N [--controller aave|aave-rising|nmpsc|mpsc] [--n2 N]
+ *           [--lambda-omega X] [--lambda-i X] [--kp X] [--k1 X] [--k2 X] [--m X]
+ *           [--rs X --ls X --j X --b X --p N --psi X] [--ts X] [--sensing ideal|codes]
+ *           [--cpr N] [--adc-bits N] [--adc-fs X] [--idle-timeout S]
+ *           [--controller-json JSON]   (ControllerParams.to_dict(): the bench's
+ *                                       {controller_json} placeholder; options apply in
+ *                                       order, later ones override)
+ *   pmsm_fw --replay FILE [--replay-out FILE] [controller options]
+ *
+ * Serial mode opens the pty/tty (the `serial:` prefix is stripped), puts it in raw
+ * mode (cfmakeraw) and blocks in select() until bytes arrive (it never spins). Replay
+ * mode feeds the bytes of FILE (frames exactly as the bench writes them) through the
+ * same protocol code and writes every frame it answers to --replay-out (default: none),
+ * so the firmware can run under valgrind without a pty.
+ *
+ * Exit status: 0 after CONTROL STOP (or the end of a replay file), 2 bad arguments,
+ * 3 the port cannot be opened/configured, 4 no frame for --idle-timeout seconds,
+ * 5 the port was lost (EOF, EIO, write error). Messages go to stderr.
+ *
+ * On the TMS320F2812 this file is what gets replaced (docs/firmware.md): the control
+ * ISR calls pfw_handle()/ctl_step(), SCI or eCAN replaces the pty, the CPU timer
+ * replaces clock_gettime.
+ */
+#define _DEFAULT_SOURCE 1
+#define _POSIX_C_SOURCE 200809L
+
+#include <errno.h>
+#include <fcntl.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/select.h>
+#include <sys/time.h>
+#include <termios.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "controller.h"
+#include "protocol.h"
+
+#define EXIT_STOP 0
+#define EXIT_USAGE 2
+#define EXIT_OPEN 3
+#define EXIT_IDLE 4
+#define EXIT_LOST 5
+
+static const char *prog = "pmsm_fw";
+
+typedef struct {
+    int fd;                 /* serial: the port; -1 in replay mode */
+    FILE *out;              /* replay: where answered frames go (may be NULL) */
+    int lost;               /* a write failed */
+    int write_errno;
+} host_t;
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: %s --link serial:/dev/pts/N [options]\n"
+            "       %s --replay FILE [--replay-out FILE] [options]\n"
+            "Reference controller firmware (%s %d.%d, %s build), DUT side of protocol %d.\n"
+            "options (defaults: the paper's AAVE settings, Table 1 motor, ideal sensing):\n"
+            "  --controller aave|aave-rising|nmpsc|mpsc   --n2 N (1 ... %d)\n"
+            "  --lambda-omega X  --lambda-i X  --kp X (1/s)  --k1 X  --k2 X  --m X\n"
+            "  --rs OHM  --ls H  --j KGM2  --b NMS  --p POLE_PAIRS  --psi WB  --ts S\n"
+            "  --sensing ideal|codes  --cpr COUNTS_PER_REV  --adc-bits N  --adc-fs A\n"
+            "  --controller-json JSON  all of the above as hil ControllerParams JSON (the "
+            "bench's {controller_json})\n"
+            "  --idle-timeout S   exit (status 4) after S s without a byte (default 30; 0: "
+            "never)\n"
+            "exit status: 0 CONTROL STOP, 2 bad arguments, 3 cannot open the port, "
+            "4 idle, 5 port lost\n",
+            prog, prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME,
+            PFW_PROTOCOL_VERSION, PMSM_N2_MAX);
+}
+
+static int bad_arg(const char *opt, const char *val, const char *why)
+{
+    if (val)
+        fprintf(stderr, "%s: error: %s %s: %s (try --help)\n", prog, opt, val, why);
+    else
+        fprintf(stderr, "%s: error: %s: %s (try --help)\n", prog, opt, why);
+    return EXIT_USAGE;
+}
+
+static int parse_double(const char *s, double *out)
+{
+    char *end;
+    double v;
+    if (!s || !*s)
+        return -1;
+    errno = 0;
+    v = strtod(s, &end);
+    if (*end != '\0' || errno == ERANGE || v != v)
+        return -1;
+    *out = v;
+    return 0;
+}
+
+static int parse_int(const char *s, long lo, long hi, int32_t *out)
+{
+    char *end;
+    long v;
+    if (!s || !*s)
+        return -1;
+    errno = 0;
+    v = strtol(s, &end, 10);
+    if (*end != '\0' || errno == ERANGE || v < lo || v > hi)
+        return -1;
+    *out = (int32_t)v;
+    return 0;
+}
+
+/* --controller-json: ControllerParams.to_dict() as JSON (the bench's {controller_json}
+   placeholder). A small scanner for that shape: nested objects of numbers and strings;
+   keys are unique across the nesting, so each is looked up by name. */
+typedef struct {
+    const char *s;
+    const char *err;
+    char key[64];
+} json_t;
+
+static void json_ws(json_t *j)
+{
+    while (*j->s == ' ' || *j->s == '\t' || *j->s == '\n' || *j->s == '\r')
+        j->s++;
+}
+
+static int json_string(json_t *j, char *out, size_t max)
+{
+    size_t n = 0;
+    if (*j->s != '"')
+        return -1;
+    j->s++;
+    while (*j->s && *j->s != '"') {
+        char c = *j->s++;
+        if (c == '\\' && *j->s)
+            c = *j->s++;
+        if (n + 1 < max)
+            out[n++] = c;
+    }
+    if (*j->s != '"')
+        return -1;
+    j->s++;
+    out[n] = '\0';
+    return 0;
+}
+
+static int json_apply(json_t *j, ctl_config_t *cfg, const char *key, double num,
+                      const char *str)
+{
+    static const struct {
+        const char *key;
+        size_t offset;
+    } doubles[] = {
+        {"rs_ohm", offsetof(ctl_config_t, rs_ohm)}, {"ls_h", offsetof(ctl_config_t, ls_h)},
+        {"j_kgm2", offsetof(ctl_config_t, j_kgm2)}, {"b_nms", offsetof(ctl_config_t, b_nms)},
+        {"psi_m_wb", offsetof(ctl_config_t, psi_m_wb)}, {"ts_s", offsetof(ctl_config_t, ts_s)},
+        {"lambda_omega", offsetof(ctl_config_t, lambda_omega)},
+        {"lambda_i", offsetof(ctl_config_t, lambda_i)}, {"k1", offsetof(ctl_config_t, k1)},
+        {"k2", offsetof(ctl_config_t, k2)}, {"m", offsetof(ctl_config_t, m)},
+        {"kp", offsetof(ctl_config_t, kp)},
+        {"full_scale_a", offsetof(ctl_config_t, adc_fs_a)},
+    };
+    static const struct {
+        const char *key;
+        size_t offset;
+    } ints[] = {
+        {"n2", offsetof(ctl_config_t, n2)}, {"pole_pairs", offsetof(ctl_config_t, pole_pairs)},
+        {"counts_per_rev", offsetof(ctl_config_t, counts_per_rev)},
+        {"bits", offsetof(ctl_config_t, adc_bits)},
+    };
+    size_t k;
+    if (str) {
+        if (strcmp(key, "controller") == 0) {
+            cfg->kind = ctl_kind_from_name(str);
+            if (cfg->kind < 0)
+                j->err = "controller must be one of aave, aave-rising, nmpsc, mpsc";
+        } else if (strcmp(key, "sensing") == 0) {
+            if (strcmp(str, "ideal") == 0)
+                cfg->sensing = CTL_SENSING_IDEAL;
+            else if (strcmp(str, "codes") == 0)
+                cfg->sensing = CTL_SENSING_CODES;
+            else
+                j->err = "sensing must be ideal or codes";
+        } else {
+            j->err = "unexpected text value";
+        }
+        return j->err ? -1 : 0;
+    }
+    for (k = 0; k < sizeof doubles / sizeof doubles[0]; k++)
+        if (strcmp(key, doubles[k].key) == 0) {
+            *(double *)(void *)((char *)cfg + doubles[k].offset) = num;
+            return 0;
+        }
+    for (k = 0; k < sizeof ints / sizeof ints[0]; k++)
+        if (strcmp(key, ints[k].key) == 0) {
+            if (num != (double)(int32_t)num) {
+                j->err = "an integer setting is not an integer";
+                return -1;
+            }
+            *(int32_t *)(void *)((char *)cfg + ints[k].offset) = (int32_t)num;
+            return 0;
+        }
+    if (strcmp(key, "noise_std_a") == 0 || strcmp(key, "offset_a") == 0)
+        return 0;                     /* the plant's ADC imperfections: not firmware settings */
+    j->err = "unknown controller setting";
+    return -1;
+}
+
+static int json_object(json_t *j, ctl_config_t *cfg, int depth)
+{
+    json_ws(j);
+    if (*j->s != '{' || depth > 2)
+        return (j->err = "expected a JSON object"), -1;
+    j->s++;
+    json_ws(j);
+    if (*j->s == '}')
+        return j->s++, 0;
+    for (;;) {
+        char key[64], text[64];
+        json_ws(j);
+        if (json_string(j, key, sizeof key) != 0)
+            return (j->err = "expected a \"key\""), -1;
+        strcpy(j->key, key);
+        json_ws(j);
+        if (*j->s++ != ':')
+            return (j->err = "expected ':'"), -1;
+        json_ws(j);
+        if (*j->s == '{') {
+            if (strcmp(key, "model") && strcmp(key, "encoder") && strcmp(key, "adc"))
+                return (j->err = "unknown controller setting"), -1;
+            if (json_object(j, cfg, depth + 1) != 0)
+                return -1;
+        } else if (*j->s == '"') {
+            if (json_string(j, text, sizeof text) != 0)
+                return (j->err = "unterminated string"), -1;
+            if (json_apply(j, cfg, key, 0.0, text) != 0)
+                return -1;
+        } else {
+            char *end;
+            double v = strtod(j->s, &end);
+            if (end == j->s)
+                return (j->err = "expected a number, a string or an object"), -1;
+            j->s = end;
+            if (json_apply(j, cfg, key, v, NULL) != 0)
+                return -1;
+        }
+        json_ws(j);
+        if (*j->s == ',') {
+            j->s++;
+            continue;
+        }
+        if (*j->s == '}')
+            return j->s++, 0;
+        return (j->err = "expected ',' or '}'"), -1;
+    }
+}
+
+static int parse_controller_json(const char *text, ctl_config_t *cfg)
+{
+    json_t j;
+    j.s = text;
+    j.err = NULL;
+    j.key[0] = '\0';
+    if (json_object(&j, cfg, 0) == 0) {
+        json_ws(&j);
+        if (*j.s == '\0')
+            return 0;
+        j.err = "text after the JSON object";
+    }
+    if (j.key[0])
+        fprintf(stderr, "%s: error: --controller-json: %s (at key \"%s\")\n", prog, j.err,
+                j.key);
+    else
+        fprintf(stderr, "%s: error: --controller-json: %s\n", prog, j.err);
+    return -1;
+}
+
+static uint32_t host_clock_ns(void *user)
+{
+    struct timespec ts;
+    (void)user;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint32_t)((uint64_t)ts.tv_sec * 1000000000u + (uint64_t)ts.tv_nsec);
+}
+
+static void host_send(void *user, unsigned id, const pm_byte payload[8])
+{
+    host_t *h = (host_t *)user;
+    pm_byte wire[PFW_WIRE_BYTES];
+    unsigned char bytes[PFW_WIRE_BYTES];
+    int n = pfw_frame_encode(id, payload, wire), k;
+    size_t done = 0;
+    for (k = 0; k < n; k++)
+        bytes[k] = (unsigned char)(wire[k] & 0xFFu);
+    if (h->fd < 0) {
+        if (h->out)
+            fwrite(bytes, 1, (size_t)n, h->out);
+        return;
+    }
+    while (done < (size_t)n && !h->lost) {
+        ssize_t w = write(h->fd, bytes + done, (size_t)n - done);
+        if (w < 0) {
+            if (errno == EINTR || errno == EAGAIN)
+                continue;
+            h->lost = 1;
+            h->write_errno = errno;
+        } else {
+            done += (size_t)w;
+        }
+    }
+}
+
+static void print_stats(const pfw_t *p, const char *why)
+{
+    const pfw_stats_t *s = &p->stats;
+    fprintf(stderr,
+            "%s: %s %d.%d (%s): %s; periods=%lu resent=%lu incomplete=%lu frames=%lu "
+            "crc_errors=%lu framing_errors=%lu unknown_ids=%lu wrong_direction=%lu "
+            "bad_commands=%lu version_mismatch=%lu overruns=%lu hellos=%lu resets=%lu\n",
+            prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME, why,
+            (unsigned long)s->computed, (unsigned long)s->resent_answers,
+            (unsigned long)s->incomplete_samples, (unsigned long)s->frames,
+            (unsigned long)s->crc_errors, (unsigned long)s->framing_errors,
+            (unsigned long)s->unknown_ids, (unsigned long)s->wrong_direction,
+            (unsigned long)s->bad_commands, (unsigned long)s->version_mismatch,
+            (unsigned long)s->overruns, (unsigned long)s->hellos, (unsigned long)s->resets);
+}
+
+static int run_replay(pfw_t *p, host_t *h, const char *in_path, const char *out_path)
+{
+    FILE *in = fopen(in_path, "rb");
+    unsigned char buf[4096];
+    pm_byte bytes[4096];
+    size_t n, k;
+    int rc = EXIT_STOP;
+    if (!in) {
+        fprintf(stderr, "%s: error: cannot open replay file %s: %s\n", prog, in_path,
+                strerror(errno));
+        return EXIT_OPEN;
+    }
+    if (out_path) {
+        h->out = fopen(out_path, "wb");
+        if (!h->out) {
+            fprintf(stderr, "%s: error: cannot create %s: %s\n", prog, out_path,
+                    strerror(errno));
+            fclose(in);
+            return EXIT_OPEN;
+        }
+    }
+    while ((n = fread(buf, 1, sizeof buf, in)) > 0) {
+        for (k = 0; k < n; k++)
+            bytes[k] = buf[k];
+        if (pfw_feed(p, bytes, n) == PFW_STOPPED)
+            break;
+    }
+    fclose(in);
+    if (h->out && fclose(h->out) != 0) {
+        fprintf(stderr, "%s: error: writing %s failed\n", prog, out_path);
+        rc = EXIT_LOST;
+    }
+    print_stats(p, "replay done");
+    return rc;
+}
+
+/* termios speed constant of a baud rate (0 if this host has none for it) */
+static speed_t baud_constant(long baud)
+{
+    static const struct {
+        long baud;
+        speed_t code;
+    } table[] = {
+        {9600, B9600}, {19200, B19200}, {38400, B38400}, {57600, B57600},
+        {115200, B115200}, {230400, B230400},
+#ifdef B460800
+        {460800, B460800}, {921600, B921600}, {1000000, B1000000}, {2000000, B2000000},
+        {3000000, B3000000}, {4000000, B4000000},
+#endif
+    };
+    size_t k;
+    for (k = 0; k < sizeof table / sizeof table[0]; k++)
+        if (table[k].baud == baud)
+            return table[k].code;
+    return 0;
+}
+
+static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
+{
+    char path[512];
+    const char *at;
+    struct termios tio;
+    unsigned char buf[1024];
+    pm_byte bytes[1024];
+    long baud = 0;
+    size_t len;
+    int fd;
+    if (strncmp(link, "can:", 4) == 0) {
+        fprintf(stderr, "%s: error: --link %s: the host build speaks serial only "
+                "(serial:/dev/pts/N or serial:/dev/ttyUSB0[@BAUD])\n", prog, link);
+        return EXIT_USAGE;
+    }
+    if (strncmp(link, "serial:", 7) == 0)
+        link += 7;
+    at = strrchr(link, '@');                 /* serial:/dev/ttyUSB0@3000000 */
+    if (at) {
+        char *end;
+        baud = strtol(at + 1, &end, 10);
+        if (*end != '\0' || baud <= 0 || baud_constant(baud) == 0) {
+            fprintf(stderr, "%s: error: --link: baud rate %s is not supported here\n", prog,
+                    at + 1);
+            return EXIT_USAGE;
+        }
+    }
+    len = at ? (size_t)(at - link) : strlen(link);
+    if (len == 0 || len >= sizeof path) {
+        fprintf(stderr, "%s: error: --link: no port path or path too long\n", prog);
+        return EXIT_USAGE;
+    }
+    memcpy(path, link, len);
+    path[len] = '\0';
+    fd = open(path, O_RDWR | O_NOCTTY);
+    if (fd < 0) {
+        fprintf(stderr, "%s: error: cannot open %s: %s\n", prog, path, strerror(errno));
+        return EXIT_OPEN;
+    }
+    if (tcgetattr(fd, &tio) == 0) {
+        cfmakeraw(&tio);
+        tio.c_cc[VMIN] = 1;
+        tio.c_cc[VTIME] = 0;
+        tio.c_cflag |= CLOCAL | CREAD;
+        if (baud) {
+            cfsetispeed(&tio, baud_constant(baud));
+            cfsetospeed(&tio, baud_constant(baud));
+        }
+        if (tcsetattr(fd, TCSANOW, &tio) != 0) {
+            fprintf(stderr, "%s: error: cannot set %s to raw mode: %s\n", prog, path,
+                    strerror(errno));
+            close(fd);
+            return EXIT_OPEN;
+        }
+    }   /* not a tty (a FIFO, a socket): use it as it is */
+    h->fd = fd;
+    for (;;) {
+        fd_set rd;
+        struct timeval tv, *tvp = NULL;
+        ssize_t n;
+        int r;
+        size_t k;
+        FD_ZERO(&rd);
+        FD_SET(fd, &rd);
+        if (idle_s > 0) {
+            tv.tv_sec = (time_t)idle_s;
+            tv.tv_usec = (suseconds_t)((idle_s - (double)tv.tv_sec) * 1e6);
+            tvp = &tv;
+        }
+        r = select(fd + 1, &rd, NULL, NULL, tvp);
+        if (r < 0) {
+            if (errno == EINTR)
+                continue;
+            fprintf(stderr, "%s: link lost: select on %s: %s\n", prog, path, strerror(errno));
+            print_stats(p, "link lost");
+            close(fd);
+            return EXIT_LOST;
+        }
+        if (r == 0) {
+            fprintf(stderr, "%s: no frame for %g s on %s: bench gone, exiting\n", prog, idle_s,
+                    path);
+            print_stats(p, "idle timeout");
+            close(fd);
+            return EXIT_IDLE;
+        }
+        n = read(fd, buf, sizeof buf);
+        if (n < 0 && (errno == EINTR || errno == EAGAIN))
+            continue;
+        if (n <= 0) {
+            fprintf(stderr, "%s: link lost: read on %s: %s\n", prog, path,
+                    n == 0 ? "end of file (the bench closed the port)" : strerror(errno));
+            print_stats(p, "link lost");
+            close(fd);
+            return EXIT_LOST;
+        }
+        for (k = 0; k < (size_t)n; k++)
+            bytes[k] = buf[k];
+        r = pfw_feed(p, bytes, (size_t)n);
+        if (h->lost) {
+            fprintf(stderr, "%s: link lost: write on %s: %s\n", prog, path,
+                    strerror(h->write_errno));
+            print_stats(p, "link lost");
+            close(fd);
+            return EXIT_LOST;
+        }
+        if (r == PFW_STOPPED) {
+            print_stats(p, "CONTROL STOP");
+            close(fd);
+            return EXIT_STOP;
+        }
+    }
+}
+
+int main(int argc, char **argv)
+{
+    static ctl_t ctl;
+    static pfw_t proto;
+    ctl_config_t cfg;
+    host_t host = {-1, NULL, 0, 0};
+    const char *link = NULL, *replay = NULL, *replay_out = NULL, *why = NULL;
+    double idle_s = 30.0;
+    int i;
+
+    ctl_default_config(&cfg);
+    for (i = 1; i < argc; i++) {
+        const char *opt = argv[i], *val;
+        double d = 0.0;
+        if (strcmp(opt, "--help") == 0 || strcmp(opt, "-h") == 0) {
+            usage(stdout);
+            return 0;
+        }
+        if (strcmp(opt, "--version") == 0) {
+            printf("%s %d.%d (%s build, protocol %d)\n", PFW_FW_NAME, PFW_FW_MAJOR,
+                   PFW_FW_MINOR, PM_NUMERIC_NAME, PFW_PROTOCOL_VERSION);
+            return 0;
+        }
+        if (strncmp(opt, "--", 2) != 0)
+            return bad_arg(opt, NULL, "unexpected argument");
+        if (i + 1 >= argc)
+            return bad_arg(opt, NULL, "needs a value");
+        val = argv[++i];
+#define DOUBLE_OPT(name, field)                                                     \
+        if (strcmp(opt, name) == 0) {                                                \
+            if (parse_double(val, &d) != 0)                                          \
+                return bad_arg(opt, val, "not a number");                            \
+            cfg.field = d;                                                           \
+            continue;                                                                \
+        }
+#define INT_OPT(name, field, lo, hi)                                                \
+        if (strcmp(opt, name) == 0) {                                                \
+            if (parse_int(val, lo, hi, &cfg.field) != 0) {                           \
+                char why_[64];                                                       \
+                sprintf(why_, "must be an integer %ld ... %ld", (long)(lo), (long)(hi)); \
+                return bad_arg(opt, val, why_);                                      \
+            }                                                                        \
+            continue;                                                                \
+        }
+        DOUBLE_OPT("--lambda-omega", lambda_omega)
+        DOUBLE_OPT("--lambda-i", lambda_i)
+        DOUBLE_OPT("--kp", kp)
+        DOUBLE_OPT("--k1", k1)
+        DOUBLE_OPT("--k2", k2)
+        DOUBLE_OPT("--m", m)
+        DOUBLE_OPT("--rs", rs_ohm)
+        DOUBLE_OPT("--ls", ls_h)
+        DOUBLE_OPT("--j", j_kgm2)
+        DOUBLE_OPT("--b", b_nms)
+        DOUBLE_OPT("--psi", psi_m_wb)
+        DOUBLE_OPT("--ts", ts_s)
+        DOUBLE_OPT("--adc-fs", adc_fs_a)
+        INT_OPT("--n2", n2, 1, PMSM_N2_MAX)
+        INT_OPT("--p", pole_pairs, 1, 64)
+        INT_OPT("--cpr", counts_per_rev, 4, 1073741824)
+        INT_OPT("--adc-bits", adc_bits, 2, 16)
+        if (strcmp(opt, "--controller") == 0) {
+            cfg.kind = ctl_kind_from_name(val);
+            if (cfg.kind < 0)
+                return bad_arg(opt, val, "choose one of aave, aave-rising, nmpsc, mpsc");
+            continue;
+        }
+        if (strcmp(opt, "--sensing") == 0) {
+            if (strcmp(val, "ideal") == 0)
+                cfg.sensing = CTL_SENSING_IDEAL;
+            else if (strcmp(val, "codes") == 0)
+                cfg.sensing = CTL_SENSING_CODES;
+            else
+                return bad_arg(opt, val, "choose ideal or codes");
+            continue;
+        }
+        if (strcmp(opt, "--idle-timeout") == 0) {
+            if (parse_double(val, &idle_s) != 0 || idle_s < 0 || idle_s > 1e6)
+                return bad_arg(opt, val, "must be seconds >= 0 (0: never)");
+            continue;
+        }
+        if (strcmp(opt, "--link") == 0) {
+            link = val;
+            continue;
+        }
+        if (strcmp(opt, "--controller-json") == 0) {
+            if (parse_controller_json(val, &cfg) != 0)
+                return EXIT_USAGE;
+            continue;
+        }
+        if (strcmp(opt, "--replay") == 0) {
+            replay = val;
+            continue;
+        }
+        if (strcmp(opt, "--replay-out") == 0) {
+            replay_out = val;
+            continue;
+        }
+        return bad_arg(opt, NULL, "unknown option");
+    }
+    if (!link && !replay)
+        return bad_arg("--link", NULL, "is required (serial:/dev/pts/N), or --replay FILE");
+    if (link && replay)
+        return bad_arg("--replay", replay, "cannot be combined with --link");
+    if (ctl_configure(&ctl, &cfg, &why) != 0) {
+        fprintf(stderr, "%s: error: %s (try --help)\n", prog, why);
+        return EXIT_USAGE;
+    }
+    pfw_init(&proto, &ctl, host_send, host_clock_ns, &host);
+    if (replay)
+        return run_replay(&proto, &host, replay, replay_out);
+    return run_serial(&proto, &host, link, idle_s);
+}

@@ -1,0 +1,112 @@
+/*
+ * controller.h - the reference controllers of the bench in portable C99, no OS calls:
+ * P position loop + finite-control-set NMPSC with a self-tuning horizon (MPSC, NMPSC,
+ * AAVE-NMPSC eqs 15-22 literally, and the aave-rising variant).
+ *
+ * The C twin of hil/dsp/controller.py, horizon.py and decode.py. Per period
+ * (ctl_step): decode the sample (ideal: the true state; codes: encoder count and ADC
+ * codes, exactly as hil/dsp/decode.py), omega* = Kp (theta* - theta), for each of the 8
+ * switching states predict P Heun steps (eq. 9) of the unloaded model with v_dq at the
+ * measured theta_e held, accumulate G = sum_j [lw (w - w*)^2 + li i_d^2] / (1 + j)
+ * (eq. 14) with early exit once the partial cost reaches the best full cost (first
+ * index wins ties), apply the argmin, update P with the horizon law.
+ *
+ * -DPMSM_NO_EARLY_EXIT evaluates every candidate over the whole horizon (8 P Heun steps,
+ * the worst case, for timing measurements); the argmin is the same either way.
+ *
+ * All state lives in ctl_t (a firmware would keep one static instance).
+ */
+#ifndef PMSM_CONTROLLER_H
+#define PMSM_CONTROLLER_H
+
+#include "pmsm_types.h"
+
+#ifndef PMSM_N2_MAX
+#define PMSM_N2_MAX 1000          /* largest horizon N2 (sizes the 1/(1+j) table) */
+#endif
+
+enum ctl_kind { CTL_MPSC = 0, CTL_NMPSC = 1, CTL_AAVE = 2, CTL_AAVE_RISING = 3 };
+enum ctl_law { CTL_LAW_FIXED = 0, CTL_LAW_AAVE = 1, CTL_LAW_AAVE_RISING = 2 };
+enum ctl_sensing { CTL_SENSING_IDEAL = 0, CTL_SENSING_CODES = 1 };
+
+/* Configuration in SI units (double): used once, by ctl_configure, never per period. */
+typedef struct {
+    int kind;                     /* enum ctl_kind */
+    int32_t n2;                   /* max/fixed horizon N2, 1 ... PMSM_N2_MAX */
+    double lambda_omega, lambda_i;
+    double k1, k2, m;             /* AAVE law constants (paper: 0.05, 1, 2) */
+    double kp;                    /* position gain, 1/s */
+    double rs_ohm, ls_h, j_kgm2, b_nms, psi_m_wb;   /* the controller's model */
+    int32_t pole_pairs;
+    double ts_s;                  /* control period */
+    int sensing;                  /* enum ctl_sensing */
+    int32_t counts_per_rev;       /* encoder */
+    int32_t adc_bits;             /* phase-current ADC, bipolar, code 2^(bits-1) = 0 A */
+    double adc_fs_a;
+} ctl_config_t;
+
+/* One sample as it came off the wire (decoding is the controller's job). */
+typedef struct {
+    uint64_t theta_ref_f64;       /* REFERENCE: theta* (electrical rad), binary64 bits */
+    uint64_t truth_f64[4];        /* TRUTH_*: theta_e, omega_e, i_d, i_q (ideal sensing) */
+    int64_t count;                /* multi-turn encoder count (unwrapped by protocol.c) */
+    uint16_t adc_a, adc_b;        /* SENSOR_CUR phase-current codes */
+    uint16_t vdc_dv;              /* DC bus in 0.1 V */
+} ctl_sample_t;
+
+typedef struct {
+    int32_t state;                /* chosen switching state 0 ... 7 */
+    int32_t horizon;              /* P used for this decision */
+    pm_cost cost;                 /* its cost (fixed build: per unit of G_b) */
+} ctl_output_t;
+
+typedef struct {
+    ctl_config_t cfg;
+    int law;                      /* enum ctl_law */
+    int32_t n2;                   /* 1 for MPSC */
+    int32_t p_init;
+    /* per-period state */
+    int32_t horizon;
+    int have_prev;
+    int64_t prev_count;
+    pm_real prev_abs_err;
+    uint32_t periods;
+#ifdef PMSM_FIXED
+    /* per-unit model: one Heun step of Ts (see controller.c) */
+    int32_t a_rs;                 /* Rs Ts / Ls */
+    int32_t b_w;                  /* w_b Ts */
+    int32_t c_v;                  /* V_b Ts / (Ls I_b) */
+    int32_t e_psi;                /* psi w_b Ts / (Ls I_b) */
+    int32_t f_iq;                 /* 1.5 p^2 psi I_b Ts / (J w_b) */
+    int32_t g_b;                  /* B Ts / J */
+    int32_t lw, li;               /* lambda_omega, lambda_i (I_b / w_cost)^2 */
+    int32_t w_cost_gain;          /* w_b / w_cost: speed error pu -> cost units */
+    int32_t kp;                   /* Kp / w_b, per rad */
+    int64_t k1_q16;               /* K1 w_b in Q16 */
+    int32_t k2, m;                /* Q */
+    int64_t theta_per_count_q32;  /* p 2 pi / CPR, rad Q32 per count */
+    int32_t w_per_count;          /* p 2 pi / (CPR Ts w_b), pu per count of difference */
+    int64_t amp_per_code_q32;     /* FS / (2^(bits-1) I_b) in Q32 */
+    int64_t vdc_per_dv_q32;       /* 0.1 / V_b in Q32 */
+    int64_t inv_wb_q32, inv_ib_q32;   /* 2^32 / w_b, 2^32 / I_b (TRUTH values) */
+    pm_cost qj[PMSM_N2_MAX + 2];  /* 1 / (1 + j) */
+#endif
+} ctl_t;
+
+/* Validate and load a configuration; 0 on success, else -1 and *why names the field. */
+int ctl_configure(ctl_t *c, const ctl_config_t *cfg, const char **why);
+
+/* Power-on / CONTROL RESET state: P = initial horizon, no previous count. */
+void ctl_reset(ctl_t *c);
+
+/* One control period; returns the chosen switching state (also in out->state). */
+int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out);
+
+/* Default configuration: the paper's AAVE settings and Table 1 motor, ideal sensing. */
+void ctl_default_config(ctl_config_t *cfg);
+
+/* Controller name <-> kind ("mpsc", "nmpsc", "aave", "aave-rising"); -1 if unknown. */
+int ctl_kind_from_name(const char *name);
+const char *ctl_kind_name(int kind);
+
+#endif /* PMSM_CONTROLLER_H */

@@ -1,0 +1,305 @@
+/*
+ * protocol.c - see protocol.h. Framing code follows the C reference of
+ * docs/protocol.md section 4; the state machine follows hil/dsp/sim.py SimulatedDsp.
+ */
+#include "protocol.h"
+
+/* ---------------------------------------------------------------------------------- */
+/* framing                                                                             */
+
+uint16_t pfw_crc16(const pm_byte *data, size_t len)
+{
+    uint16_t crc = 0xFFFFu;
+    while (len--) {
+        int bit;
+        crc ^= (uint16_t)((uint16_t)(*data++ & 0xFFu) << 8);
+        for (bit = 0; bit < 8; bit++)
+            crc = (crc & 0x8000u) ? (uint16_t)((uint16_t)(crc << 1) ^ 0x1021u)
+                                  : (uint16_t)(crc << 1);
+    }
+    return crc;
+}
+
+int pfw_cobs_decode(const pm_byte *in, size_t n, pm_byte *out, size_t out_max)
+{
+    size_t i = 0, o = 0;
+    if (n == 0)
+        return -1;
+    while (i < n) {
+        unsigned code = in[i++] & 0xFFu, k;
+        if (code == 0 || i + code - 1 > n)
+            return -1;
+        for (k = 1; k < code; k++) {
+            unsigned b = in[i++] & 0xFFu;
+            if (b == 0 || o >= out_max)
+                return -1;
+            out[o++] = (pm_byte)b;
+        }
+        if (code != 0xFFu && i < n) {        /* a block shorter than 254 ends in a zero, */
+            if (o >= out_max)                /* except the last one                      */
+                return -1;
+            out[o++] = 0;
+        }
+    }
+    return (int)o;
+}
+
+int pfw_frame_decode(const pm_byte *pkt, size_t n, unsigned *id, pm_byte payload[8])
+{
+    pm_byte raw[PFW_RAW_BYTES];
+    uint16_t rx;
+    int k;
+    if (pfw_cobs_decode(pkt, n, raw, PFW_RAW_BYTES) != PFW_RAW_BYTES)
+        return -1;
+    rx = (uint16_t)((uint16_t)(raw[9] & 0xFFu) | (uint16_t)((uint16_t)(raw[10] & 0xFFu) << 8));
+    if (pfw_crc16(raw, 9) != rx)
+        return -2;
+    *id = raw[0] & 0xFFu;
+    for (k = 0; k < 8; k++)
+        payload[k] = (pm_byte)(raw[1 + k] & 0xFFu);
+    return 0;
+}
+
+int pfw_frame_encode(unsigned id, const pm_byte payload[8], pm_byte out[PFW_WIRE_BYTES])
+{
+    pm_byte raw[PFW_RAW_BYTES];
+    uint16_t crc;
+    size_t code_at = 0, o = 1;
+    int k;
+    raw[0] = (pm_byte)(id & 0xFFu);
+    for (k = 0; k < 8; k++)
+        raw[1 + k] = (pm_byte)(payload[k] & 0xFFu);
+    crc = pfw_crc16(raw, 9);
+    raw[9] = (pm_byte)(crc & 0xFFu);
+    raw[10] = (pm_byte)(crc >> 8);
+    for (k = 0; k < PFW_RAW_BYTES; k++) {
+        if (raw[k] == 0) {
+            out[code_at] = (pm_byte)(o - code_at);
+            code_at = o++;
+        } else {
+            out[o++] = raw[k];
+        }
+    }
+    out[code_at] = (pm_byte)(o - code_at);
+    out[o++] = 0;                            /* delimiter */
+    return (int)o;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* little-endian fields                                                                */
+
+static uint16_t rd_u16(const pm_byte *b)
+{
+    return (uint16_t)((uint16_t)(b[0] & 0xFFu) | (uint16_t)((uint16_t)(b[1] & 0xFFu) << 8));
+}
+
+static uint32_t rd_u32(const pm_byte *b)
+{
+    return (uint32_t)(b[0] & 0xFFu) | ((uint32_t)(b[1] & 0xFFu) << 8)
+         | ((uint32_t)(b[2] & 0xFFu) << 16) | ((uint32_t)(b[3] & 0xFFu) << 24);
+}
+
+static void wr_u16(pm_byte *b, uint16_t v)
+{
+    b[0] = (pm_byte)(v & 0xFFu);
+    b[1] = (pm_byte)((v >> 8) & 0xFFu);
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* state machine                                                                       */
+
+static void forget_sample(pfw_t *p)
+{
+    p->have_ref = 0;
+    p->truth_seen = 0;
+    p->pos_ok = 0;
+}
+
+static void session_reset(pfw_t *p)
+{
+    ctl_reset(p->ctl);
+    p->pos_seq_valid = 0;
+    p->have_last = 0;
+    p->have_raw_count = 0;
+    p->count = 0;
+    p->fault = 0;
+    p->pos_tripped = 0;
+    forget_sample(p);
+}
+
+void pfw_init(pfw_t *p, ctl_t *ctl, pfw_send_fn send, pfw_clock_fn clock_ns, void *user)
+{
+    pfw_stats_t zero = {0};
+    p->ctl = ctl;
+    p->send = send;
+    p->clock_ns = clock_ns;
+    p->user = user;
+    p->ts_ns = (uint32_t)(ctl->cfg.ts_s * 1e9 + 0.5);
+    p->truth_expected = 0;
+    p->rx_len = 0;
+    p->stats = zero;
+    p->last_loop_ns = 0;
+    session_reset(p);
+}
+
+static void send_ident(pfw_t *p)
+{
+    const char *name = PFW_FW_NAME;
+    pm_byte b[8];
+    int k;
+    wr_u16(b, PFW_PROTOCOL_VERSION);
+    b[2] = PFW_FW_MAJOR;
+    b[3] = PFW_FW_MINOR;
+    for (k = 0; k < 4; k++)
+        b[4 + k] = (pm_byte)(name[k] & 0xFF);
+    p->send(p->user, PFW_IDENT, b);
+}
+
+static void compute(pfw_t *p, uint16_t seq, const pm_byte *b)
+{
+    pm_byte *a = p->last_payload;
+    uint32_t dt = 0, t0 = 0, lt;
+    int32_t state, horizon;
+    unsigned flags = 0;
+    p->sample.adc_a = rd_u16(b + 2);
+    p->sample.adc_b = rd_u16(b + 4);
+    p->sample.vdc_dv = rd_u16(b + 6);
+    p->sample.count = p->count;
+    forget_sample(p);
+    if (p->pos_tripped)
+        p->fault = 1;                        /* the drive tripped: stop switching */
+    if (p->fault) {
+        state = 0;
+        horizon = p->ctl->horizon;
+        flags |= PFW_ACT_FAULT;
+    } else {
+        if (p->clock_ns)
+            t0 = p->clock_ns(p->user);
+        state = ctl_step(p->ctl, &p->sample, &p->last_out);
+        if (p->clock_ns)
+            dt = p->clock_ns(p->user) - t0;  /* modulo 2^32 */
+        horizon = p->last_out.horizon;
+        p->stats.computed++;
+        if (dt > p->ts_ns) {
+            flags |= PFW_ACT_OVERRUN;
+            p->stats.overruns++;
+        }
+    }
+    p->last_loop_ns = dt;
+    lt = dt / 100u;
+    wr_u16(a, seq);
+    a[2] = (pm_byte)state;
+    a[3] = (pm_byte)flags;
+    wr_u16(a + 4, (uint16_t)(horizon < 1 ? 1 : (horizon > 0xFFFF ? 0xFFFF : horizon)));
+    wr_u16(a + 6, (uint16_t)(lt > 0xFFFFu ? 0xFFFFu : lt));
+    p->last_seq = seq;
+    p->have_last = 1;
+    p->send(p->user, PFW_ACTUATION, a);
+}
+
+int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
+{
+    switch (id) {
+    case PFW_SENSOR_CUR: {
+        uint16_t seq = rd_u16(b);
+        if (p->have_last && seq == p->last_seq) {
+            /* the bench re-sent a period: the same answer, the controller untouched; the
+               re-sent REFERENCE/TRUTH/SENSOR_POS are used up too, so that they never
+               count as the next period's (tests/test_fault_injection.py found that bug
+               in hil/dsp/sim.py) */
+            p->stats.resent_answers++;
+            forget_sample(p);
+            p->send(p->user, PFW_ACTUATION, p->last_payload);
+        } else if (!p->pos_seq_valid || seq != p->pos_seq || !p->pos_ok) {
+            /* part of the sample lost or reordered: stay silent */
+            p->stats.incomplete_samples++;
+            p->pos_ok = 0;
+        } else {
+            compute(p, seq, b);
+        }
+        return PFW_OK;
+    }
+    case PFW_SENSOR_POS: {
+        uint32_t raw = rd_u32(b + 2);
+        p->pos_seq = rd_u16(b);
+        p->pos_seq_valid = 1;
+        p->pos_tripped = (b[6] & PFW_SENSE_TRIPPED) != 0;
+        p->pos_ok = p->have_ref && (!p->truth_expected || p->truth_seen == 0xFu);
+        if (!p->have_raw_count)
+            p->count = (int64_t)(int32_t)raw;          /* wire value, signed 32-bit */
+        else                                           /* difference modulo 2^32 */
+            p->count += (int64_t)(int32_t)(uint32_t)(raw - p->raw_count);
+        p->raw_count = raw;
+        p->have_raw_count = 1;
+        return PFW_OK;
+    }
+    case PFW_REFERENCE:
+        p->sample.theta_ref_f64 = pm_rd_u64le(b);
+        p->have_ref = 1;
+        return PFW_OK;
+    case PFW_TRUTH_THETA:
+    case PFW_TRUTH_OMEGA:
+    case PFW_TRUTH_ID:
+    case PFW_TRUTH_IQ:
+        p->sample.truth_f64[id - PFW_TRUTH_THETA] = pm_rd_u64le(b);
+        p->truth_seen |= 1u << (id - PFW_TRUTH_THETA);
+        return PFW_OK;
+    case PFW_HELLO:
+        p->stats.hellos++;
+        if (rd_u16(b) != PFW_PROTOCOL_VERSION)
+            p->stats.version_mismatch++;     /* answer anyway, with our version */
+        p->ts_ns = rd_u32(b + 2);
+        p->truth_expected = (b[6] & PFW_FLAG_TRUTH) != 0;
+        send_ident(p);
+        return PFW_OK;
+    case PFW_CONTROL:
+        if ((b[0] & 0xFFu) == PFW_CMD_STOP)
+            return PFW_STOPPED;
+        if ((b[0] & 0xFFu) == PFW_CMD_RESET) {
+            p->stats.resets++;
+            session_reset(p);
+        } else {
+            p->stats.bad_commands++;
+        }
+        return PFW_OK;
+    case PFW_IDENT:
+    case PFW_ACTUATION:
+        p->stats.wrong_direction++;
+        return PFW_OK;
+    default:
+        p->stats.unknown_ids++;
+        return PFW_OK;
+    }
+}
+
+int pfw_feed(pfw_t *p, const pm_byte *data, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        pm_byte c = (pm_byte)(data[i] & 0xFFu);
+        if (c != 0) {
+            if (p->rx_len >= PFW_RX_MAX) {   /* no delimiter for too long: garbage */
+                p->stats.framing_errors++;
+                p->rx_len = 0;
+            }
+            p->rx[p->rx_len++] = c;
+            continue;
+        }
+        {
+            unsigned id;
+            pm_byte payload[8];
+            int r = pfw_frame_decode(p->rx, p->rx_len, &id, payload);
+            p->rx_len = 0;
+            if (r == -2) {
+                p->stats.crc_errors++;
+            } else if (r != 0) {
+                p->stats.framing_errors++;
+            } else {
+                p->stats.frames++;
+                if (pfw_handle(p, id, payload) == PFW_STOPPED)
+                    return PFW_STOPPED;
+            }
+        }
+    }
+    return PFW_OK;
+}

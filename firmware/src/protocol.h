@@ -1,0 +1,127 @@
+/*
+ * protocol.h - the DUT side of the bench protocol, version 1 (docs/protocol.md), in
+ * portable C99 with no OS calls: serial framing (COBS + CRC-16/CCITT-FALSE), the 11
+ * message layouts (little-endian, assembled byte by byte), and the per-period state
+ * machine of hil/dsp/sim.py SimulatedDsp:
+ *
+ *   HELLO      -> IDENT (protocol 1, firmware "CFW0" float / "CFWQ" fixed, version 1.0)
+ *   CONTROL    RESET: forget controller state, stored sample, last seq; STOP: stop
+ *   REFERENCE / TRUTH_* / SENSOR_POS / SENSOR_CUR: compute only a complete, in-order
+ *              sample (REFERENCE [+ 4 TRUTH] before SENSOR_POS, SENSOR_CUR seq equal to
+ *              that SENSOR_POS seq), answer one ACTUATION; a SENSOR_CUR with the seq of
+ *              the last ACTUATION gets that ACTUATION again, without computing again.
+ *
+ * Transport-agnostic: the platform gives a `send` hook that receives (id, payload) and
+ * frames it (serial: pfw_frame_encode) or puts it in a CAN mailbox (identifier
+ * base + id), and an optional free-running nanosecond clock for the loop time.
+ */
+#ifndef PMSM_PROTOCOL_H
+#define PMSM_PROTOCOL_H
+
+#include "controller.h"
+
+#define PFW_PROTOCOL_VERSION 1
+#define PFW_FW_MAJOR 1
+#define PFW_FW_MINOR 0
+#ifdef PMSM_FIXED
+#define PFW_FW_NAME "CFWQ"
+#else
+#define PFW_FW_NAME "CFW0"
+#endif
+
+/* message ids */
+#define PFW_HELLO 0x01
+#define PFW_IDENT 0x02
+#define PFW_CONTROL 0x03
+#define PFW_REFERENCE 0x10
+#define PFW_TRUTH_THETA 0x11
+#define PFW_TRUTH_OMEGA 0x12
+#define PFW_TRUTH_ID 0x13
+#define PFW_TRUTH_IQ 0x14
+#define PFW_SENSOR_POS 0x18
+#define PFW_SENSOR_CUR 0x19
+#define PFW_ACTUATION 0x20
+
+#define PFW_CMD_RESET 1
+#define PFW_CMD_STOP 2
+#define PFW_FLAG_LOCKSTEP 0x01
+#define PFW_FLAG_TRUTH 0x02
+#define PFW_ACT_OVERRUN 0x01
+#define PFW_ACT_FAULT 0x02
+#define PFW_SENSE_TRIPPED 0x01
+
+#define PFW_RAW_BYTES 11          /* id + 8 payload + CRC */
+#define PFW_WIRE_BYTES 13         /* COBS + delimiter */
+#define PFW_RX_MAX 64             /* longer runs without a delimiter are dropped */
+
+/* feed()/handle() results */
+#define PFW_OK 0
+#define PFW_STOPPED 1             /* CONTROL STOP received: the session is over */
+
+typedef struct {
+    uint32_t frames;              /* valid frames received */
+    uint32_t crc_errors;
+    uint32_t framing_errors;      /* bad COBS, wrong length, empty packet, overlong run */
+    uint32_t unknown_ids;
+    uint32_t wrong_direction;     /* IDENT/ACTUATION received */
+    uint32_t bad_commands;        /* CONTROL with a command other than RESET/STOP */
+    uint32_t version_mismatch;    /* HELLO with another protocol version (still answered) */
+    uint32_t incomplete_samples;  /* SENSOR_CUR of an incomplete or reordered sample */
+    uint32_t resent_answers;      /* cached ACTUATION sent again */
+    uint32_t computed;            /* periods computed */
+    uint32_t overruns;            /* loop time > Ts */
+    uint32_t hellos;
+    uint32_t resets;
+} pfw_stats_t;
+
+typedef void (*pfw_send_fn)(void *user, unsigned id, const pm_byte payload[8]);
+typedef uint32_t (*pfw_clock_fn)(void *user);    /* free-running ns counter (wraps) */
+
+typedef struct {
+    ctl_t *ctl;
+    pfw_send_fn send;
+    pfw_clock_fn clock_ns;        /* may be 0: loop time reported as 0 */
+    void *user;
+    /* session */
+    uint32_t ts_ns;
+    int truth_expected;
+    int fault;                    /* SENSE_TRIPPED seen: V0 + ACT_FAULT until RESET */
+    /* sample assembly */
+    int have_ref;
+    unsigned truth_seen;          /* bit k: TRUTH id 0x11 + k arrived */
+    int pos_ok;
+    int pos_seq_valid;
+    uint16_t pos_seq;
+    int pos_tripped;
+    int have_raw_count;
+    uint32_t raw_count;
+    int64_t count;                /* multi-turn count: sum of modular 32-bit differences */
+    ctl_sample_t sample;
+    /* answer cache */
+    int have_last;
+    uint16_t last_seq;
+    pm_byte last_payload[8];
+    ctl_output_t last_out;
+    uint32_t last_loop_ns;
+    /* serial receive buffer */
+    pm_byte rx[PFW_RX_MAX];
+    size_t rx_len;
+    pfw_stats_t stats;
+} pfw_t;
+
+/* crc16_ccitt_false("123456789") == 0x29B1 */
+uint16_t pfw_crc16(const pm_byte *data, size_t len);
+int pfw_cobs_decode(const pm_byte *in, size_t n, pm_byte *out, size_t out_max);
+/* one packet (no delimiter) -> id + payload: 0 ok, -1 framing error, -2 CRC error */
+int pfw_frame_decode(const pm_byte *pkt, size_t n, unsigned *id, pm_byte payload[8]);
+/* id + payload -> out[13] = COBS(id | payload | CRC LE) | 0x00; returns 13 */
+int pfw_frame_encode(unsigned id, const pm_byte payload[8], pm_byte out[PFW_WIRE_BYTES]);
+
+void pfw_init(pfw_t *p, ctl_t *ctl, pfw_send_fn send, pfw_clock_fn clock_ns, void *user);
+/* serial: feed received bytes; PFW_STOPPED once CONTROL STOP was handled (the rest of
+   `data` is not processed) */
+int pfw_feed(pfw_t *p, const pm_byte *data, size_t n);
+/* one decoded message (CAN: id = identifier - base); PFW_OK or PFW_STOPPED */
+int pfw_handle(pfw_t *p, unsigned id, const pm_byte payload[8]);
+
+#endif /* PMSM_PROTOCOL_H */

@@ -1,0 +1,193 @@
+"""The C reference firmware's host (SIL) build: build it, and start it as the DUT.
+
+    hil sil build [--numeric float|fixed|both] [--force]   # prints the binary path(s)
+
+``firmware/`` holds portable C99 controllers and the protocol's device side
+(docs/firmware.md); ``firmware/host/main.c`` is a thin POSIX main that opens the pty
+the bench gives it (``--link serial:/dev/pts/N``). This module finds a C compiler,
+builds ``firmware/build/pmsm_fw_float`` / ``pmsm_fw_fixed`` with make (or the compiler
+directly when make is missing), rebuilding when a source is newer than the binary,
+and turns a run's :class:`~hil.dsp.params.ControllerParams` into the firmware's
+command line (:func:`dut_argv`), so the same test cases run against the C code::
+
+    binary = build("fixed")
+    DutOptions(dut_argv=lambda control, link: dut_argv(binary, control, link))
+
+No compiler → :class:`SilUnavailable` ("no C compiler found: install gcc …"), which
+the SIL tests turn into a skip with that reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from plant_rt.errors import HilError
+
+REPO = Path(__file__).resolve().parent.parent
+FIRMWARE = REPO / "firmware"
+NUMERICS = ("float", "fixed")
+#: ident name the firmware answers HELLO with, per numeric build
+FIRMWARE_NAMES = {"float": "CFW0", "fixed": "CFWQ"}
+FIRMWARE_VERSION = "1.0"
+_DEFINES = {"float": [], "fixed": ["-DPMSM_FIXED"]}
+_LIBS = {"float": ["-lm"], "fixed": []}
+_CFLAGS = ["-std=c99", "-pedantic", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
+_SOURCES = ("src/controller.c", "src/protocol.c", "src/sin_table.c", "host/main.c")
+NO_COMPILER = "no C compiler found: install gcc (apt-get install gcc)"
+
+
+class SilUnavailable(HilError):
+    """The SIL build cannot be made on this machine (no C compiler)."""
+
+
+class SilBuildError(HilError):
+    """The compiler ran and failed: a bug in firmware/, not a missing tool."""
+
+
+def compiler() -> str | None:
+    """Path of the C compiler to use: ``$CC`` if set and found, else cc, gcc, clang."""
+    env = os.environ.get("CC", "").strip()
+    candidates = ([env.split()[0]] if env else []) + ["cc", "gcc", "clang"]
+    for name in candidates:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def build_dir() -> Path:
+    """``$PMSM_SIL_BUILD_DIR`` or ``firmware/build`` (set the variable for read-only trees)."""
+    env = os.environ.get("PMSM_SIL_BUILD_DIR")
+    return Path(env).resolve() if env else FIRMWARE / "build"
+
+
+def binary_path(numeric: str = "float") -> Path:
+    _check_numeric(numeric)
+    return build_dir() / f"pmsm_fw_{numeric}"
+
+
+def _check_numeric(numeric: str) -> None:
+    if numeric not in NUMERICS:
+        raise HilError(f"numeric = {numeric!r} is not a firmware build: choose one of "
+                       f"{', '.join(NUMERICS)}")
+
+
+def _inputs() -> list[Path]:
+    files = [FIRMWARE / "Makefile"]
+    for sub in ("src", "host"):
+        files += sorted((FIRMWARE / sub).glob("*.[ch]"))
+    return files
+
+
+def _stale(binary: Path) -> bool:
+    if not binary.exists():
+        return True
+    built = binary.stat().st_mtime
+    return any(f.stat().st_mtime > built for f in _inputs())
+
+
+@contextlib.contextmanager
+def _lock(folder: Path):
+    """One build at a time (pytest-xdist workers may all ask for the binary)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:       # pragma: no cover - not POSIX
+        yield
+        return
+    with open(folder / ".build.lock", "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def build(numeric: str = "float", force: bool = False) -> Path:
+    """Build (if needed) and return the host binary of the ``float`` or ``fixed`` build.
+
+    Raises :class:`SilUnavailable` without a C compiler and :class:`SilBuildError`
+    with the compiler's output when the build fails.
+    """
+    _check_numeric(numeric)
+    cc = compiler()
+    if cc is None:
+        raise SilUnavailable(NO_COMPILER)
+    out = binary_path(numeric)
+    with _lock(out.parent):
+        if not force and not _stale(out):
+            return out
+        make = shutil.which("make")
+        if make:
+            cmd = [make, "--no-print-directory", "-C", str(FIRMWARE), f"CC={cc}",
+                   f"BUILD={out.parent}"] + (["-B"] if force else []) + [str(out)]
+        else:
+            cmd = [cc, *_CFLAGS, *_DEFINES[numeric], "-I", str(FIRMWARE / "src"), "-o",
+                   str(out), *(str(FIRMWARE / s) for s in _SOURCES), *_LIBS[numeric]]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+        except (OSError, subprocess.TimeoutExpired) as err:
+            raise SilBuildError(f"cannot run {cmd[0]}: {err}") from err
+        if proc.returncode != 0 or not out.exists():
+            tail = (proc.stdout + proc.stderr).strip()[-3000:]
+            raise SilBuildError(f"building the {numeric} firmware failed (exit "
+                                f"{proc.returncode}): {' '.join(cmd)}\n{tail}")
+    return out
+
+
+def _num(x) -> str:
+    """A float as text that strtod reads back to the same binary64 (Python's repr)."""
+    return repr(float(x))
+
+
+def dut_argv(binary: Path, control, link: str) -> list[str]:
+    """Full firmware command line for one run with ``control`` (ControllerParams).
+
+    Every setting the controller uses is passed, so the C build runs exactly the
+    configuration of the Python reference: controller, N2, weights, AAVE constants,
+    Kp, the model motor, Ts, sensing, encoder CPR, ADC bits and full scale.
+    """
+    m = control.model
+    return [str(binary), "--link", str(link),
+            "--controller", control.controller, "--n2", str(int(control.n2)),
+            "--lambda-omega", _num(control.lambda_omega), "--lambda-i", _num(control.lambda_i),
+            "--k1", _num(control.k1), "--k2", _num(control.k2), "--m", _num(control.m),
+            "--kp", _num(control.kp),
+            "--rs", _num(m.rs_ohm), "--ls", _num(m.ls_h), "--j", _num(m.j_kgm2),
+            "--b", _num(m.b_nms), "--p", str(int(m.pole_pairs)), "--psi", _num(m.psi_m_wb),
+            "--ts", _num(control.ts_s), "--sensing", control.sensing,
+            "--cpr", str(int(control.encoder.counts_per_rev)),
+            "--adc-bits", str(int(control.adc.bits)), "--adc-fs", _num(control.adc.full_scale_a)]
+
+
+def main(argv=None) -> int:
+    """``hil sil build [--numeric float|fixed|both] [--force]``: print the binary paths."""
+    ap = argparse.ArgumentParser(prog="hil sil", description="the C reference firmware's "
+                                 "host (SIL) build (docs/firmware.md)")
+    sub = ap.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="build the host binaries and print their paths")
+    b.add_argument("--numeric", choices=(*NUMERICS, "both"), default="both",
+                   help="which numeric build (default: both)")
+    b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    args = ap.parse_args(argv)
+    numerics = NUMERICS if args.numeric == "both" else (args.numeric,)
+    try:
+        for numeric in numerics:
+            print(build(numeric, force=args.force))
+    except SilUnavailable as err:
+        print(f"hil sil: {err}", file=sys.stderr)
+        return 2
+    except HilError as err:
+        print(f"hil sil: error: {err}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
