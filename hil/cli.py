@@ -20,7 +20,7 @@ from plant_rt.errors import ConfigError, HilError
 from .dsp.params import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
 
-TARGETS = ("model", "emulated", "hil")
+TARGETS = ("model", "emulated", "hil", "sil")
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
 
 
@@ -56,7 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
                                        "of the simulated DSP build; {link} is replaced by "
                                        "its link spec")
     run.add_argument("--bench", help="bench file (TOML), see bench.example.toml")
+    run.add_argument("--sil-numeric", choices=("float", "fixed"), default="float",
+                     help="--target sil: the C firmware's numeric type (default float)")
     run.add_argument("--json", action="store_true", help="print the results as JSON")
+    sub.add_parser("sil", add_help=False,
+                   help="the C firmware's host build: hil sil build [--numeric float|fixed|both]")
     sub.add_parser("report", add_help=False,
                    help="HTML acceptance report from MCAP run logs (see hil report --help)")
     dsp = sub.add_parser("dsp-sim", add_help=False,
@@ -120,6 +124,11 @@ def _runner(args):
         changes["dut_command"] = args.dut_cmd
     bench = replace(bench, **changes)
     options = bench.emulated_options()
+    if args.target == "sil":
+        from .sil import build, dut_argv
+        binary = build(args.sil_numeric)
+        options = replace(options, dut=replace(
+            options.dut, dut_argv=lambda control, link: dut_argv(binary, control, link)))
     if options.timing == "realtime":
         _check_budget(bench)
     return functools.partial(run_emulated, options=options)
@@ -169,6 +178,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["dsp-sim"]:      # its own parser, so `hil dsp-sim --help` is its help
         from .dsp.sim import main as dsp_main
         return dsp_main(argv[1:])
+    if argv[:1] == ["sil"]:          # hil/sil.py: `hil sil build [--numeric …]`
+        from .sil import main as sil_main
+        return sil_main(argv[1:])
     if argv[:1] == ["report"]:       # reports/cli.py: `hil report RUNS... -o report.html`
         from reports.cli import main as report_main
         return report_main(argv[1:], prog="hil report")

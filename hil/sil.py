@@ -116,6 +116,9 @@ def build(numeric: str = "float", force: bool = False) -> Path:
     with the compiler's output when the build fails.
     """
     _check_numeric(numeric)
+    if not (FIRMWARE / "src" / "controller.c").exists():
+        raise SilUnavailable(f"the firmware sources are not at {FIRMWARE}: install the bench "
+                             "from a checkout (pip install -e .)")
     cc = compiler()
     if cc is None:
         raise SilUnavailable(NO_COMPILER)
