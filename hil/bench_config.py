@@ -6,7 +6,6 @@ what is allowed. See ``bench.example.toml`` for a commented example.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from plant_rt.errors import ConfigError
 
 from .dut_process import DutOptions
 from .emulated_target import TIMINGS, EmulatedOptions
+from .toml_file import read_toml
 
 TARGETS = ("emulated", "hil", "sil")
 LINK_TYPES = ("serial", "can")
@@ -67,22 +67,8 @@ class BenchConfig:
 
 def load_bench(path: str | Path) -> BenchConfig:
     """Read and validate a bench file."""
-    p = Path(path)
-    where = str(p)
-    try:
-        with p.open("rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"bench file {where} not found (copy bench.example.toml and edit "
-                          "it)") from None
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"bench file {where} is not UTF-8 text: {err}") from err
-    except RecursionError:
-        raise ConfigError(f"bench file {where} is nested too deeply to be a bench file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"bench file {where} is not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"cannot read bench file {where}: {err}") from err
+    where = str(Path(path))
+    doc = read_toml(path, "bench file", " (copy bench.example.toml and edit it)")
     return parse_bench(doc, where)
 
 

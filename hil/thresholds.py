@@ -12,13 +12,13 @@ a unit and a reason; unknown keys are errors that name the entry.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from plant_rt.errors import ConfigError
 
 from .measurements import Limit
+from .toml_file import read_toml
 
 _KEYS = {"min", "max", "unit", "paper", "why"}
 
@@ -36,21 +36,7 @@ class Threshold:
 
 def load_thresholds(path: str | Path) -> dict[tuple[str, str, str], Threshold]:
     p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            doc = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"thresholds file {p} not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"thresholds file {p} is a directory, not a TOML file") from None
-    except UnicodeDecodeError as err:
-        raise ConfigError(f"thresholds file {p} is not UTF-8 text: {err}") from err
-    except RecursionError:
-        raise ConfigError(f"thresholds file {p} is nested too deeply to be a thresholds file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"thresholds file {p} is not valid TOML: {err}") from err
-    except OSError as err:
-        raise ConfigError(f"cannot read thresholds file {p}: {err}") from err
+    doc = read_toml(p, "thresholds file")
     return parse_thresholds(doc, str(p))
 
 

@@ -2,26 +2,15 @@
 
 pytest_plugins = ["pytester"]
 
-import os
 import time
 
 import pytest
 
+from helpers import child_processes
+
 
 def child_pids() -> set[int]:
-    me = os.getpid()
-    out = set()
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as fh:
-                fields = fh.read().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == me and fields[0] != "Z":
-            out.add(int(entry))
-    return out
+    return set(child_processes())
 
 
 @pytest.fixture(autouse=True)

@@ -22,6 +22,8 @@ from hil.emulated_target import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
 from hil.model_target import run_once
 
+from helpers import child_processes
+
 FAKE = shlex.quote(os.path.join(os.path.dirname(__file__), "fake_dut.py"))
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 
@@ -214,14 +216,7 @@ def test_ctrl_c_leaves_no_dsp_process_behind():
         dsp = None
         deadline = time.monotonic() + 60
         while dsp is None and time.monotonic() < deadline:
-            for entry in os.listdir("/proc"):
-                if entry.isdigit():
-                    try:
-                        stat = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
-                    except OSError:
-                        continue
-                    if int(stat[1]) == proc.pid:
-                        dsp = int(entry)
+            dsp = next(iter(child_processes(proc.pid)), None)
             time.sleep(0.1)
         assert dsp is not None, "the DSP process never started"
         time.sleep(1.0)

@@ -37,6 +37,8 @@ from hil.runlog import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 from reports import build_report
 
+from helpers import child_processes
+
 REPO = Path(__file__).resolve().parent.parent
 FAKE = shlex.quote(str(Path(__file__).with_name("fake_dut.py")))
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
@@ -55,20 +57,7 @@ def fake(*flags):
 
 def children() -> dict[int, str]:
     """Live (non-zombie) child processes of this process: pid → command line."""
-    me, out = os.getpid(), {}
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/stat") as fh:
-                fields = fh.read().rsplit(")", 1)[1].split()
-            if int(fields[1]) != me or fields[0] == "Z":
-                continue
-            with open(f"/proc/{entry}/cmdline", "rb") as fh:
-                out[int(entry)] = fh.read().replace(b"\0", b" ").decode(errors="replace")
-        except OSError:
-            continue
-    return out
+    return child_processes()
 
 
 def open_fds() -> dict[int, str]:

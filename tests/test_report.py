@@ -13,7 +13,6 @@ import os
 import re
 import shutil
 import subprocess
-from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +27,8 @@ from reports import build_report, collect_mcap
 from reports.cli import main as report_main
 from reports.html_report import fmt_num
 from reports.svg import Series, decimate_minmax, histogram, line_plot, sweep_plot
+
+from helpers import HtmlBalance
 
 SESSION = "test-session-1"
 
@@ -136,32 +137,6 @@ def logs(tmp_path_factory):
             "measurements": measurements}
 
 
-class _Balance(HTMLParser):
-    VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta",
-            "param", "source", "track", "wbr"}
-
-    def __init__(self):
-        super().__init__()
-        self.stack, self.errors, self.seen = [], [], set()
-
-    def handle_starttag(self, tag, attrs):
-        self.seen.add(tag)
-        if tag not in self.VOID:
-            self.stack.append(tag)
-
-    def handle_startendtag(self, tag, attrs):
-        self.seen.add(tag)
-
-    def handle_endtag(self, tag):
-        if not self.stack or self.stack[-1] != tag:
-            self.errors.append(f"</{tag}> closes {self.stack[-1:]} at {self.getpos()}")
-            if tag in self.stack:
-                while self.stack.pop() != tag:
-                    pass
-        else:
-            self.stack.pop()
-
-
 def test_truncated_copy_reads_as_incomplete(logs):
     rec = read_run(logs["root"] / "session" / "E1-truncated.mcap")
     assert rec.truncated and not rec.complete and rec.data["time_s"].size > 0
@@ -175,7 +150,7 @@ def test_collect_expands_directories_recursively(logs):
 
 
 def test_report_is_balanced_html(logs):
-    p = _Balance()
+    p = HtmlBalance()
     p.feed(logs["html"])
     p.close()
     assert not p.errors, p.errors[:5]

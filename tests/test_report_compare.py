@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
@@ -20,6 +19,8 @@ from hil.model_target import run_once
 from hil.run_logging import write_run_log
 from reports.cli import main as report_main
 from reports.compare import build_comparison, fmt_delta, fmt_pct
+
+from helpers import HtmlBalance
 from reports.html_report import build_report, fmt_num
 
 V2 = {"kp": 250.0}
@@ -76,35 +77,12 @@ def sets(tmp_path_factory):
             "e4_last": last.label}
 
 
-class _Balance(HTMLParser):
-    VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta",
-            "param", "source", "track", "wbr"}
-
-    def __init__(self):
-        super().__init__()
-        self.stack, self.errors, self.seen = [], [], set()
-
-    def handle_starttag(self, tag, attrs):
-        self.seen.add(tag)
-        if tag not in self.VOID:
-            self.stack.append(tag)
-
-    def handle_endtag(self, tag):
-        if not self.stack or self.stack[-1] != tag:
-            self.errors.append(f"</{tag}> closes {self.stack[-1:]} at {self.getpos()}")
-            if tag in self.stack:
-                while self.stack.pop() != tag:
-                    pass
-        else:
-            self.stack.pop()
-
-
 def _section(page: str, sid: str) -> str:
     return page.split(f'id="{sid}"', 1)[1].split("<section", 1)[0]
 
 
-def _balanced(page: str) -> _Balance:
-    p = _Balance()
+def _balanced(page: str) -> HtmlBalance:
+    p = HtmlBalance()
     p.feed(page)
     p.close()
     assert not p.errors, p.errors[:5]

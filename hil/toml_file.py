@@ -1,0 +1,28 @@
+"""Read a TOML input file (bench, thresholds) with one clear error per way it can be bad."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from plant_rt.errors import ConfigError
+
+
+def read_toml(path: str | Path, what: str, missing_hint: str = "") -> dict:
+    """The parsed document; :class:`ConfigError` naming the file for anything else."""
+    p = Path(path)
+    try:
+        with p.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {p} not found{missing_hint}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{what} {p} is a directory, not a TOML file") from None
+    except UnicodeDecodeError as err:
+        raise ConfigError(f"{what} {p} is not UTF-8 text: {err}") from err
+    except RecursionError:
+        raise ConfigError(f"{what} {p} is nested too deeply to be a {what}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{what} {p} is not valid TOML: {err}") from err
+    except OSError as err:
+        raise ConfigError(f"cannot read {what} {p}: {err}") from err
