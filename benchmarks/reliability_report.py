@@ -214,7 +214,7 @@ def page(tests: dict, soak: dict, meta: dict, soak_minutes: float) -> str:
       "model target's switching sequence bit for bit; every attempt that lost a frame is "
       "retried; no retry happens without an injected fault; every extra answer is counted "
       "stale; the wall time is bounded by the retries' timeouts. *Undetected* lists "
-      "periods where a lost frame went unnoticed because of the open DSP bug below.")
+      "periods where a lost frame went unnoticed (the test fails on any).")
     w("")
     rows = []
     for c, f in faults:

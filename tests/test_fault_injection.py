@@ -164,27 +164,24 @@ def check_lockstep_accounting(r, link: RecordingFaultyLink, n: int) -> dict:
         by_period.setdefault(a["period"], []).append(a)
     assert sorted(by_period) == list(range(n))
     loss = {"drop", "corrupt"}
-    known_bug = []
+    known_bug: list = []    # stays empty: kept for the report script's column
     for k, tries in by_period.items():
         # 2. every attempt but the last of a period was retried, the last one succeeded
         assert len(tries) == retries[k] + 1, (k, len(tries), retries[k])
-        # 3. a first attempt that lost a frame on the way out is always retried — except
-        #    for the DSP bug pinned by test_bug_dsp_resend_keeps_the_resent_frames: after
-        #    a re-sent period the DSP still holds its REFERENCE/TRUTH frames and takes
-        #    them for the next sample's, so losing one of those goes unnoticed
+        # 3. a first attempt that lost a frame on the way out is always retried (the DSP
+        #    consumes REFERENCE/TRUTH with the SENSOR_POS that follows them, so a lost
+        #    one can never be replaced by a re-sent period's)
         lost = [(m, f) for m, f in tries[0]["tx_faults"] if f in loss]
         if lost and retries[k] == 0:
-            resent_before = k > 0 and len(by_period[k - 1]) > 1
-            if resent_before and all(m in ("Reference", "TruthTheta", "TruthOmega",
-                                           "TruthId", "TruthIq") for m, _ in lost):
-                known_bug.append(k)
-            else:
-                raise AssertionError(f"period {k}: lost frame {lost} went unnoticed")
+            raise AssertionError(f"period {k}: lost frame {lost} went unnoticed")
         # 4. no retry without an injected fault in that attempt (or one held over from
-        #    the attempt before it): nothing else makes this bench miss an answer
+        #    the attempt before it — for a first attempt, the previous period's last one,
+        #    whose delayed frame is sent or received during this one): nothing else makes
+        #    this bench miss an answer
         for i, a in enumerate(tries[:-1]):
             here = a["tx_faults"] or a["rx_faults"]
-            before = i > 0 and (tries[i - 1]["tx_faults"] or tries[i - 1]["rx_faults"])
+            prev = tries[i - 1] if i > 0 else (by_period[k - 1][-1] if k > 0 else None)
+            before = prev is not None and bool(prev["tx_faults"] or prev["rx_faults"])
             assert here or before, f"period {k} attempt {i + 1} retried with no fault"
     # 5. a period none of whose answers got through its first attempt (each dropped or
     #    held back on receive) is retried

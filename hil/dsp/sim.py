@@ -71,7 +71,11 @@ class SimulatedDsp:
             return self._compute(msg)
         if isinstance(msg, SensorPos):
             if self.pos_ok and msg.seq == self.pos_seq:
-                return None                  # a duplicated SENSOR_POS: already have it
+                # the same period again (a duplicate, or a re-send after a lost
+                # SENSOR_CUR): keep the sample, but what preceded it belongs to it
+                self.have_ref = False
+                self.truth_seen = set()
+                return None
             self.pos_seq = msg.seq
             self.pos_ok = self.have_ref and (not self.truth_expected
                                              or len(self.truth_seen) == len(_TRUTH_SLOT))
