@@ -210,7 +210,7 @@ def page(tests: dict, soak: dict, meta: dict, soak_minutes: float) -> str:
     w("")
     w("## 2. Fault injection (`drivers/faulty_link.py` on the real pty link)")
     w("")
-    w("Lockstep (`retries=8`, `response_timeout_s=0.025`): the run must complete with the "
+    w("Lockstep (`retries=8`, `response_timeout_s=0.1`): the run must complete with the "
       "model target's switching sequence bit for bit; every attempt that lost a frame is "
       "retried; no retry happens without an injected fault; every extra answer is counted "
       "stale; the wall time is bounded by the retries' timeouts. *Undetected* lists "

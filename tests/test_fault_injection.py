@@ -39,7 +39,8 @@ from hil.runlog import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
-TIMEOUT_S = 0.025         # lockstep response timeout per attempt (the DSP answers in ~0.1 ms)
+TIMEOUT_S = 0.1           # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
+                          # so only a fault, not host jitter (stalls of 25 ms seen), times out
 RETRIES = 8
 
 
