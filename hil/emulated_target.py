@@ -108,8 +108,8 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
     result = RunResult(experiment=exp.id, case=case.label, point=point.label,
                        controller=controller, sensing=exp.sensing, plant=plant_cfg,
                        control=control, data={}, periods_planned=n, periods_done=0, trip=None,
-                       host_wall_s=0.0, target="emulated", timing=options.timing,
-                       link=options.dut.link)
+                       host_wall_s=0.0, target=_target_name(options.dut),
+                       timing=options.timing, link=options.dut.link)
     done = 0
     t_wall = time.perf_counter()
     session = None
@@ -166,6 +166,17 @@ def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str
             "p50": float(np.nanpercentile(bl, 50)), "p99": float(np.nanpercentile(bl, 99)),
             "max": float(np.nanmax(bl))}
     return result
+
+
+def _target_name(dut: DutOptions) -> str:
+    """Which rung of the target ladder this run is on (ARCHITECTURE.md)."""
+    if dut.link_spec is not None:
+        return "hil"
+    if dut.dut_argv is not None:
+        return "sil"
+    if dut.dut_cmd:
+        return "external-sil"
+    return "emulated"
 
 
 def _events(link) -> list:

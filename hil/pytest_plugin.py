@@ -227,7 +227,11 @@ class HilSession:
                 from .emulated_target import run_emulated
                 bench = load_bench(s.bench) if s.bench else BenchConfig(path="<defaults>")
                 changes = {k: v for k, v in (("link_type", s.link), ("timing", s.timing)) if v}
-                if s.worker and bench.link_type == "can" and not s.link == "serial":
+                if s.target == "hil" and bench.target != "hil":
+                    raise ConfigError(f"--hil with bench file {s.bench}: its [target] kind "
+                                      f"is {bench.target!r}; a board needs kind = \"hil\" and "
+                                      "its [link]")
+                if s.worker and bench.link_type == "can" and s.link != "serial":
                     # one multicast group per xdist worker: runs never hear each other
                     index = int(s.worker[2:]) if s.worker[2:].isdigit() else 0
                     changes["can_channel"] = f"239.74.163.{10 + index}"
