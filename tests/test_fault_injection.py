@@ -166,6 +166,7 @@ def check_lockstep_accounting(r, link: RecordingFaultyLink, n: int) -> dict:
     assert sorted(by_period) == list(range(n))
     loss = {"drop", "corrupt"}
     known_bug: list = []    # stays empty: kept for the report script's column
+    slow_retries = 0
     for k, tries in by_period.items():
         # 2. every attempt but the last of a period was retried, the last one succeeded
         assert len(tries) == retries[k] + 1, (k, len(tries), retries[k])
@@ -179,11 +180,19 @@ def check_lockstep_accounting(r, link: RecordingFaultyLink, n: int) -> dict:
         #    the attempt before it — for a first attempt, the previous period's last one,
         #    whose delayed frame is sent or received during this one): nothing else makes
         #    this bench miss an answer
+        #    — or a slow answer: attempt i was answered, only after its timeout (host
+        #    stall), so two answers for k arrive after attempt i + 1 began (the late one,
+        #    counted stale, and the re-answer). Slow is not lost; it is counted apart.
         for i, a in enumerate(tries[:-1]):
             here = a["tx_faults"] or a["rx_faults"]
             prev = tries[i - 1] if i > 0 else (by_period[k - 1][-1] if k > 0 else None)
             before = prev is not None and bool(prev["tx_faults"] or prev["rx_faults"])
-            assert here or before, f"period {k} attempt {i + 1} retried with no fault"
+            answers_after = sum(1 for e in link.log[tries[i + 1]["start"]:]
+                                if e["dir"] == "rx" and isinstance(e["msg"], Actuation)
+                                and e["msg"].seq == seq16(k))
+            slow = not (here or before) and answers_after >= 2
+            slow_retries += slow
+            assert here or before or slow, f"period {k} attempt {i + 1} retried with no fault"
     # 5. a period none of whose answers got through its first attempt (each dropped or
     #    held back on receive) is retried
     for k, tries in by_period.items():
@@ -208,6 +217,7 @@ def check_lockstep_accounting(r, link: RecordingFaultyLink, n: int) -> dict:
             "injected": dict(injected), "host_wall_s": round(r.host_wall_s, 3),
             "retried_periods": len(retries),
             "undetected_known_bug_periods": known_bug,
+            "slow_retries": slow_retries,
             "first_attempt_losses": sum(1 for t in by_period.values()
                                         if loss & {f for _, f in t[0]["tx_faults"]})}
 
