@@ -42,7 +42,7 @@ with atheris.instrument_imports():
     from drivers.framing import MAX_PACKET, Deframer, decode_frame
     from drivers.protocol import decode
     from hil.bench_config import load_bench
-    from hil.runlog import RunLogError, read_run
+    from runrecord import RunLogError, read_run
     from hil.thresholds import load_thresholds
     from plant_rt.errors import ConfigError
 

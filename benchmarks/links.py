@@ -8,7 +8,7 @@ Run from the repository root::
     python benchmarks/links.py --realtime-s 3   # shorter real-time runs
 
 Every number comes from :func:`hil.emulated_target.run_emulated` with the real
-simulated DSP process (``python -m hil.dsp.sim``) on the other end of the link.
+simulated DSP process (``python -m hil.dsp_sim``) on the other end of the link.
 It prints, from one run:
 
 1. lockstep over serial (a raw pty pair): per-period round-trip time

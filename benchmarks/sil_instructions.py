@@ -11,7 +11,7 @@ aave-rising variant with N2 = 4, whose horizon keeps moving as the paper's bench
 E7 setup: realistic sensing, 12-bit ADC codes, encoder counts, 2 N·m load step) it
 
 1. records the sensor stream of a closed-loop run of the Python reference controller
-   (plant_rt.PlantEmulator + hil.dsp.controller_step) and writes it as the exact bytes
+   (plant_rt.PlantEmulator + hil.controllers.controller_step) and writes it as the exact bytes
    the bench would send (HELLO, CONTROL RESET, per period REFERENCE, SENSOR_POS,
    SENSOR_CUR, then CONTROL STOP);
 2. replays that file through the host build of each numeric type with
@@ -24,7 +24,7 @@ E7 setup: realistic sensing, 12-bit ADC codes, encoder counts, 2 N·m load step)
    over the whole horizon: 8·P Heun steps, the worst case a timing budget must cover;
    same choices);
 3. checks the replayed choices against the Python reference (agreement %);
-4. prints a table beside the F2812 model of hil/dsp/loop_time.py (750 + 3000·P cycles at
+4. prints a table beside the F2812 model of hil/controllers/loop_time.py (750 + 3000·P cycles at
    150 MHz, i.e. 5 µs + 20 µs·P), mean over the same periods.
 
 Host instructions (x86-64 here) are not C28x cycles: the two columns are shown side by
@@ -61,8 +61,8 @@ TOTALS = re.compile(r"^(?:summary|totals):\s*(\d+)", re.M)
 
 def record(controller: str, n2: int, seconds: float | None):
     """Sensor stream + reference choices of one closed-loop run on the E7 setup."""
-    from hil.dsp import layout as CL
-    from hil.dsp.controller import controller_reset, controller_step
+    from hil.controllers import layout as CL
+    from hil.controllers.controller import controller_reset, controller_step
     from hil.experiments import EXPERIMENTS, SweepPoint
     from hil.model_target import build_configs
     from plant_rt.emulator import PlantEmulator
@@ -151,7 +151,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="0.5 s streams instead of 3 s")
     args = ap.parse_args(argv)
     from hil import sil
-    from hil.dsp.loop_time import F2812_CLOCK_HZ, f2812_cycles
+    from hil.controllers.loop_time import F2812_CLOCK_HZ, f2812_cycles
     if shutil.which("valgrind") is None:
         print("SKIP: valgrind not installed (apt-get install valgrind): no instruction counts")
         return 0

@@ -92,7 +92,7 @@ def monitor(pid: int, interval: float, out_path: str) -> int:
 
 
 def count_blocks(path: Path) -> dict:
-    """Block messages per topic in an MCAP file (read independently of hil.runlog)."""
+    """Block messages per topic in an MCAP file (read independently of runrecord)."""
     from mcap.reader import make_reader
     counts: dict[str, int] = {}
     with open(path, "rb") as fh:
@@ -107,7 +107,7 @@ def one_run(i: int, seconds: float, fs_hz: float, workdir: Path, keep: bool) -> 
     from hil.emulated_target import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     from hil.run_logging import write_run_log
-    from hil.runlog import BLOCK, BLOCK_CHANNELS, read_run
+    from runrecord import BLOCK, BLOCK_CHANNELS, read_run
     from plant_rt.params import PlantConfig, ProtectionParams
 
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)

@@ -17,7 +17,7 @@ import sys
 
 from plant_rt.errors import ConfigError, HilError
 
-from .dsp.params import CONTROLLERS
+from .controllers.params import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
 
 TARGETS = ("model", "emulated", "hil", "sil")
@@ -176,7 +176,7 @@ def cmd_run(args) -> int:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["dsp-sim"]:      # its own parser, so `hil dsp-sim --help` is its help
-        from .dsp.sim import main as dsp_main
+        from .dsp_sim import main as dsp_main
         return dsp_main(argv[1:])
     if argv[:1] == ["sil"]:          # hil/sil.py: `hil sil build [--numeric …]`
         from .sil import main as sil_main

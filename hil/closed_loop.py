@@ -12,8 +12,8 @@ from plant_rt import layout as PL
 from plant_rt.kernel import plant_advance, plant_reset, plant_sample
 from plant_rt.load import load_torque_at
 
-from .dsp import layout as CL
-from .dsp.controller import controller_reset, controller_step
+from .controllers import layout as CL
+from .controllers.controller import controller_reset, controller_step
 
 # columns of the per-period record (sampled at the start of period k)
 R_TIME, R_THETA_REF, R_THETA, R_OMEGA, R_ID, R_IQ = 0, 1, 2, 3, 4, 5

@@ -24,7 +24,7 @@ from drivers.protocol import PROTOCOL_VERSION, Command, Control, Hello, Ident
 from drivers.registry import open_link
 from drivers.serial_link import PtyPair
 
-from .dsp.params import ControllerParams
+from .controllers.params import ControllerParams
 from .errors import DutError
 
 
@@ -95,7 +95,7 @@ class DutSession:
             cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link).replace(
                 "{controller_json}", shlex.quote(json.dumps(self.control.to_dict()))))
         else:
-            cmd = [sys.executable, "-m", "hil.dsp.sim", "--link", dut_link,
+            cmd = [sys.executable, "-m", "hil.dsp_sim", "--link", dut_link,
                    "--controller-json", json.dumps(self.control.to_dict())]
         self._stderr = tempfile.TemporaryFile()
         self.cmd = cmd

@@ -22,8 +22,8 @@ from plant_rt.params import PlantConfig, SensorTiming
 
 from . import metrics as M
 from .closed_loop import NR, RECORD_COLUMNS, run_closed_loop
-from .dsp.loop_time import f2812_loop_time_us
-from .dsp.params import CONTROLLERS, ControllerParams
+from .controllers.loop_time import f2812_loop_time_us
+from .controllers.params import CONTROLLERS, ControllerParams
 from .experiments import SENSING_REGIMES, Case, Experiment, SweepPoint
 
 

@@ -344,7 +344,7 @@ def measure(request, hil_session):
     is written to ``run``'s MCAP log and to the JUnit XML properties; the test
     asserts on ``.passed``.
     """
-    from .measurements import Measurement
+    from runrecord.measurements import Measurement
 
     def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
                  paper=None):

@@ -1,6 +1,6 @@
 """Turn a run into its MCAP log: metadata of the run, its arrays, events, result.
 
-Kept apart from :mod:`hil.runlog` (the file format) so that the format knows
+Kept apart from :mod:`runrecord` (the file format) so that the format knows
 nothing of experiments, and apart from the runners so that they stay free of I/O.
 """
 
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .dsp.loop_time import f2812_loop_time_us
+from .controllers.loop_time import f2812_loop_time_us
 from .experiments import Experiment
 from .model_target import RunResult
-from .runlog import RunLog, git_revision, package_versions
+from runrecord import RunLog, git_revision, package_versions
 
 _GIT = None
 

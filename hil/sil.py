@@ -7,7 +7,7 @@
 the bench gives it (``--link serial:/dev/pts/N``). This module finds a C compiler,
 builds ``firmware/build/pmsm_fw_float`` / ``pmsm_fw_fixed`` with make (or the compiler
 directly when make is missing), rebuilding when a source is newer than the binary,
-and turns a run's :class:`~hil.dsp.params.ControllerParams` into the firmware's
+and turns a run's :class:`~hil.controllers.params.ControllerParams` into the firmware's
 command line (:func:`dut_argv`), so the same test cases run against the C code::
 
     binary = build("fixed")

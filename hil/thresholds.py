@@ -17,7 +17,7 @@ from pathlib import Path
 
 from plant_rt.errors import ConfigError
 
-from .measurements import Limit
+from runrecord.measurements import Limit
 from .toml_file import read_toml
 
 _KEYS = {"min", "max", "unit", "paper", "why"}

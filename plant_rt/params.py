@@ -1,7 +1,7 @@
 """Frozen parameter sets of the emulated drive, with Table 1 of the paper as defaults.
 
 The plant always uses these *true* values. The controller gets its own *model*
-copy (``hil.dsp.params.ControllerParams``); a parameter-mismatch experiment is
+copy (``hil.controllers.params.ControllerParams``); a parameter-mismatch experiment is
 simply two different instances. Every field carries its SI unit in its name.
 
 The numba kernels take one flat float64 array (see :mod:`plant_rt.layout`);

@@ -2,7 +2,7 @@
 
 The plant produces raw codes exactly as the CPLD/ADC would hand them to the DSP;
 turning them back into radians and amperes is the firmware's job
-(:mod:`hil.dsp.decode`), so quantisation errors end up where they do on the bench.
+(:mod:`hil.controllers.decode`), so quantisation errors end up where they do on the bench.
 """
 
 import math

@@ -4,7 +4,7 @@
     build_report(["runs/"], "report.html")
 
 Every ``*.mcap`` file (directories are searched recursively) is read with
-:func:`hil.runlog.read_run`. A file that is not one of our run logs is listed under
+:func:`runrecord.read_run`. A file that is not one of our run logs is listed under
 "Unreadable logs" with the reason; a truncated run is shown, marked INCOMPLETE,
 with whatever data it has. The page has inline CSS and inline SVG plots only: it
 names no URL, so it opens anywhere without a network (ARCHITECTURE.md "Logs and
@@ -118,7 +118,7 @@ def collect_mcap(paths) -> list[Path]:
 
 def load_runs(files) -> tuple[list, list[Unreadable]]:
     """Read every file; never raises: what cannot be read goes to the second list."""
-    from hil.runlog import RunLogError, read_run
+    from runrecord import RunLogError, read_run
     runs, bad = [], []
     for f in files:
         try:

@@ -24,8 +24,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from drivers.protocol import Actuation, Ident  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
-from hil.dsp.params import ControllerParams  # noqa: E402
-from hil.dsp.sim import SimulatedDsp  # noqa: E402
+from hil.controllers.params import ControllerParams  # noqa: E402
+from hil.dsp_sim import SimulatedDsp  # noqa: E402
 
 
 def main() -> int:

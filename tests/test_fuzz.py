@@ -44,7 +44,7 @@ from drivers.protocol import (MESSAGE_TYPES, TRUTH_TYPES, Actuation, Control, He
                               Message, MsgId, Reference, SensorCur, SensorPos, decode)
 from drivers.serial_link import SerialLink
 from hil.bench_config import BenchConfig, load_bench, parse_bench
-from hil.runlog import RunLogError, RunRecord, read_run
+from runrecord import RunLogError, RunRecord, read_run
 from hil.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError, HilError
 

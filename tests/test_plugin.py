@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from hil.runlog import read_run
+from runrecord import read_run
 
 SHORT_TEST = textwrap.dedent("""
     import dataclasses

@@ -33,7 +33,7 @@ from hil.dut_process import DutOptions
 from hil.emulated_target import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
 from hil.run_logging import finish_run_log, start_run_log
-from hil.runlog import read_run
+from runrecord import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 from reports import build_report
 
@@ -158,7 +158,7 @@ def test_dut_killed_mid_run(tmp_path, record_property):
     def kill(upto):
         if killed:
             return
-        (pid,) = [p for p, cmd in children().items() if "hil.dsp.sim" in cmd]
+        (pid,) = [p for p, cmd in children().items() if "hil.dsp_sim" in cmd]
         os.kill(pid, signal.SIGKILL)
         killed.update(pid=pid, at=time.monotonic(), period=upto)
         deadline = time.monotonic() + 2.0           # dead (a zombie until reaped) before

@@ -1,6 +1,6 @@
 """The HTML acceptance report, built from real MCAP run logs only.
 
-The logs come from real (short) model-target runs written with :class:`hil.runlog.RunLog`
+The logs come from real (short) model-target runs written with :class:`runrecord.RunLog`
 the way the pytest plugin will write them; beside them lie a truncated copy, a garbage
 file and a valid MCAP file that is not one of ours.
 """
@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.dsp.loop_time import f2812_loop_time_us
+from hil.controllers.loop_time import f2812_loop_time_us
 from hil.experiments import EXPERIMENTS
-from hil.measurements import Limit, Measurement
+from runrecord.measurements import Limit, Measurement
 from hil.model_target import RunResult, run_once
-from hil.runlog import RunLog, git_revision, package_versions, read_run
+from runrecord import RunLog, git_revision, package_versions, read_run
 from reports import build_report, collect_mcap
 from reports.cli import main as report_main
 from reports.html_report import fmt_num

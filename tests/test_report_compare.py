@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hil.experiments import EXPERIMENTS
-from hil.measurements import Limit, Measurement
+from runrecord.measurements import Limit, Measurement
 from hil.model_target import run_once
 from hil.run_logging import write_run_log
 from reports.cli import main as report_main

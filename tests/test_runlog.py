@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from hil.experiments import EXPERIMENTS
-from hil.measurements import Limit, Measurement
+from runrecord.measurements import Limit, Measurement
 from hil.model_target import run_once
 from hil.run_logging import write_run_log
-from hil.runlog import BLOCK_CHANNELS, RunLogError, read_run
+from runrecord import BLOCK_CHANNELS, RunLogError, read_run
 
 
 @pytest.fixture(scope="module")

@@ -44,9 +44,9 @@ from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPE
                               SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
 from drivers.serial_link import PtyPair                                       # noqa: E402
-from hil.dsp import layout as CL                                              # noqa: E402
-from hil.dsp.controller import controller_reset, controller_step              # noqa: E402
-from hil.dsp.params import ControllerParams                                   # noqa: E402
+from hil.controllers import layout as CL                                              # noqa: E402
+from hil.controllers.controller import controller_reset, controller_step              # noqa: E402
+from hil.controllers.params import ControllerParams                                   # noqa: E402
 from hil.dut_process import DutOptions                                        # noqa: E402
 from hil.emulated_target import EmulatedOptions, _int32, run_emulated         # noqa: E402
 from hil.experiments import EXPERIMENTS                                       # noqa: E402
@@ -409,7 +409,7 @@ def test_incomplete_sample_gets_no_answer_then_the_retry_does(binaries):
                          ids=["realistic-reference-lost", "ideal-truth-omega-lost"])
 def test_a_resent_period_does_not_lend_its_frames_to_the_next(binaries, exp_id, lost):
     """group(0); group(0) again; group(1) missing one frame → no answer for period 1
-    (the bug tests/test_fault_injection.py documents in hil/dsp/sim.py)."""
+    (the bug tests/test_fault_injection.py documents in hil/dsp_sim.py)."""
     s = stream(exp_id, "aave", 3000)
     d = dut(binaries["fixed"], s.control, flags=FLAG_LOCKSTEP | (FLAG_TRUTH if s.truth else 0))
     try:

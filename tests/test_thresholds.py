@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from hil.measurements import Limit, Measurement
+from runrecord.measurements import Limit, Measurement
 from hil.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError
 

@@ -12,7 +12,7 @@ import pytest
 
 from hil.experiments import EXPERIMENTS
 from hil.model_target import run_experiment
-from hil.runlog import read_run
+from runrecord import read_run
 
 pytest.importorskip("xdist", reason="pytest-xdist is a dev dependency: pip install -e '.[dev]'")
 

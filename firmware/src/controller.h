@@ -3,9 +3,9 @@
  * P position loop + finite-control-set NMPSC with a self-tuning horizon (MPSC, NMPSC,
  * AAVE-NMPSC eqs 15-22 literally, and the aave-rising variant).
  *
- * The C twin of hil/dsp/controller.py, horizon.py and decode.py. Per period
+ * The C twin of hil/controllers/controller.py, horizon.py and decode.py. Per period
  * (ctl_step): decode the sample (ideal: the true state; codes: encoder count and ADC
- * codes, exactly as hil/dsp/decode.py), omega* = Kp (theta* - theta), for each of the 8
+ * codes, exactly as hil/controllers/decode.py), omega* = Kp (theta* - theta), for each of the 8
  * switching states predict P Heun steps (eq. 9) of the unloaded model with v_dq at the
  * measured theta_e held, accumulate G = sum_j [lw (w - w*)^2 + li i_d^2] / (1 + j)
  * (eq. 14) with early exit once the partial cost reaches the best full cost (first

@@ -4,7 +4,7 @@
  * One source, two numeric builds, chosen at compile time:
  *
  *   (default)      floating point, IEEE-754 binary64 `double`. The arithmetic is written
- *                  in the same order as the Python reference (hil/dsp), so on a host with
+ *                  in the same order as the Python reference (hil/controllers), so on a host with
  *                  SSE2 and the same libm it chooses the same switching states.
  *   -DPMSM_SINGLE  floating point, binary32 `float` (for DSPs with a single-precision FPU,
  *                  e.g. C28x+FPU, where `double` is 32 bit anyway). Not bit-exact.

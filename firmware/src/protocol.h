@@ -2,7 +2,7 @@
  * protocol.h - the DUT side of the bench protocol, version 1 (docs/protocol.md), in
  * portable C99 with no OS calls: serial framing (COBS + CRC-16/CCITT-FALSE), the 11
  * message layouts (little-endian, assembled byte by byte), and the per-period state
- * machine of hil/dsp/sim.py SimulatedDsp:
+ * machine of hil/dsp_sim.py SimulatedDsp:
  *
  *   HELLO      -> IDENT (protocol 1, firmware "CFW0" float / "CFWQ" fixed, version 1.0)
  *   CONTROL    RESET: forget controller state, stored sample, last seq; STOP: stop

@@ -28,11 +28,11 @@ from drivers.registry import open_link
 from plant_rt import layout as PL
 from plant_rt.errors import HilError
 
-from . import layout as CL
-from .controller import controller_reset, controller_step
-from .params import ControllerParams
+from .controllers import layout as CL
+from .controllers.controller import controller_reset, controller_step
+from .controllers.params import ControllerParams
 
-log = logging.getLogger("hil.dsp.sim")
+log = logging.getLogger("hil.dsp_sim")
 FIRMWARE_NAME = b"SIMD"
 FIRMWARE_VERSION = (1, 0)
 _TRUTH_SLOT = {TruthTheta: PL.M_THETA_E, TruthOmega: PL.M_OMEGA_E, TruthId: PL.M_ID,

@@ -1,0 +1,17 @@
+"""The run record: what one experiment run leaves on disk, and how to read it back.
+
+This is the layer below both ``hil`` (which writes runs) and ``reports`` (which reads
+them): the MCAP schema, the writer, the reader, and the measurement types with their
+declared limits. It knows nothing of experiments, targets or controllers, so a report
+can be built on a machine that has only this package and the log files.
+"""
+
+from .measurements import FAIL, INFO, PASS, Limit, Measurement
+from .provenance import git_revision, package_versions
+from .reader import RunRecord, read_run
+from .schema import BLOCK, BLOCK_CHANNELS, RunLogError
+from .writer import RunLog
+
+__all__ = ["BLOCK", "BLOCK_CHANNELS", "FAIL", "INFO", "Limit", "Measurement", "PASS",
+           "RunLog", "RunLogError", "RunRecord", "git_revision", "package_versions",
+           "read_run"]

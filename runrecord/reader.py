@@ -1,0 +1,215 @@
+"""Reader of one run log: :func:`read_run` → :class:`RunRecord` (truncated files too).
+
+Never trusts the file: blocks are validated, sizes bounded, a file that is not one of
+our run logs raises :class:`~runrecord.schema.RunLogError`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .schema import BLOCK_CHANNELS, EVENT_TOPIC, LINK_STATS_TOPIC, MEASUREMENT_TOPIC, RunLogError
+
+
+
+@dataclass
+class RunRecord:
+    """A run log read back: metadata, per-period arrays, events, measurements."""
+
+    path: str
+    meta: dict = field(default_factory=dict)
+    result: dict = field(default_factory=dict)
+    data: dict = field(default_factory=dict)        # name → np.ndarray (NaN where null)
+    events: list = field(default_factory=list)
+    measurements: list = field(default_factory=list)
+    link_stats: dict = field(default_factory=dict)
+    truncated: bool = False
+    read_error: str | None = None
+    malformed: int = 0              # messages of an unexpected shape, skipped
+
+    @property
+    def complete(self) -> bool:
+        return (not self.truncated and self.read_error is None and not self.malformed
+                and bool(self.result.get("complete")))
+
+    @property
+    def incomplete_reason(self) -> str | None:
+        if self.read_error:
+            return self.read_error
+        if self.truncated:
+            return "file ends early (run killed or crashed): data up to the last chunk"
+        if self.malformed:
+            return f"{self.malformed} malformed message(s) skipped"
+        if not self.result:
+            return "no result record"
+        if not self.result.get("complete"):
+            return self.result.get("error") or self.result.get("trip") or "run incomplete"
+        return None
+
+
+def read_run(path: str | Path) -> RunRecord:
+    """Read one run log. A truncated file is read up to its last complete chunk and
+    marked ``truncated``; a file that is not an MCAP of ours raises :class:`RunLogError`."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Footer, Message, Metadata
+    from mcap.stream_reader import StreamReader
+    rec = RunRecord(path=str(path))
+    try:
+        fh = open(path, "rb")
+    except OSError as err:
+        raise RunLogError(f"cannot open run log {path}: {err}") from err
+    channels: dict[int, str] = {}
+    blocks: dict[str, list] = {}
+    seen_footer = False
+    profile_ok = False
+    with fh:
+        try:
+            reader = StreamReader(_BoundedReader(fh), record_size_limit=64 * 2**20)
+            for record in reader.records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record.topic
+                elif isinstance(record, Message):
+                    topic = channels.get(record.channel_id)
+                    payload = json.loads(record.data)
+                    if topic in BLOCK_CHANNELS:
+                        if _valid_block(topic, payload):
+                            blocks.setdefault(topic, []).append(payload)
+                        else:
+                            rec.malformed += 1
+                    elif not isinstance(payload, dict):
+                        rec.malformed += 1
+                    elif topic == EVENT_TOPIC:
+                        rec.events.append(payload)
+                    elif topic == MEASUREMENT_TOPIC:
+                        rec.measurements.append(payload)
+                    elif topic == LINK_STATS_TOPIC:
+                        rec.link_stats = payload
+                elif isinstance(record, Metadata):
+                    values = {k: _loads_or_text(v) for k, v in record.metadata.items()}
+                    if record.name == "run":
+                        rec.meta.update(values)
+                        profile_ok = True
+                    elif record.name == "result":
+                        rec.result = values
+                    elif record.name == "dut":  # the DUT ident, known after the handshake
+                        rec.meta["dut"] = values.get("dut")
+                elif isinstance(record, Footer):
+                    seen_footer = True
+        except (McapError, EOFError, ValueError, KeyError, OSError) as err:
+            if not profile_ok and not channels:
+                raise RunLogError(f"{path} is not an MCAP run log of this bench: {err}") from err
+            rec.truncated = True
+        except Exception as err:  # noqa: BLE001 — mcap raises assorted errors on garbage
+            if not profile_ok and not channels:
+                raise RunLogError(f"{path} is not an MCAP run log of this bench: "
+                                  f"{type(err).__name__}: {err}") from err
+            rec.truncated = True
+    if not profile_ok:
+        raise RunLogError(f"{path} is an MCAP file but not a run log of this bench (no 'run' "
+                          "metadata record)")
+    if not seen_footer:
+        rec.truncated = True
+    rec.data = _assemble(blocks)
+    return rec
+
+
+MAX_PERIODS = 10**8          # ≈ 2.8 h at 10 kHz: a k0 beyond is not one of our files
+MAX_BLOCK = 10**6
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _valid_block(topic: str, m) -> bool:
+    """A block message as the writer makes them; anything else is skipped and counted."""
+    if not isinstance(m, dict):
+        return False
+    k0 = m.get("k0")
+    if not isinstance(k0, int) or isinstance(k0, bool) or not 0 <= k0 < MAX_PERIODS:
+        return False
+    if not (_number(m.get("t0_s")) and _number(m.get("ts_s"))):
+        return False
+    fields = [m[f] for f in BLOCK_CHANNELS[topic] if f in m]
+    if not fields:
+        return False
+    for values in fields:
+        if not isinstance(values, list) or len(values) > MAX_BLOCK \
+                or k0 + len(values) > MAX_PERIODS \
+                or not all(v is None or _number(v) for v in values):
+            return False
+    return True
+
+
+def _loads_or_text(value: str):
+    try:
+        return json.loads(value)
+    except ValueError:
+        return value
+
+
+class _BoundedReader:
+    """File reader that never asks for more than the bytes left.
+
+    mcap's StreamReader reads string fields with ``read(length)``; CPython allocates
+    ``length`` bytes before reading, so a corrupted length prefix (fuzzing found one)
+    would allocate gigabytes for a kilobyte file. (Not an io.RawIOBase: StreamReader
+    would wrap that in a BufferedReader, which allocates the requested size again.)
+    """
+
+    def __init__(self, fh):
+        self._fh = fh
+        fh.seek(0, os.SEEK_END)
+        self._size = fh.tell()
+        fh.seek(0)
+
+    def readable(self) -> bool:
+        return True
+
+    def read(self, n: int = -1) -> bytes:
+        left = self._size - self._fh.tell()
+        return self._fh.read(left if n is None or n < 0 else min(n, left))
+
+    def readinto(self, b) -> int:
+        data = self.read(len(b))
+        b[:len(data)] = data
+        return len(data)
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset, whence=os.SEEK_SET):
+        return self._fh.seek(offset, whence)
+
+    def tell(self) -> int:
+        return self._fh.tell()
+
+
+def _assemble(blocks: dict) -> dict:
+    out = {}
+    n = 0
+    for topic, msgs in blocks.items():
+        for m in msgs:
+            n = max(n, m["k0"] + max((len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m),
+                                     default=0))
+    for topic, msgs in blocks.items():
+        for m in msgs:
+            k0 = m["k0"]
+            ts = m.get("ts_s", 0.0)
+            for name in BLOCK_CHANNELS[topic]:
+                if name not in m:
+                    continue
+                arr = out.setdefault(name, np.full(n, np.nan))
+                vals = np.array([np.nan if v is None else v for v in m[name]], dtype=float)
+                arr[k0:k0 + vals.size] = vals
+            t = out.setdefault("time_s", np.full(n, np.nan))
+            length = max(len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m)
+            t[k0:k0 + length] = m["t0_s"] + np.arange(length) * ts
+    return out
+
+
