@@ -17,7 +17,7 @@ import sys
 
 from plant_rt.errors import ConfigError, HilError
 
-from .controllers.params import CONTROLLERS
+from .controllers.registry import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
 
 TARGETS = ("model", "emulated", "hil", "sil")
@@ -29,7 +29,7 @@ def _experiments_epilog() -> str:
     for e in EXPERIMENTS.values():
         lines.append(f"  {e.id}  {e.title}: {e.summary}")
     lines.append("")
-    lines.append("controllers: " + "; ".join(f"{k} = {v}" for k, v in CONTROLLERS.items()))
+    lines.append("controllers: " + "; ".join(f"{k} = {v.description}" for k, v in CONTROLLERS.items()))
     return "\n".join(lines)
 
 

@@ -353,7 +353,8 @@ def measure(request, hil_session):
                         limit=thr.limit if thr else None,
                         paper=thr.paper if thr and thr.paper is not None else paper,
                         experiment=experiment, controller=controller,
-                        why=thr.why if thr else "", note=note)
+                        why=thr.why if thr else "", note=note,
+                        expected_fail=_is_strict_xfail(request.node))
         log = hil_session.log_of(run) if run is not None else None
         if log is not None:
             log.measurement(m)
@@ -362,6 +363,11 @@ def measure(request, hil_session):
         return m
 
     return _measure
+
+
+def _is_strict_xfail(node) -> bool:
+    marker = node.get_closest_marker("xfail")
+    return bool(marker and marker.kwargs.get("strict", node.config.getini("xfail_strict")))
 
 
 def pytest_sessionstart(session):

@@ -149,24 +149,45 @@ def _num(x) -> str:
     return repr(float(x))
 
 
+#: ControllerParams field (dotted for nested ones) → the firmware's command-line option.
+#: Every setting the controller uses is here (a test checks that no field of
+#: ControllerParams is missing and that every option exists in firmware/host/main.c).
+SIL_OPTIONS = (
+    ("controller", "--controller"), ("n2", "--n2"), ("lambda_omega", "--lambda-omega"),
+    ("lambda_i", "--lambda-i"), ("k1", "--k1"), ("k2", "--k2"), ("m", "--m"), ("kp", "--kp"),
+    ("model.rs_ohm", "--rs"), ("model.ls_h", "--ls"), ("model.j_kgm2", "--j"),
+    ("model.b_nms", "--b"), ("model.pole_pairs", "--p"), ("model.psi_m_wb", "--psi"),
+    ("ts_s", "--ts"), ("sensing", "--sensing"), ("encoder.counts_per_rev", "--cpr"),
+    ("adc.bits", "--adc-bits"), ("adc.full_scale_a", "--adc-fs"),
+)
+#: ControllerParams fields the firmware has no option for, and why that is right
+SIL_NOT_PASSED = {
+    "adc.noise_std_a": "plant-side ADC noise: the plant adds it before coding",
+    "adc.offset_a": "plant-side ADC offset: the plant adds it before coding",
+}
+
+
+def _field(obj, dotted: str):
+    for part in dotted.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
 def dut_argv(binary: Path, control, link: str) -> list[str]:
     """Full firmware command line for one run with ``control`` (ControllerParams).
 
-    Every setting the controller uses is passed, so the C build runs exactly the
-    configuration of the Python reference: controller, N2, weights, AAVE constants,
-    Kp, the model motor, Ts, sensing, encoder CPR, ADC bits and full scale.
+    Every setting the controller uses is passed (:data:`SIL_OPTIONS`), so the C build
+    runs exactly the configuration of the Python reference.
     """
-    m = control.model
-    return [str(binary), "--link", str(link),
-            "--controller", control.controller, "--n2", str(int(control.n2)),
-            "--lambda-omega", _num(control.lambda_omega), "--lambda-i", _num(control.lambda_i),
-            "--k1", _num(control.k1), "--k2", _num(control.k2), "--m", _num(control.m),
-            "--kp", _num(control.kp),
-            "--rs", _num(m.rs_ohm), "--ls", _num(m.ls_h), "--j", _num(m.j_kgm2),
-            "--b", _num(m.b_nms), "--p", str(int(m.pole_pairs)), "--psi", _num(m.psi_m_wb),
-            "--ts", _num(control.ts_s), "--sensing", control.sensing,
-            "--cpr", str(int(control.encoder.counts_per_rev)),
-            "--adc-bits", str(int(control.adc.bits)), "--adc-fs", _num(control.adc.full_scale_a)]
+    argv = [str(binary), "--link", str(link)]
+    for name, option in SIL_OPTIONS:
+        value = _field(control, name)
+        argv += [option, value if isinstance(value, str)
+                 else str(int(value)) if option in _INT_OPTIONS else _num(value)]
+    return argv
+
+
+_INT_OPTIONS = {"--n2", "--p", "--cpr", "--adc-bits"}
 
 
 def main(argv=None) -> int:

@@ -61,6 +61,9 @@ class Measurement:
     controller: str = ""
     why: str = ""
     note: str = ""
+    #: the test that took it is marked strict xfail: a FAIL is the known deviation it
+    #: documents (set by the pytest plugin from the marker, never from note text)
+    expected_fail: bool = False
 
     @property
     def outcome(self) -> str:
@@ -92,4 +95,5 @@ class Measurement:
                    unit=d.get("unit", ""),
                    limit=Limit(**lim) if lim else None, paper=d.get("paper"),
                    experiment=d.get("experiment", ""), controller=d.get("controller", ""),
-                   why=d.get("why", ""), note=d.get("note", ""))
+                   why=d.get("why", ""), note=d.get("note", ""),
+                   expected_fail=bool(d.get("expected_fail", False)))

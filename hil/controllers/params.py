@@ -16,16 +16,8 @@ from plant_rt.params import AdcParams, EncoderParams, MotorParams
 from plant_rt.validation import check_choice, check_range
 
 from . import layout as L
+from .registry import CONTROLLERS
 
-#: controller name → (horizon law, fixed horizon override); "mpsc" is P = 1.
-CONTROLLERS = {
-    "aave": "AAVE-NMPSC, literal eqs 15–22: P starts at N2 and self-tunes (paper's proposed)",
-    "aave-rising": "AAVE-NMPSC variant: P also rises by 1 per period while |e_k| grows",
-    "nmpsc": "conventional NMPSC: fixed horizon P = N2",
-    "mpsc": "MPSC: one-step prediction, P = 1",
-}
-_LAW = {"aave": L.LAW_AAVE, "aave-rising": L.LAW_AAVE_RISING, "nmpsc": L.LAW_FIXED,
-        "mpsc": L.LAW_FIXED}
 SENSING = ("ideal", "codes")
 
 
@@ -67,16 +59,16 @@ class ControllerParams:
 
     @property
     def horizon_law(self) -> int:
-        return _LAW[self.controller]
+        return CONTROLLERS[self.controller].horizon_law
 
     @property
     def initial_horizon(self) -> int:
         """P in the first period: N2 for every law except MPSC (P = 1)."""
-        return 1 if self.controller == "mpsc" else int(self.n2)
+        return 1 if CONTROLLERS[self.controller].one_step else int(self.n2)
 
     @property
     def max_horizon(self) -> int:
-        return 1 if self.controller == "mpsc" else int(self.n2)
+        return 1 if CONTROLLERS[self.controller].one_step else int(self.n2)
 
     def with_(self, **changes) -> "ControllerParams":
         """A validated copy with some fields changed (unknown names raise TypeError)."""
