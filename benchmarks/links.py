@@ -7,7 +7,7 @@ Run from the repository root::
     python benchmarks/links.py --quick          # shorter runs, noisier numbers
     python benchmarks/links.py --realtime-s 3   # shorter real-time runs
 
-Every number comes from :func:`hil.emulated_target.run_emulated` with the real
+Every number comes from :func:`hil.targets.emulated.run_emulated` with the real
 simulated DSP process (``python -m hil.dsp_sim``) on the other end of the link.
 It prints, from one run:
 
@@ -79,7 +79,7 @@ def _dut_options(link: str):
 
 
 def lockstep_row(link: str, exp_id: str, duration_s: float) -> dict:
-    from hil.emulated_target import EmulatedOptions, run_emulated
+    from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=duration_s)
     t0 = time.perf_counter()
@@ -99,7 +99,7 @@ def lockstep_row(link: str, exp_id: str, duration_s: float) -> dict:
 
 
 def realtime_row(link: str, seconds: float) -> dict:
-    from hil.emulated_target import EmulatedOptions, run_emulated
+    from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)

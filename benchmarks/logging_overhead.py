@@ -22,10 +22,10 @@ try:
 except ImportError:  # running from a checkout without pip install -e
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from hil.emulated_target import run_emulated
+from hil.targets.emulated import run_emulated
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_once
-from hil.run_logging import start_run_log, write_run_log
+from hil.targets.model import run_once
+from hil.log_run import start_run_log, write_run_log
 
 
 def main() -> int:

@@ -29,7 +29,7 @@ except ImportError:
     sys.path.insert(0, str(ROOT))
 
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_experiment
+from hil.sweep import run_experiment
 
 
 def best_of(fn, n=3):

@@ -9,7 +9,7 @@ Run from the repository root::
 It prints, from one run:
 
 1. numba compile time of ``plant_rt.kernel.simulate_switching`` and of
-   ``hil.closed_loop.run_closed_loop``: the first call in a fresh subprocess whose
+   ``hil.targets.closed_loop.run_closed_loop``: the first call in a fresh subprocess whose
    ``NUMBA_CACHE_DIR`` is a new empty temporary directory (real compile), then the
    first call in a second subprocess on the same directory (cache load);
 2. RK4 plant sub-steps per second: the numba kernel vs the plain-Python copy in
@@ -72,9 +72,10 @@ if kind == "plant":
     def call():
         simulate_switching(prm, x0, seq, lt, lv, rec)
 else:
-    from hil.closed_loop import NR, run_closed_loop
+    from hil.recorder import NR
+    from hil.targets.closed_loop import run_closed_loop
     from hil.experiments import EXPERIMENTS
-    from hil.model_target import build_configs
+    from hil.run_plan import build_configs
     t1 = time.perf_counter()
     exp = EXPERIMENTS["E1"]
     plant, control = build_configs(exp, "aave", exp.points()[0], {"n2": 100})
@@ -152,7 +153,7 @@ def _run(args, tmp: Path, n_numba: int, n_plain: int, repeats: int, e1_repeats: 
     rows = []
     dirs = {}
     for kind, name in (("plant", "plant_rt.kernel.simulate_switching"),
-                       ("loop", "hil.closed_loop.run_closed_loop")):
+                       ("loop", "hil.targets.closed_loop.run_closed_loop")):
         d = tmp / kind
         d.mkdir()
         dirs[kind] = d
@@ -174,7 +175,7 @@ def _run(args, tmp: Path, n_numba: int, n_plain: int, repeats: int, e1_repeats: 
     import numba  # noqa: F401  (after NUMBA_CACHE_DIR is set)
 
     from hil.experiments import EXPERIMENTS
-    from hil.model_target import run_once
+    from hil.targets.model import run_once
     from plant_rt.kernel import simulate_switching
     from plant_rt.load import LoadTable
     from plant_rt.params import PlantConfig

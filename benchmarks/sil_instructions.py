@@ -64,7 +64,7 @@ def record(controller: str, n2: int, seconds: float | None):
     from hil.controllers import layout as CL
     from hil.controllers.controller import controller_reset, controller_step
     from hil.experiments import EXPERIMENTS, SweepPoint
-    from hil.model_target import build_configs
+    from hil.run_plan import build_configs
     from plant_rt.emulator import PlantEmulator
     exp = EXPERIMENTS["E8"]
     if seconds:
@@ -91,7 +91,7 @@ def wire_bytes(theta_ref, meas) -> bytes:
     from drivers.framing import encode_frame
     from drivers.protocol import (FLAG_LOCKSTEP, Command, Control, Hello, Reference,
                                   SensorCur, SensorPos, seq16)
-    from hil.emulated_target import _int32
+    from hil.targets.emulated import _int32
     from plant_rt import layout as PL
     out = [encode_frame(Hello(flags=FLAG_LOCKSTEP)), encode_frame(Control(command=Command.RESET))]
     for k in range(theta_ref.size):

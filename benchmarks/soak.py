@@ -104,9 +104,9 @@ def count_blocks(path: Path) -> dict:
 def one_run(i: int, seconds: float, fs_hz: float, workdir: Path, keep: bool) -> dict:
     import numpy as np
 
-    from hil.emulated_target import EmulatedOptions, run_emulated
+    from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
-    from hil.run_logging import write_run_log
+    from hil.log_run import write_run_log
     from runrecord import BLOCK, BLOCK_CHANNELS, read_run
     from plant_rt.params import PlantConfig, ProtectionParams
 

@@ -9,14 +9,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from drivers.registry import LinkSpec, parse_link_spec
+from drivers.registry import LinkSpec
 from plant_rt.errors import ConfigError
 
-from .dut_process import DutOptions
-from .emulated_target import TIMINGS, EmulatedOptions
+from .targets.base import TIMINGS
+from .targets.kinds import BENCH_TARGET_KINDS
 from .toml_file import read_toml
 
-TARGETS = ("emulated", "hil", "sil")
 LINK_TYPES = ("serial", "can")
 
 _SCHEMA = {
@@ -52,17 +51,9 @@ class BenchConfig:
         if self.target != "hil":
             return None
         if self.link_type == "serial":
-            return parse_link_spec(f"serial:{self.url}@{self.baudrate}")
-        return parse_link_spec(f"can:{self.can_interface}:{self.can_channel}"
-                               + (f"@{self.can_bitrate}" if self.can_bitrate else ""))
-
-    def emulated_options(self) -> EmulatedOptions:
-        dut = DutOptions(link=self.link_type, can_interface=self.can_interface,
-                         can_channel=self.can_channel, dut_cmd=self.dut_command,
-                         startup_timeout_s=self.startup_timeout_s,
-                         expect_name=self.expect_name, link_spec=self.link_spec())
-        return EmulatedOptions(dut=dut, timing=self.timing,
-                               response_timeout_s=self.response_timeout_s, retries=self.retries)
+            return LinkSpec("serial", self.url, rate=self.baudrate)
+        return LinkSpec("can", self.can_channel, interface=self.can_interface,
+                        rate=self.can_bitrate)
 
 
 def load_bench(path: str | Path) -> BenchConfig:
@@ -91,7 +82,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
                 raise ConfigError(f"{where}: [{table}] {key} = {v} is out of range")
     get = lambda t, k, d=None: doc.get(t, {}).get(k, d)  # noqa: E731
     kind = get("target", "kind", "emulated")
-    _choice(where, "target", "kind", kind, TARGETS)
+    _choice(where, "target", "kind", kind, BENCH_TARGET_KINDS)
     link_type = get("link", "type", "serial")
     _choice(where, "link", "type", link_type, LINK_TYPES)
     timing = get("timing", "mode", "lockstep")

@@ -15,12 +15,12 @@ import json
 import math
 import sys
 
-from plant_rt.errors import ConfigError, HilError
+from plant_rt.errors import HilError
 
 from .controllers.registry import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
+from .targets.kinds import TARGET_KINDS, kinds_help
 
-TARGETS = ("model", "emulated", "hil", "sil")
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
 
 
@@ -30,6 +30,8 @@ def _experiments_epilog() -> str:
         lines.append(f"  {e.id}  {e.title}: {e.summary}")
     lines.append("")
     lines.append("controllers: " + "; ".join(f"{k} = {v.description}" for k, v in CONTROLLERS.items()))
+    lines.append("")
+    lines.append("targets: " + kinds_help())
     return "\n".join(lines)
 
 
@@ -40,8 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                          epilog=_experiments_epilog(),
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     run.add_argument("experiment", help="experiment id, E1 … E8 (see below)")
-    run.add_argument("--target", default="model", choices=TARGETS,
-                     help="where the controller runs (default: model, in-process)")
+    run.add_argument("--target", choices=tuple(TARGET_KINDS),
+                     help="where the controller runs (default: the --bench file's target, "
+                          "else model, in-process; see below)")
     run.add_argument("--controller", choices=tuple(CONTROLLERS), action="append",
                      help="controller(s) to run; repeat for several "
                           "(default: the experiment's, proposed and conventional)")
@@ -98,73 +101,30 @@ def _print_table(results, exp, out) -> None:
                   f"  ({p.note})", file=out)
 
 
-def _runner(args):
-    """The per-run function of the chosen target (None = the model target)."""
-    emulated_only = [o for o in ("link", "timing", "dut_cmd") if getattr(args, o)]
-    if args.target == "model" and not args.bench:
-        if emulated_only:
-            raise ConfigError(f"--{emulated_only[0].replace('_', '-')} applies to "
-                              "--target emulated or hil, not to the model target")
-        return None
-    import functools
-    from dataclasses import replace
-
-    from .bench_config import BenchConfig, load_bench
-    from .emulated_target import run_emulated
-    bench = load_bench(args.bench) if args.bench else BenchConfig(path="<defaults>")
-    if args.target == "hil" and bench.target != "hil":
-        raise ConfigError("--target hil needs a bench file with [target] kind = \"hil\" "
-                          "and the board's [link] (see bench.example.toml)")
-    changes = {}
-    if args.link:
-        changes["link_type"] = args.link
-    if args.timing:
-        changes["timing"] = args.timing
-    if args.dut_cmd:
-        changes["dut_command"] = args.dut_cmd
-    bench = replace(bench, **changes)
-    options = bench.emulated_options()
-    if args.target == "sil":
-        from .sil import build, dut_argv
-        binary = build(args.sil_numeric)
-        options = replace(options, dut=replace(
-            options.dut, dut_argv=lambda control, link: dut_argv(binary, control, link)))
-    if options.timing == "realtime":
-        _check_budget(bench)
-    return functools.partial(run_emulated, options=options)
-
-
-def _check_budget(bench) -> None:
-    """Refuse a real-time setup the link cannot carry (pty links have no wire: skipped)."""
-    from drivers.link_budget import link_budget
-    if bench.target != "hil":
-        return
-    if bench.link_type == "serial":
-        budget = link_budget("serial", bench.baudrate, bench.fs_hz)
-    else:
-        budget = link_budget("can", bench.can_bitrate or 1_000_000, bench.fs_hz)
-    if not budget.feasible:
-        raise ConfigError(f"{bench.path}: {budget.explain()}")
-
-
 def cmd_run(args) -> int:
+    from .targets.factory import TargetRequest, open_target
     exp = get_experiment(args.experiment)
-    runner = _runner(args)
     overrides = {}
     if args.n2 is not None:
         overrides["n2"] = args.n2
     if args.kp is not None:
         overrides["kp"] = args.kp
-    from .model_target import run_experiment  # deferred: keeps `hil --help` instant
+    target = open_target(TargetRequest(kind=args.target, default_kind="model",
+                                       bench=args.bench, link=args.link, timing=args.timing,
+                                       dut_cmd=args.dut_cmd, sil_numeric=args.sil_numeric))
+    from .sweep import run_experiment  # deferred: keeps `hil --help` instant
 
     def progress(line):
         print(line, file=sys.stderr, flush=True)
 
-    results = run_experiment(exp, tuple(args.controller) if args.controller else None,
-                             full=args.full, overrides=overrides, progress=progress,
-                             runner=runner)
+    try:
+        results = run_experiment(exp, target,
+                                 tuple(args.controller) if args.controller else None,
+                                 full=args.full, overrides=overrides, progress=progress)
+    finally:
+        target.close()
     if args.json:
-        json.dump({"experiment": exp.id, "target": args.target,
+        json.dump({"experiment": exp.id, "target": target.name,
                    "runs": [r.summary() for r in results]}, sys.stdout, indent=2,
                   allow_nan=True)
         print()

@@ -77,6 +77,10 @@ class Experiment:
     sweep: tuple = ()                             # coarse sweep points
     sweep_full: tuple = ()                        # the paper's grid (--full)
     paper: tuple = ()
+    #: how the report shows it: "time_series" (one point per controller) or "sweep"
+    report_plot: str = "sweep"
+    #: result metrics of the sweep figures
+    report_metrics: tuple = ("itae_pos",)
 
     def points(self, full: bool = False) -> tuple:
         """Sweep points to run; a non-sweep experiment has one nominal point."""
@@ -110,12 +114,14 @@ def _add(e: Experiment) -> None:
 
 
 _add(Experiment(
+    report_plot="time_series",
     id="E1", title="Sine tracking", figure="Fig. 6, Table 2",
     summary="θ* = 10·sin(2π·5t) rad for 1.5 s, N2 = 100, λω = 1, λi = 0.5, ideal sensing",
     duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
     paper=PAPER_E1))
 
 _add(Experiment(
+    report_plot="time_series",
     id="E2", title="Ramps with a load step", figure="Fig. 7, Table 3",
     summary="θ* = ±200·t rad for 0.8 s with a 3 N·m load step at 0.3 s, N2 = 100, ideal",
     duration_s=0.8, settings=(("n2", 100),),
@@ -138,6 +144,7 @@ _add(Experiment(
                       "Fig. 8; the paper's sweep window is not stated — reference only"))))
 
 _add(Experiment(
+    report_metrics=("itae_pos", "max_delay_s"),
     id="E4", title="Position-gain sweep", figure="Fig. 9",
     summary="E1 swept over Kp = 150 … 400; ITAE and max delay fall as Kp rises",
     duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
@@ -158,6 +165,7 @@ def _mismatch(grid):
 
 
 _add(Experiment(
+    report_metrics=("itae_pos", "max_static_error_rad"),
     id="E5", title="Parameter mismatch", figure="Fig. 10",
     summary="E1 with the controller's Rs, Ls, ψm scaled 0.1…50, 0.1…1000, 0.1…25 × true",
     duration_s=1.5, cases=(Case("sine", E1_SINE),), settings=(("n2", 100),),
@@ -165,6 +173,7 @@ _add(Experiment(
     paper=(PaperValue("stable", None, None, "", "stable over the whole ranges"),)))
 
 _add(Experiment(
+    report_metrics=("servo_stiffness", "itae_pos"),
     id="E6", title="Servo stiffness", figure="Fig. 11, Table 4",
     summary="hold θ* = 0, 2 N·m load step at 0.05 s; K = |T_L/Δθ| per λω/λi pair",
     duration_s=0.3, steady_after_s=0.15,
@@ -181,6 +190,7 @@ _add(Experiment(
                                         (18.3050,) + (None,) * 8))))
 
 _add(Experiment(
+    report_plot="time_series",
     id="E7", title="Bench experiment, 3 cycles", figure="Figs 13–16, Table 5",
     summary="3 cycles of θ* = 10·sin(2π·1t) rad, N2 = 4, 2 N·m load step at 1.5 s, "
             "realistic sensing and delays",
@@ -194,6 +204,7 @@ _add(Experiment(
            PaperValue("max_delay_s", 0.040, 0.052, "s", "Table 5"))))
 
 _add(Experiment(
+    report_plot="time_series",
     id="E8", title="Controller loop time", figure="Sec. 5.2",
     summary="per-period loop time: MPSC, NMPSC (N = 3), AAVE (N2 = 4) on the E7 setup",
     duration_s=3.0, sensing="realistic", controllers=("mpsc", "nmpsc", "aave"),

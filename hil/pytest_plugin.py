@@ -16,7 +16,6 @@ files of the session and its path printed.
 from __future__ import annotations
 
 import datetime as _dt
-import functools
 import json
 import os
 import time
@@ -27,7 +26,9 @@ import pytest
 
 from plant_rt.errors import ConfigError, HilError
 
-TARGETS = ("model", "emulated", "hil", "sil")
+from .targets.kinds import TARGET_KINDS
+
+TARGETS = tuple(TARGET_KINDS)
 settings_key = pytest.StashKey["HilSettings"]()
 session_key = pytest.StashKey["HilSession"]()
 
@@ -43,11 +44,13 @@ class HilSettings:
     report: Path
     full: bool
     thresholds: Path | None
+    request: object = None       # targets.factory.TargetRequest, checked at configure time
     worker: str = ""             # pytest-xdist worker id ("" when not distributed)
     sweep_workers: int = 1
     sil_numeric: str = "float"
 
     def describe(self) -> str:
+        """The request as given (the made target describes itself once it exists)."""
         if self.target == "model":
             return "target model (in-process)"
         return (f"target {self.target}, link {self.link or 'serial'}, timing "
@@ -62,7 +65,7 @@ def pytest_addoption(parser):
                 help="bench file (TOML), see bench.example.toml; with pytest-xdist give one "
                      "per worker (repeat the option): worker gwN uses the N-th")
     g.addoption("--target", choices=TARGETS,
-                help="model | emulated (default) | hil | sil (the C firmware's host build)")
+                help="where the controller runs (default: emulated): " + " | ".join(TARGETS))
     g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
                 help="--target sil: the firmware's numeric type (default float)")
     g.addoption("--link", choices=("serial", "can"), help="emulated/hil transport")
@@ -83,9 +86,11 @@ def pytest_addoption(parser):
 def _resolve(config) -> HilSettings:
     opt = config.getoption
     hil = bool(opt("--hil"))
-    target = opt("--target") or ("hil" if hil else config.getini("hil_target") or "emulated")
-    if target not in TARGETS:
-        raise pytest.UsageError(f"ini hil_target = {target!r}: choose one of {TARGETS}")
+    default = config.getini("hil_target") or "emulated"
+    if default not in TARGETS:
+        raise pytest.UsageError(f"ini hil_target = {default!r}: choose one of {TARGETS}")
+    explicit = opt("--target") or ("hil" if hil else None)
+    target = explicit or default
     if hil and opt("--target") not in (None, "hil"):
         raise pytest.UsageError(f"--hil conflicts with --target {opt('--target')}")
     if target == "hil" and not opt("--bench"):
@@ -104,6 +109,8 @@ def _resolve(config) -> HilSettings:
     distributed = bool(getattr(config.option, "numprocesses", None)
                        or getattr(config.option, "tx", None))
     bench = _bench_for_worker(opt("--bench"), worker_input, distributed)
+    request = _target_request(explicit, default, bench, opt, worker_input)
+    target = request.kind
     workers = opt("--sweep-workers")
     if workers < 1:
         raise pytest.UsageError(f"--sweep-workers {workers}: must be ≥ 1")
@@ -112,7 +119,7 @@ def _resolve(config) -> HilSettings:
                                 "hil targets parallelise with pytest-xdist (-n N)")
     thr = config.getini("hil_thresholds")
     thresholds = Path(thr) if thr else root / "testcases" / "thresholds.toml"
-    return HilSettings(target=target, link=opt("--link"), timing=opt("--timing"),
+    return HilSettings(target=target, request=request, link=opt("--link"), timing=opt("--timing"),
                        bench=bench, runs_dir=runs_dir, worker=worker_input.get(
                            "workerid", "") if worker_input else "", sweep_workers=workers,
                        sil_numeric=opt("--sil-numeric"),
@@ -120,6 +127,25 @@ def _resolve(config) -> HilSettings:
                        report=Path(opt("--report") or runs_dir / "report.html"),
                        full=bool(opt("--full")),
                        thresholds=thresholds if thresholds.exists() else None)
+
+
+def _target_request(explicit, default, bench, opt, worker_input):
+    """The factory's request for this process, checked now: a bad bench file or a
+    wrong combination is a usage error before any test runs, said once."""
+    from .targets.factory import TargetRequest, check_request
+    wid = (worker_input or {}).get("workerid", "")
+    index = int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else None
+    request = TargetRequest(kind=explicit, default_kind=default, bench=bench,
+                            link=opt("--link"), timing=opt("--timing"),
+                            sil_numeric=opt("--sil-numeric"), worker_index=index)
+    if bench is None and opt("--bench"):
+        # the xdist controller of several benches runs no test: each worker checks its own
+        return replace(request, kind=explicit or default)
+    try:
+        checked = check_request(request)
+    except HilError as err:
+        raise pytest.UsageError(str(err)) from None
+    return replace(request, kind=checked.kind)
 
 
 def _bench_for_worker(benches, worker_input, distributed=False) -> str | None:
@@ -203,7 +229,7 @@ class HilSession:
         self._cache: dict = {}
         self.logs: dict[int, object] = {}       # id(RunResult) → open RunLog
         self._thresholds = None
-        self._runner = None
+        self._target = None
         self.current_test = ""
 
     # --- thresholds
@@ -216,43 +242,17 @@ class HilSession:
         return self._thresholds
 
     # --- running
-    def _get_runner(self):
-        if self._runner is None:
-            s = self.settings
-            if s.target == "model":
-                from .model_target import run_once
-                self._runner = run_once
-            else:
-                from .bench_config import BenchConfig, load_bench
-                from .emulated_target import run_emulated
-                bench = load_bench(s.bench) if s.bench else BenchConfig(path="<defaults>")
-                changes = {k: v for k, v in (("link_type", s.link), ("timing", s.timing)) if v}
-                if s.target == "hil" and bench.target != "hil":
-                    raise ConfigError(f"--hil with bench file {s.bench}: its [target] kind "
-                                      f"is {bench.target!r}; a board needs kind = \"hil\" and "
-                                      "its [link]")
-                if s.worker and bench.link_type == "can" and s.link != "serial":
-                    # one multicast group per xdist worker: runs never hear each other
-                    index = int(s.worker[2:]) if s.worker[2:].isdigit() else 0
-                    changes["can_channel"] = f"239.74.163.{10 + index}"
-                bench = replace(bench, **changes)
-                self.bench = bench
-                options = bench.emulated_options()
-                if s.target == "sil":
-                    options = replace(options, dut=replace(options.dut,
-                                                           dut_argv=self._sil_argv()))
-                self._runner = functools.partial(run_emulated, options=options)
-        return self._runner
-
-    def _sil_argv(self):
-        """Build the C firmware once per session; argv per run from the run's settings."""
-        from .sil import SilUnavailable, build, dut_argv
-        try:
-            binary = build(self.settings.sil_numeric)
-        except SilUnavailable as err:
-            pytest.skip(f"--target sil: {err}")
-        self.progress(f"SIL firmware ({self.settings.sil_numeric}): {binary}")
-        return lambda control, link: dut_argv(binary, control, link)
+    @property
+    def target(self):
+        """The session's target, made once by the one factory (checks happen there)."""
+        if self._target is None:
+            from .sil import SilUnavailable
+            from .targets.factory import open_target
+            try:
+                self._target = open_target(self.settings.request)
+            except SilUnavailable as err:
+                pytest.skip(f"--target sil: {err}")
+        return self._target
 
     def progress(self, line: str) -> None:
         """One line on the terminal even while pytest captures output (long runs)."""
@@ -268,8 +268,9 @@ class HilSession:
     def run(self, experiment, controllers=None, overrides=None, *, full=None,
             test: str = "") -> ResultSet:
         from .experiments import Experiment, get_experiment
-        from .model_target import run_experiment
-        from .run_logging import finish_run_log, start_run_log, write_run_log
+        from .log_run import finish_run_log, start_run_log, write_run_log
+        from .run_plan import plan_experiment
+        from .sweep import run_plans
         exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
         full = self.settings.full if full is None else full
         key = (exp, tuple(controllers or ()), tuple(sorted((overrides or {}).items())), full)
@@ -277,35 +278,31 @@ class HilSession:
             return self._cache[key]
         test = test or self.current_test
         t0 = time.monotonic()
+        target = self.target
         self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
-                      f"point(s) on {self.settings.describe()}")
+                      f"point(s) on {target.describe()}")
         extra = {"test": test, "session": self.settings.session_dir.name,
                  "worker": self.settings.worker or "main",
                  "bench_file": self.settings.bench, "thresholds": {
                      f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
                                       "paper": t.paper, "why": t.why}
                      for (e, m, c), t in self.thresholds.items() if e == exp.id}}
-        runner = self._get_runner()
-        if self.settings.target != "model":      # long runs: log live, a kill keeps data
-            runner = functools.partial(runner, logger=lambda r: start_run_log(
-                r, exp, self._log_path(r), extra))
-        workers = self.settings.sweep_workers if self.settings.target == "model" else 1
-        results = ResultSet(run_experiment(exp, tuple(controllers) if controllers else None,
-                                           full=full, overrides=overrides,
-                                           progress=self.progress,
-                                           runner=None if workers > 1 else runner,
-                                           workers=workers))
-        for r in results:
-            if r.log is not None:
-                self.logs[id(r)] = finish_run_log(r.log, r)
-            else:
-                self.logs[id(r)] = write_run_log(r, exp, self._log_path(r), extra)
+        plans = plan_experiment(exp, tuple(controllers) if controllers else None, full=full,
+                                overrides=overrides)
+        outcomes = run_plans(
+            target, plans, progress=self.progress, workers=self.settings.sweep_workers,
+            open_log=lambda plan: start_run_log(plan, target, self._log_path(plan), extra))
+        results = ResultSet()
+        for plan, log, r in outcomes:
+            results.append(r)
+            self.logs[id(r)] = (finish_run_log(log, r) if log is not None
+                                else write_run_log(r, exp, self._log_path(r), extra))
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
         return results
 
     def _log_path(self, r) -> Path:
-        from .run_logging import log_name
+        from .log_run import log_name
         prefix = f"{self.settings.worker}_" if self.settings.worker else ""
         path = self.settings.session_dir / log_name(r, prefix)
         n = 1

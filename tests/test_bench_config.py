@@ -9,6 +9,7 @@ import pytest
 from drivers.link_budget import CAN_FRAME_BITS_WORST, link_budget
 from hil.bench_config import load_bench, parse_bench
 from hil.cli import main
+from hil.targets.factory import TargetRequest, open_target
 from plant_rt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -18,13 +19,14 @@ def test_example_bench_file_loads_with_defaults():
     cfg = load_bench(ROOT / "bench.example.toml")
     assert cfg.target == "emulated" and cfg.link_type == "serial" and cfg.timing == "lockstep"
     assert cfg.expect_name == "SIMD" and cfg.fs_hz == 10_000
-    opts = cfg.emulated_options()
-    assert opts.dut.expect_name == "SIMD" and opts.dut.link_spec is None
+    target = open_target(TargetRequest(bench=str(ROOT / "bench.example.toml")))
+    assert target.name == "emulated" and target.timing == "lockstep"
+    assert target.options.dut.expect_name == "SIMD" and target.options.dut.link_spec is None
 
 
 @pytest.mark.parametrize("doc, words", [
     ({"target": {"kind": "fpga"}}, "[target] kind = 'fpga' is not allowed: choose one of "
-                                   "emulated, hil, sil"),
+                                   "emulated, sil, hil"),
     ({"link": {"type": "usb"}}, "[link] type = 'usb' is not allowed"),
     ({"link": {"baud": 9600}}, "unknown key [link] baud; allowed are type, url, baudrate"),
     ({"links": {}}, "unknown table [links]"),

@@ -47,8 +47,8 @@ def test_n2_override_reaches_the_controller(capsys):
     (["run", "E9"], "unknown experiment 'E9'"),
     (["run", "E1", "--n2", "0"], "n2 = 0 is out of range"),
     (["run", "E1", "--kp", "-5"], "kp = -5.0 1/s is out of range"),
-    (["run", "E1", "--link", "can"], "--link applies to --target emulated or hil"),
-    (["run", "E1", "--target", "hil"], "--target hil needs a bench file"),
+    (["run", "E1", "--link", "can"], "--link applies to a target with a DUT"),
+    (["run", "E1", "--target", "hil"], "--target hil (--hil) needs a bench file"),
     (["run", "E1", "--bench", "no/such/bench.toml"], "bench file no/such/bench.toml not found"),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys, argv, words):

@@ -18,9 +18,9 @@ import numpy as np
 import pytest
 
 from hil.dut_process import DutOptions
-from hil.emulated_target import EmulatedOptions, run_emulated
+from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_once
+from hil.targets.model import run_once
 
 from helpers import child_processes
 
@@ -73,8 +73,8 @@ def test_e7_realistic_lockstep_over_serial_matches_model_exactly():
 CAN_SCRIPT = r"""
 import json
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_once
-from hil.emulated_target import run_emulated, EmulatedOptions
+from hil.targets.model import run_once
+from hil.targets.emulated import run_emulated, EmulatedOptions
 from hil.dut_process import DutOptions
 E1 = EXPERIMENTS["E1"]
 m = run_once(E1, E1.cases[0], E1.points()[0], "aave")

@@ -31,10 +31,10 @@ import pytest
 import drivers.faulty_link as faulty_link
 from drivers.faulty_link import FaultSpec, FaultyLink
 from drivers.protocol import Actuation, Reference, SensorCur, SensorPos, seq16
-from hil.emulated_target import EmulatedOptions, run_emulated
+from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_once
-from hil.run_logging import write_run_log
+from hil.targets.model import run_once
+from hil.log_run import write_run_log
 from runrecord import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 
@@ -114,9 +114,9 @@ def recording(monkeypatch):
     RecordingFaultyLink.last = None
 
 
-def run(exp, controller="aave", plant=None, logger=None, **opts):
+def run(exp, controller="aave", plant=None, **opts):
     return run_emulated(exp, exp.cases[0], exp.points()[0], controller, plant=plant,
-                        options=EmulatedOptions(**opts), logger=logger)
+                        options=EmulatedOptions(**opts))
 
 
 # ------------------------------------------------------------------ analysis helpers

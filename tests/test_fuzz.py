@@ -44,6 +44,7 @@ from drivers.protocol import (MESSAGE_TYPES, TRUTH_TYPES, Actuation, Control, He
                               Message, MsgId, Reference, SensorCur, SensorPos, decode)
 from drivers.serial_link import SerialLink
 from hil.bench_config import BenchConfig, load_bench, parse_bench
+from hil.targets.factory import emulated_options
 from runrecord import RunLogError, RunRecord, read_run
 from hil.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError, HilError
@@ -415,7 +416,7 @@ def test_fuzz_parse_bench(record_property):
                 outcome["ConfigError"] += 1
                 return
         assert isinstance(cfg, BenchConfig)
-        cfg.emulated_options()
+        emulated_options(cfg)
         outcome["ok"] += 1
 
     prop()
@@ -576,12 +577,13 @@ def real_log(tmp_path_factory) -> bytes:
     """A real, complete run log: E1 for 0.03 s on the model target, written as the
     plugin writes it (with events and link stats, so every channel is present)."""
     from hil.experiments import EXPERIMENTS
-    from hil.model_target import run_once
-    from hil.run_logging import write_run_log
+    from hil.targets.model import run_once
+    from hil.log_run import write_run_log
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.03)
     r = run_once(exp, exp.cases[0], exp.points()[0], "aave")
-    r.events = [{"time_s": 0.01, "kind": "crc", "detail": "CRC mismatch"}]
-    r.link_stats = {"sent": 1, "received": 1, "late": 0}
+    r = dataclasses.replace(r, events=({"time_s": 0.01, "kind": "crc",
+                                        "detail": "CRC mismatch"},),
+                            link_stats={"sent": 1, "received": 1, "late": 0})
     path = tmp_path_factory.mktemp("fuzzlog") / "E1.mcap"
     log = write_run_log(r, exp, path)
     log.finish()

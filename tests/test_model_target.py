@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from hil.experiments import EXPERIMENTS, get_experiment
-from hil.model_target import build_configs, run_experiment, run_once
+from hil.run_plan import build_configs
+from hil.sweep import run_experiment
+from hil.targets.model import run_once
 from plant_rt.errors import ConfigError
 
 

@@ -2,7 +2,7 @@
 plant protection trips.
 
 Each run is logged live, as the pytest plugin logs emulated runs
-(``run_emulated(..., logger=lambda r: start_run_log(r, exp, path))``, then
+(``start_run_log(plan, target, path)``, ``target.run(plan, log=log)``, then
 ``finish_run_log``). For every fault: the run ends within a bounded time with an error
 that says what happened, the MCAP file reads back marked incomplete with that error, the
 HTML report shows it (INCOMPLETE + the error text), and no process, pty or other file
@@ -30,9 +30,10 @@ import numpy as np
 import pytest
 
 from hil.dut_process import DutOptions
-from hil.emulated_target import EmulatedOptions, run_emulated
+from hil.run_plan import plan_run
+from hil.targets.emulated import EmulatedOptions, EmulatedTarget
 from hil.experiments import EXPERIMENTS
-from hil.run_logging import finish_run_log, start_run_log
+from hil.log_run import finish_run_log, start_run_log
 from runrecord import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 from reports import build_report
@@ -105,23 +106,21 @@ def live_run(exp, path: Path, controller="aave", plant=None, on_flush=None, **op
     dut = DutOptions(**{k: v for k, v in opts.items() if k in DutOptions.__dataclass_fields__})
     rest = {k: v for k, v in opts.items() if k not in DutOptions.__dataclass_fields__}
 
-    def logger(r):
-        log = start_run_log(r, exp, path)
-        if on_flush is not None:
-            write = log.write_blocks
+    plan = plan_run(exp, exp.cases[0], exp.points()[0], controller, plant=plant)
+    target = EmulatedTarget(EmulatedOptions(dut=dut, **rest))
+    log = start_run_log(plan, target, path)
+    if on_flush is not None:
+        write = log.write_blocks
 
-            def write_blocks(data, upto, ts_s):
-                write(data, upto, ts_s)
-                on_flush(upto)
-            log.write_blocks = write_blocks
-        return log
+        def write_blocks(data, upto, ts_s):
+            write(data, upto, ts_s)
+            on_flush(upto)
+        log.write_blocks = write_blocks
 
     t0 = time.monotonic()
-    r = run_emulated(exp, exp.cases[0], exp.points()[0], controller, plant=plant,
-                     options=EmulatedOptions(dut=dut, **rest), logger=logger)
+    r = target.run(plan, log=log)
     t_end = time.monotonic()
-    log = finish_run_log(r.log, r)
-    log.finish()
+    finish_run_log(log, r).finish()
     return r, t0, t_end
 
 

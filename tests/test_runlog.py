@@ -13,8 +13,8 @@ import pytest
 
 from hil.experiments import EXPERIMENTS
 from runrecord.measurements import Limit, Measurement
-from hil.model_target import run_once
-from hil.run_logging import write_run_log
+from hil.targets.model import run_once
+from hil.log_run import write_run_log
 from runrecord import BLOCK_CHANNELS, RunLogError, read_run
 
 
@@ -96,11 +96,13 @@ def test_valid_mcap_from_elsewhere_is_refused(tmp_path):
 KILL_SCRIPT = r"""
 import sys
 from hil.experiments import EXPERIMENTS
-from hil.emulated_target import run_emulated
-from hil.run_logging import start_run_log
+from hil.targets.emulated import EmulatedTarget
+from hil.log_run import start_run_log
+from hil.run_plan import plan_run
 E1 = EXPERIMENTS["E1"]
-run_emulated(E1, E1.cases[0], E1.points()[0], "nmpsc",
-             logger=lambda r: start_run_log(r, E1, sys.argv[1]))
+plan = plan_run(E1, E1.cases[0], E1.points()[0], "nmpsc")
+target = EmulatedTarget()
+target.run(plan, log=start_run_log(plan, target, sys.argv[1]))
 """
 
 

@@ -48,9 +48,10 @@ from hil.controllers import layout as CL                                        
 from hil.controllers.controller import controller_reset, controller_step              # noqa: E402
 from hil.controllers.params import ControllerParams                                   # noqa: E402
 from hil.dut_process import DutOptions                                        # noqa: E402
-from hil.emulated_target import EmulatedOptions, _int32, run_emulated         # noqa: E402
+from hil.targets.emulated import EmulatedOptions, _int32, run_emulated         # noqa: E402
 from hil.experiments import EXPERIMENTS                                       # noqa: E402
-from hil.model_target import build_configs, run_once                          # noqa: E402
+from hil.run_plan import build_configs                          # noqa: E402
+from hil.targets.model import run_once                          # noqa: E402
 from hil.thresholds import load_thresholds                                    # noqa: E402
 from plant_rt import layout as PL                                             # noqa: E402
 from plant_rt.emulator import PlantEmulator                                   # noqa: E402

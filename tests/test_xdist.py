@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from hil.experiments import EXPERIMENTS
-from hil.model_target import run_experiment
+from hil.sweep import run_experiment
 from runrecord import read_run
 
 pytest.importorskip("xdist", reason="pytest-xdist is a dev dependency: pip install -e '.[dev]'")

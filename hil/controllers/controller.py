@@ -15,7 +15,6 @@ full cost so far: every term is ≥ 0, so this never changes the argmin, and it
 keeps E1 with N2 = 100 well under a second.
 """
 
-import math
 
 import numpy as np
 from numba import njit

@@ -30,13 +30,14 @@ from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.load import load_torque_at
 
-from .closed_loop import RECORD_COLUMNS
-from .dut_process import DutOptions, DutSession
-from .errors import DutError
-from .experiments import Case, Experiment, SweepPoint
-from .model_target import RunResult, build_configs, compute_metrics
+from ..dut_process import DutOptions, DutSession
+from ..errors import DutError
+from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE, new_record,
+                        new_view, record_answer, record_columns, record_plant, record_sample)
+from ..run_plan import RunPlan
+from ..run_result import RunResult
+from .base import TIMINGS, result_of
 
-TIMINGS = ("lockstep", "realtime")
 
 
 @dataclass(frozen=True)
@@ -86,86 +87,78 @@ class _Sender:
 LIVE_LOG_PERIODS = 1000
 
 
-def run_emulated(exp: Experiment, case: Case, point: SweepPoint, controller: str,
-                 overrides: dict | None = None, plant=None, *,
-                 options: EmulatedOptions | None = None, logger=None) -> RunResult:
-    """Run one (case, point, controller) against a DUT process; never leaves one behind.
+class EmulatedTarget:
+    """Runs every plan against a DUT on a link: a spawned process or a board.
 
-    ``logger(result) -> RunLog`` opens the run's log before the run starts; lockstep
-    runs then write it every LIVE_LOG_PERIODS periods (real-time runs only at the end,
-    so that logging never makes a period late).
+    Which rung that is (emulated, sil, external-sil, hil) follows from ``options.dut``.
     """
-    options = options or EmulatedOptions()
-    plant_cfg, control = build_configs(exp, controller, point, overrides, plant)
-    n = int(round(exp.duration_s / plant_cfg.ts_s))
-    t = np.arange(n) * plant_cfg.ts_s
-    theta_ref = case.reference.values(t)
-    truth = control.sensing == "ideal"
-    flags = (FLAG_LOCKSTEP if options.timing == "lockstep" else 0) | (FLAG_TRUTH if truth else 0)
-    rec = {name: np.full(n, np.nan) for name in RECORD_COLUMNS}
-    extra = {"loop_time_dut_us": np.full(n, np.nan), "late": np.zeros(n, dtype=bool),
-             "response_us": np.full(n, np.nan), "bench_lateness_us": np.full(n, np.nan)}
-    result = RunResult(experiment=exp.id, case=case.label, point=point.label,
-                       controller=controller, sensing=exp.sensing, plant=plant_cfg,
-                       control=control, data={}, periods_planned=n, periods_done=0, trip=None,
-                       host_wall_s=0.0, target=_target_name(options.dut),
-                       timing=options.timing, link=options.dut.link)
-    done = 0
-    t_wall = time.perf_counter()
-    session = None
-    flush = None
-    if logger is not None:
-        result.log = logger(result)
-        if options.timing == "lockstep":
-            from .run_logging import with_derived
 
-            def flush(upto: int) -> None:
-                result.log.write_blocks(with_derived({**rec, **extra}), upto, plant_cfg.ts_s)
-    try:
-        with DutSession(options.dut, control, plant_cfg.ts_s, flags) as dut:
-            session = dut
-            result.dut = dut.ident.firmware
-            dut.reset()
-            if options.faults is not None:
-                from drivers.faulty_link import FaultyLink
-                tx, rx, seed = options.faults
-                dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
-            emu = PlantEmulator(plant_cfg, case.load)
-            loop = _lockstep if options.timing == "lockstep" else _realtime
-            t_wall = time.perf_counter()
-            sender = _Sender(dut.link, truth)
-            done = loop(_Run(dut, emu, sender, theta_ref, rec, extra, options, result,
-                             control.kp, flush))
-            if result.trip:   # tell the DUT, as the drive's fault line would
-                sender.send(done, theta_ref[done - 1], emu.sample(), SENSE_TRIPPED)
-            result.link_stats = dut.link.stats.as_dict()
-            result.events = _events(dut.link)
-            if options.faults is not None:
-                result.link_stats["faults_injected"] = dict(dut.link.injected)
-    except (DutError, LinkError) as err:
-        result.error = str(err)
-        if session is not None and session.link is not None:
-            result.link_stats = session.link.stats.as_dict()
-            result.events = _events(session.link)
-        done = max(done, int(np.sum(~np.isnan(rec["applied_state"]))))
-    result.host_wall_s = time.perf_counter() - t_wall
-    result.periods_done = done
-    result.data = {k: v[:done].copy() for k, v in {**rec, **extra}.items()}
-    result.metrics = compute_metrics(result, exp)
-    if done and np.any(~np.isnan(result.data["loop_time_dut_us"])):
-        lt = result.data["loop_time_dut_us"]
-        result.metrics.setdefault("loop_time_us", {}).update(
-            {"dut_mean": float(np.nanmean(lt)), "dut_max": float(np.nanmax(lt)),
-             "dut_p99": float(np.nanpercentile(lt, 99))})
-    if options.timing == "realtime" and done:
-        late = result.data["late"]
-        result.metrics["late_periods"] = int(np.sum(late))
-        result.metrics["late_fraction"] = float(np.mean(late))
-        bl = result.data["bench_lateness_us"]
-        result.metrics["bench_lateness_us"] = {
-            "p50": float(np.nanpercentile(bl, 50)), "p99": float(np.nanpercentile(bl, 99)),
-            "max": float(np.nanmax(bl))}
-    return result
+    thread_safe = False
+    logs_live = True
+
+    def __init__(self, options: EmulatedOptions | None = None):
+        self.options = options or EmulatedOptions()
+        self.name = _target_name(self.options.dut)
+        self.timing = self.options.timing
+        self.link = self.options.dut.link
+
+    def describe(self) -> str:
+        return f"target {self.name}, link {self.link}, timing {self.timing}"
+
+    def close(self) -> None:
+        pass
+
+    def run(self, plan: RunPlan, log=None) -> RunResult:
+        """Run one plan against a DUT process (or board); never leaves a process behind.
+
+        ``log`` (an open RunLog) gets the record every LIVE_LOG_PERIODS periods in
+        lockstep runs (real-time runs write only at the end, so that logging never
+        makes a period late).
+        """
+        options = self.options
+        n = plan.periods
+        theta_ref = plan.theta_ref()
+        truth = plan.control.sensing == "ideal"
+        flags = ((FLAG_LOCKSTEP if options.timing == "lockstep" else 0)
+                 | (FLAG_TRUTH if truth else 0))
+        load_t, load_v = plan.load.arrays()
+        run = _Run(plan=plan, options=options, theta_ref=theta_ref, rec=new_record(n),
+                   c=plan.control.as_array(), log=log if options.timing == "lockstep" else None,
+                   load_t=load_t, load_v=load_v)
+        t_wall = time.perf_counter()
+        session = None
+        done = 0
+        try:
+            with DutSession(options.dut, plan.control, plan.ts_s, flags) as dut:
+                session = dut
+                run.dut_ident = dut.ident.firmware
+                dut.reset()
+                if options.faults is not None:
+                    from drivers.faulty_link import FaultyLink
+                    tx, rx, seed = options.faults
+                    dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
+                run.dut = dut
+                run.emu = PlantEmulator(plan.plant, plan.load)
+                run.sender = _Sender(dut.link, truth)
+                loop = _lockstep if options.timing == "lockstep" else _realtime
+                t_wall = time.perf_counter()
+                done = loop(run)
+                if run.trip:   # tell the DUT, as the drive's fault line would
+                    run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
+                run.link_stats = dut.link.stats.as_dict()
+                run.events = _events(dut.link)
+                if options.faults is not None:
+                    run.link_stats["faults_injected"] = dict(dut.link.injected)
+        except (DutError, LinkError) as err:
+            run.error = str(err)
+            if session is not None and session.link is not None:
+                run.link_stats = session.link.stats.as_dict()
+                run.events = _events(session.link)
+            done = max(done, int(np.sum(~np.isnan(run.rec[:, R_APPLIED]))))
+        return result_of(plan, record_columns(run.rec, done), periods=done, trip=run.trip,
+                         host_wall_s=time.perf_counter() - t_wall, target=self.name,
+                         timing=options.timing, link=options.dut.link, dut=run.dut_ident,
+                         link_stats=run.link_stats, error=run.error, events=run.events)
 
 
 def _target_name(dut: DutOptions) -> str:
@@ -187,32 +180,29 @@ def _events(link) -> list:
     return [{"time_s": e.time_s - t0, "kind": e.kind, "detail": e.detail} for e in link.events]
 
 
-def _record(rec, extra, k, t_k, theta_ref_k, emu, kp, load):
-    """Store the true state at the start of period k (``load`` = breakpoint arrays)."""
-    st = emu.state
-    rec["time_s"][k] = t_k
-    rec["theta_ref_rad"][k] = theta_ref_k
-    rec["theta_rad"][k] = st[PL.S_THETA_E]
-    rec["omega_rad_s"][k] = st[PL.S_OMEGA_E]
-    rec["i_d_a"][k] = st[PL.S_ID]
-    rec["i_q_a"][k] = st[PL.S_IQ]
-    rec["load_nm"][k] = load_torque_at(t_k, load[0], load[1])
-    # ω* as the bench sees it (the DUT does not report its own): Kp·(θ* − θ_true)
-    rec["omega_ref_rad_s"][k] = kp * (theta_ref_k - st[PL.S_THETA_E])
+def _record(run: "_Run", k: int) -> np.ndarray:
+    """Record the start of period k (true state, the sample's view); return the sample."""
+    row = run.rec[k]
+    record_plant(row, run.emu.state, run.theta_ref[k], run.load_t, run.load_v)
+    meas = run.emu.sample()
+    record_sample(row, run.view, run.c, run.theta_ref[k], meas)
+    return meas
 
 
-def _apply(emu, rec, extra, k, act: Actuation, state: int, result) -> bool:
-    rec["chosen_state"][k] = state
+def _apply(run: "_Run", k: int, act: Actuation | None, state: int) -> bool:
+    """Step the plant with ``state``; False when it tripped (the run ends)."""
+    row = run.rec[k]
     if act is not None:
-        rec["horizon"][k] = act.horizon
-        extra["loop_time_dut_us"][k] = act.loop_time_us
+        row[R_LOOP_TIME_DUT] = act.loop_time_us
     try:
-        emu.step(state)
+        run.emu.step(state)
     except PlantTrip as trip:
-        result.trip = trip.reason
-        rec["applied_state"][k] = emu.applied_state
+        run.trip = trip.reason
+        record_answer(row, state, act.horizon if act is not None else np.nan,
+                      run.emu.applied_state)
         return False
-    rec["applied_state"][k] = emu.applied_state
+    record_answer(row, state, act.horizon if act is not None else np.nan,
+                  run.emu.applied_state)
     return True
 
 
@@ -228,52 +218,58 @@ def _lost(dut, k: int, ts: float, err: Exception) -> DutError:
 
 @dataclass
 class _Run:
-    """Everything a timing loop works on, for one run."""
+    """Everything a timing loop works on, for one run (mutable while the run goes)."""
 
-    dut: DutSession
-    emu: PlantEmulator
-    sender: _Sender
-    theta_ref: np.ndarray
-    rec: dict                 # RECORD_COLUMNS arrays
-    extra: dict               # emulated-only arrays (lateness, DUT loop time, …)
+    plan: RunPlan
     options: EmulatedOptions
-    result: RunResult
-    kp: float
-    flush: object = None      # flush(upto): write the live log (lockstep only)
+    theta_ref: np.ndarray
+    rec: np.ndarray                 # recorder.new_record(n)
+    c: np.ndarray                   # the controller parameters (Kp, decoding) as an array
+    log: object = None              # open RunLog: written every LIVE_LOG_PERIODS (lockstep)
+    view: np.ndarray = field(default_factory=new_view)
+    dut: DutSession | None = None
+    emu: PlantEmulator | None = None
+    sender: "_Sender | None" = None
+    dut_ident: str | None = None
+    trip: str | None = None
+    error: str | None = None
+    link_stats: dict | None = None
+    events: list = field(default_factory=list)
+
+    load_t: np.ndarray | None = None      # the load schedule's breakpoints
+    load_v: np.ndarray | None = None
+
+    def flush(self, upto: int) -> None:
+        if self.log is not None:
+            from ..log_run import with_derived
+            self.log.write_blocks(with_derived(record_columns(self.rec, upto)), upto,
+                                  self.plan.ts_s)
 
 
 def _guarded(loop):
     """Run a timing loop; a LinkError becomes a DutError naming period, seq and time."""
     def wrapper(run: _Run) -> int:
         try:
-            return loop(run, **_unpack(run))
+            return loop(run)
         except LinkError as err:
             raise _lost(run.dut, run.emu.period, run.emu.config.ts_s, err) from err
     return wrapper
 
 
-def _unpack(run: _Run) -> dict:
-    return {"dut": run.dut, "emu": run.emu, "sender": run.sender, "theta_ref": run.theta_ref,
-            "rec": run.rec, "extra": run.extra, "options": run.options, "result": run.result,
-            "kp": run.kp}
-
-
 @_guarded
-def _lockstep(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
+def _lockstep(run: _Run) -> int:
+    dut, emu, sender, options = run.dut, run.emu, run.sender, run.options
     link = dut.link
-    n = theta_ref.size
+    n = run.theta_ref.size
     ts = emu.config.ts_s
-    load = emu.load.arrays()
     for k in range(n):
-        if run.flush is not None and k and k % LIVE_LOG_PERIODS == 0:
+        if k and k % LIVE_LOG_PERIODS == 0:
             run.flush(k)
-        t_k = k * ts
-        _record(rec, extra, k, t_k, theta_ref[k], emu, kp, load)
-        meas = emu.sample()
+        meas = _record(run, k)
         act = None
         for attempt in range(options.retries + 1):
             t_sent = time.perf_counter()
-            sender.send(k, theta_ref[k], meas)
+            sender.send(k, run.theta_ref[k], meas)
             deadline = t_sent + options.response_timeout_s
             while act is None:
                 remaining = deadline - time.perf_counter()
@@ -288,7 +284,7 @@ def _lockstep(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
                         link.event("stale", f"actuation seq {msg.seq} while waiting for "
                                             f"{seq16(k)} (duplicate or out of order)")
             if act is not None:
-                extra["response_us"][k] = (time.perf_counter() - t_sent) * 1e6
+                run.rec[k, R_RESPONSE] = (time.perf_counter() - t_sent) * 1e6
                 break
             dut.check_alive(f"at period {k}")
             link.event("retry", f"no actuation for period {k} (seq {seq16(k)}) within "
@@ -298,7 +294,7 @@ def _lockstep(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
                            f"{k} (last good seq {seq16(k - 1) if k else 'none'}) after "
                            f"{options.retries + 1} attempts of {options.response_timeout_s:g} s; "
                            f"{k * ts:.4f} s of the run done{dut.stderr_tail()}")
-        if not _apply(emu, rec, extra, k, act, act.state, result):
+        if not _apply(run, k, act, act.state):
             return k + 1
     return n
 
@@ -309,22 +305,27 @@ def _spin_until(t_ns: int) -> None:
 
 
 @_guarded
-def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, kp) -> int:
+def _realtime(run: _Run) -> int:
+    dut, emu, sender, options, rec = run.dut, run.emu, run.sender, run.options, run.rec
     link = dut.link
-    n = theta_ref.size
+    n = run.theta_ref.size
     ts = emu.config.ts_s
     ts_ns = int(round(ts * 1e9))
-    load = emu.load.arrays()
     held = 0
     silent = 0
     # warm up the bench's own jitted paths outside the paced loop (first call ≈ 4 ms)
     PlantEmulator(emu.config, emu.load).step(0)
-    load_torque_at(0.0, load[0], load[1])
+    load_torque_at(0.0, run.load_t, run.load_v)
+    scratch = _Run(plan=run.plan, options=options, theta_ref=run.theta_ref,
+                   rec=new_record(1), c=run.c, emu=PlantEmulator(emu.config, emu.load),
+                   load_t=run.load_t, load_v=run.load_v)
+    _record(scratch, 0)
+    record_answer(scratch.rec[0], 0, 1.0, 0)
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
-    _record(rec, extra, 0, 0.0, theta_ref[0], emu, kp, load)
+    meas = _record(run, 0)
     sent_ns = time.perf_counter_ns()
-    sender.send(0, theta_ref[0], emu.sample())
+    sender.send(0, run.theta_ref[0], meas)
     for k in range(n):
         deadline = t0 + (k + 1) * ts_ns
         act = None
@@ -335,7 +336,7 @@ def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
                 silent = 0                       # late or not, the DUT is alive
                 if msg.seq == seq16(k) and act is None:
                     act = msg
-                    extra["response_us"][k] = (now - sent_ns) / 1e3
+                    rec[k, R_RESPONSE] = (now - sent_ns) / 1e3
                 else:
                     link.stats.stale += 1
                 continue                         # drain everything already received
@@ -344,9 +345,9 @@ def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
             if act is not None:
                 _spin_until(deadline)
                 break
-        extra["bench_lateness_us"][k] = (time.perf_counter_ns() - deadline) / 1e3
+        rec[k, R_BENCH_LATENESS] = (time.perf_counter_ns() - deadline) / 1e3
         if act is None:
-            extra["late"][k] = True
+            rec[k, R_LATE] = 1.0
             link.stats.late += 1
             silent += 1
             link.event("late", f"no actuation for period {k} by its deadline; holding state "
@@ -359,10 +360,19 @@ def _realtime(run, *, dut, emu, sender, theta_ref, rec, extra, options, result, 
             state = held
         else:
             state = held = act.state
-        if not _apply(emu, rec, extra, k, act, state, result):
+        if not _apply(run, k, act, state):
             return k + 1
         if k + 1 < n:
-            _record(rec, extra, k + 1, (k + 1) * ts, theta_ref[k + 1], emu, kp, load)
+            meas = _record(run, k + 1)
             sent_ns = time.perf_counter_ns()
-            sender.send(k + 1, theta_ref[k + 1], emu.sample())
+            sender.send(k + 1, run.theta_ref[k + 1], meas)
     return n
+
+
+def run_emulated(exp, case, point, controller: str, overrides: dict | None = None,
+                 plant=None, *, options: EmulatedOptions | None = None,
+                 log=None) -> RunResult:
+    """One (case, point, controller) of ``exp`` against a DUT (scripts and tests)."""
+    from ..run_plan import plan_run
+    return EmulatedTarget(options).run(plan_run(exp, case, point, controller, overrides, plant),
+                                       log=log)

@@ -1,0 +1,63 @@
+"""Run an experiment on a target: every case × sweep point × controller, in order.
+
+Targets whose runs are independent of each other in-process (``thread_safe``: the
+model target's kernel releases the GIL and every run is deterministic) may run on
+several threads; the results are identical to a serial run, in the same order.
+Targets with a link parallelise across pytest-xdist workers instead (-n).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from plant_rt.errors import ConfigError
+from plant_rt.params import PlantConfig
+
+from .experiments import Experiment
+from .run_plan import RunPlan, plan_experiment
+from .run_result import RunResult
+from .targets.base import Target
+
+
+def run_plans(target: Target, plans: list[RunPlan], *,
+              progress: Callable[[str], None] | None = None, workers: int = 1,
+              open_log: Callable[[RunPlan], object] | None = None) -> list[RunResult]:
+    """Run ``plans`` on ``target``; ``open_log(plan)`` gives a live log (or None) per run."""
+    if workers > 1 and not target.thread_safe:
+        raise ConfigError(f"workers > 1 parallelises the model target only; the {target.name} "
+                          "target parallelises across pytest-xdist workers (-n)")
+
+    def one(plan):
+        log = open_log(plan) if open_log is not None and target.logs_live else None
+        return plan, log, target.run(plan, log=log)
+
+    if workers > 1 and len(plans) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+        first = one(plans[0])                     # compiles before the threads start
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            outcomes = [first, *pool.map(one, plans[1:])]
+    else:
+        outcomes = (one(p) for p in plans)
+    results = []
+    for i, (plan, log, r) in enumerate(outcomes, 1):
+        results.append((plan, log, r))
+        if progress:
+            status = "ok" if r.complete else f"INCOMPLETE ({r.trip or r.error})"
+            progress(f"{plan.experiment.id} [{i}/{len(plans)}] case={r.case} point={r.point} "
+                     f"controller={r.controller}: "
+                     f"itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} "
+                     f"{status} ({r.host_wall_s:.2f} s)")
+    return results
+
+
+def run_experiment(exp: Experiment, target: Target | None = None,
+                   controllers: tuple | None = None, *, full: bool = False,
+                   overrides: dict | None = None, plant: PlantConfig | None = None,
+                   progress: Callable[[str], None] | None = None,
+                   workers: int = 1) -> list[RunResult]:
+    """Every case × sweep point × controller of ``exp`` on ``target`` (default: model)."""
+    if target is None:
+        from .targets.model import ModelTarget
+        target = ModelTarget()
+    plans = plan_experiment(exp, controllers, full=full, overrides=overrides, plant=plant)
+    return [r for _, _, r in run_plans(target, plans, progress=progress, workers=workers)]
