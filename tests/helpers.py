@@ -1,7 +1,14 @@
 """Helpers shared by several test files (imported as `helpers`: tests/ is on sys.path)."""
 
+import json
 import os
+import shlex
+import shutil
+import subprocess
+import sys
 from html.parser import HTMLParser
+
+import pytest
 
 
 def child_processes(parent: int | None = None) -> dict[int, str]:
@@ -48,3 +55,24 @@ class HtmlBalance(HTMLParser):
                     pass
         else:
             self.stack.pop()
+
+
+def run_in_netns(script: str) -> dict:
+    """Run a Python script in a private network namespace with a multicast route on lo.
+
+    udp_multicast needs that route (FIELD-NOTES.md); a namespace keeps the host's
+    routing untouched and the traffic on this machine's loopback only.
+    """
+    if shutil.which("unshare") is None or shutil.which("ip") is None:
+        pytest.skip("CAN over udp_multicast needs `unshare` and `ip` (util-linux, iproute2) "
+                    "to make a private network namespace with a multicast route")
+    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f"cannot create a network namespace (unshare -n): "
+                    f"{probe.stderr.decode().strip()} — needs root or CAP_SYS_ADMIN")
+    shell = ("ip link set lo up && ip route add 239.0.0.0/8 dev lo && "
+             f"exec {shlex.quote(sys.executable)} -c {shlex.quote(script)}")
+    out = subprocess.run(["unshare", "-n", "sh", "-c", shell], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])

@@ -6,10 +6,8 @@ over the real pty: each must end as a counted event or a clear error, never a ha
 """
 
 import dataclasses
-import json
 import os
 import shlex
-import shutil
 import subprocess
 import sys
 import time
@@ -22,7 +20,7 @@ from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 
-from helpers import child_processes
+from helpers import child_processes, run_in_netns
 
 FAKE = shlex.quote(os.path.join(os.path.dirname(__file__), "fake_dut.py"))
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
@@ -83,27 +81,6 @@ r = run_emulated(E1, E1.cases[0], E1.points()[0], "aave", options=EmulatedOption
 print(json.dumps({"model": m.switching_digest, "can": r.switching_digest, "error": r.error,
                   "complete": r.complete, "stats": r.link_stats}))
 """
-
-
-def run_in_netns(script: str) -> dict:
-    """Run a Python script in a private network namespace with a multicast route on lo.
-
-    udp_multicast needs that route (FIELD-NOTES.md); a namespace keeps the host's
-    routing untouched and the traffic on this machine's loopback only.
-    """
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        pytest.skip("CAN over udp_multicast needs `unshare` and `ip` (util-linux, iproute2) "
-                    "to make a private network namespace with a multicast route")
-    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True)
-    if probe.returncode != 0:
-        pytest.skip(f"cannot create a network namespace (unshare -n): "
-                    f"{probe.stderr.decode().strip()} — needs root or CAP_SYS_ADMIN")
-    shell = ("ip link set lo up && ip route add 239.0.0.0/8 dev lo && "
-             f"exec {shlex.quote(sys.executable)} -c {shlex.quote(script)}")
-    out = subprocess.run(["unshare", "-n", "sh", "-c", shell], capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def test_e1_lockstep_over_can_matches_model_exactly():

@@ -28,7 +28,6 @@ import io
 import json
 import os
 import signal
-import time
 import tracemalloc
 from collections import Counter
 from contextlib import contextmanager
@@ -47,7 +46,7 @@ from hil.bench_config import BenchConfig, load_bench, parse_bench
 from hil.targets.factory import emulated_options
 from runrecord import RunLogError, RunRecord, read_run
 from hil.thresholds import load_thresholds, parse_thresholds
-from plant_rt.errors import ConfigError, HilError
+from plant_rt.errors import ConfigError
 
 #: inputs tried per target (every call of the property body, shrinking included)
 TRIED: Counter = Counter()

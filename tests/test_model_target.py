@@ -8,7 +8,6 @@ import pytest
 
 from hil.experiments import EXPERIMENTS, get_experiment
 from hil.run_plan import build_configs
-from hil.sweep import run_experiment
 from hil.targets.model import run_once
 from plant_rt.errors import ConfigError
 
