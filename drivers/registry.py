@@ -1,44 +1,131 @@
-"""Open a link from a spec string — the table of backends, imported lazily.
+"""The table of transports: link specs, how to open each, how to reach a DUT process.
 
     serial:/dev/ttyUSB0[@BAUD]    serial:loop://   serial:socket://127.0.0.1:5000
     can:virtual:CHANNEL           can:udp_multicast:239.74.163.2
     can:socketcan:vcan0[@BITRATE]
 
-The same strings are used by the bench file, ``hil dsp-sim --link`` and the CLI.
+The same strings are used by the bench file, ``hil dsp-sim --link`` and the CLI. A
+bench file's ``[link]`` becomes a typed :class:`LinkSpec` directly (never a string to
+parse again). A new transport is one :class:`Transport` entry in :data:`TRANSPORTS`:
+how its spec reads, how the bench opens it, and how it links the bench to a DUT
+process the bench starts itself. Backends are imported only when used.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 from plant_rt.errors import ConfigError
 
 from .link import Link
 
-KINDS = ("serial", "can")
-
 
 @dataclass(frozen=True)
 class LinkSpec:
-    kind: str                  # "serial" | "can"
+    kind: str                  # a key of TRANSPORTS
     target: str                # serial URL, or CAN channel
     interface: str = ""        # CAN interface name
     rate: int | None = None    # baud rate / bit rate
 
     def __str__(self) -> str:
         rate = f"@{self.rate}" if self.rate else ""
-        if self.kind == "serial":
-            return f"serial:{self.target}{rate}"
-        return f"can:{self.interface}:{self.target}{rate}"
+        if self.interface:
+            return f"{self.kind}:{self.interface}:{self.target}{rate}"
+        return f"{self.kind}:{self.target}{rate}"
+
+
+@dataclass
+class ChildLink:
+    """The bench's end of a link to a DUT process it starts, and the spec for the DUT."""
+
+    link: Link
+    dut_spec: str
+    #: the pty pair of a serial child (``close_slave`` once the DUT has opened it)
+    pty: object = None
+
+    def dut_has_opened(self) -> None:
+        """From now on a read error means the DUT is gone (pty: drop our slave copy)."""
+        if self.pty is not None:
+            self.pty.close_slave()
+
+    def close(self) -> None:
+        if self.pty is not None:
+            self.pty.close()
+
+
+@dataclass(frozen=True)
+class Transport:
+    kind: str
+    syntax: str                                        # for error messages
+    example: str
+    parse: Callable[[str, str, int | None], LinkSpec]  # (whole text, rest, rate)
+    open: Callable[[LinkSpec, str], Link]              # (spec, role)
+    #: a link to a DUT process started on this machine: (interface, channel) → ChildLink
+    child: Callable[[str, str], ChildLink]
+    #: a bench file's [link] table (url, baudrate, interface, channel, bitrate) → spec
+    from_table: Callable[[dict], LinkSpec]
+
+
+def _parse_serial(text: str, rest: str, rate: int | None) -> LinkSpec:
+    return LinkSpec("serial", rest, rate=rate)
+
+
+def _open_serial(spec: LinkSpec, role: str) -> Link:
+    from .serial_link import SerialLink
+    return SerialLink(spec.target, baudrate=spec.rate or 3_000_000, role=role)
+
+
+def _serial_child(interface: str, channel: str) -> ChildLink:
+    from .serial_link import PtyPair
+    pair = PtyPair()
+    return ChildLink(pair.master_link("bench"), f"serial:{pair.slave_path}", pair)
+
+
+def _parse_can(text: str, rest: str, rate: int | None) -> LinkSpec:
+    interface, sep, channel = rest.partition(":")
+    if not sep or not interface or not channel:
+        raise ConfigError(f"link {text!r}: a CAN link needs an interface and a channel, "
+                          "e.g. can:udp_multicast:239.74.163.2 or can:socketcan:vcan0")
+    return LinkSpec("can", channel, interface=interface, rate=rate)
+
+
+def _open_can(spec: LinkSpec, role: str) -> Link:
+    from .can_link import CanLink
+    return CanLink(spec.interface, spec.target, bitrate=spec.rate, role=role)
+
+
+def _can_child(interface: str, channel: str) -> ChildLink:
+    spec = LinkSpec("can", channel, interface=interface)
+    return ChildLink(_open_can(spec, "bench"), str(spec))
+
+
+TRANSPORTS: dict[str, Transport] = {t.kind: t for t in (
+    Transport("serial", "serial:URL[@BAUD]", "serial:/dev/ttyUSB0@3000000", _parse_serial,
+              _open_serial, _serial_child,
+              lambda t: LinkSpec("serial", t["url"], rate=t.get("baudrate"))),
+    Transport("can", "can:INTERFACE:CHANNEL[@BITRATE]", "can:udp_multicast:239.74.163.2",
+              _parse_can, _open_can, _can_child,
+              lambda t: LinkSpec("can", t["channel"], interface=t["interface"],
+                                 rate=t.get("bitrate"))),
+)}
+KINDS = tuple(TRANSPORTS)
+
+
+def transport(kind: str) -> Transport:
+    try:
+        return TRANSPORTS[kind]
+    except KeyError:
+        raise ConfigError(f"link type {kind!r} is not supported: choose one of "
+                          f"{', '.join(TRANSPORTS)}") from None
 
 
 def parse_link_spec(text: str) -> LinkSpec:
-    """Parse ``serial:URL[@BAUD]`` or ``can:INTERFACE:CHANNEL[@BITRATE]``."""
+    """Parse ``KIND:REST[@RATE]`` with the syntax of that transport."""
     kind, sep, rest = str(text).partition(":")
-    if not sep or kind not in KINDS or not rest:
-        raise ConfigError(f"link {text!r} is not a link spec: use 'serial:URL[@BAUD]' "
-                          "(e.g. serial:/dev/ttyUSB0@3000000) or 'can:INTERFACE:CHANNEL"
-                          "[@BITRATE]' (e.g. can:udp_multicast:239.74.163.2)")
+    if not sep or kind not in TRANSPORTS or not rest:
+        forms = " or ".join(f"'{t.syntax}' (e.g. {t.example})" for t in TRANSPORTS.values())
+        raise ConfigError(f"link {text!r} is not a link spec: use {forms}")
     rate = None
     if "@" in rest:
         rest, _, rate_text = rest.rpartition("@")
@@ -49,21 +136,16 @@ def parse_link_spec(text: str) -> LinkSpec:
                               "integer (baud or bit/s)") from None
         if rate <= 0:
             raise ConfigError(f"link {text!r}: rate must be > 0")
-    if kind == "serial":
-        return LinkSpec("serial", rest, rate=rate)
-    interface, sep, channel = rest.partition(":")
-    if not sep or not interface or not channel:
-        raise ConfigError(f"link {text!r}: a CAN link needs an interface and a channel, "
-                          "e.g. can:udp_multicast:239.74.163.2 or can:socketcan:vcan0")
-    return LinkSpec("can", channel, interface=interface, rate=rate)
+    return TRANSPORTS[kind].parse(text, rest, rate)
 
 
 def open_link(spec: LinkSpec | str, role: str = "bench") -> Link:
     """Open the link a spec names (backends imported only when used)."""
     if isinstance(spec, str):
         spec = parse_link_spec(spec)
-    if spec.kind == "serial":
-        from .serial_link import SerialLink
-        return SerialLink(spec.target, baudrate=spec.rate or 3_000_000, role=role)
-    from .can_link import CanLink
-    return CanLink(spec.interface, spec.target, bitrate=spec.rate, role=role)
+    return transport(spec.kind).open(spec, role)
+
+
+def open_child_link(kind: str, interface: str = "", channel: str = "") -> ChildLink:
+    """A link to a DUT process this bench will start: a fresh pty, or a CAN bus."""
+    return transport(kind).child(interface, channel)

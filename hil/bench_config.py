@@ -9,14 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from drivers.registry import LinkSpec
+from drivers.registry import KINDS, LinkSpec, transport
 from plant_rt.errors import ConfigError
 
 from .targets.base import TIMINGS
 from .targets.kinds import BENCH_TARGET_KINDS
 from .toml_file import read_toml
 
-LINK_TYPES = ("serial", "can")
+LINK_TYPES = KINDS
 
 _SCHEMA = {
     "target": {"kind": str},
@@ -50,10 +50,9 @@ class BenchConfig:
         """The bench-side link of a real board (hil); None for a spawned DUT."""
         if self.target != "hil":
             return None
-        if self.link_type == "serial":
-            return LinkSpec("serial", self.url, rate=self.baudrate)
-        return LinkSpec("can", self.can_channel, interface=self.can_interface,
-                        rate=self.can_bitrate)
+        return transport(self.link_type).from_table({
+            "url": self.url, "baudrate": self.baudrate, "interface": self.can_interface,
+            "channel": self.can_channel, "bitrate": self.can_bitrate})
 
 
 def load_bench(path: str | Path) -> BenchConfig:

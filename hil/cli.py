@@ -15,6 +15,7 @@ import json
 import math
 import sys
 
+from drivers.registry import KINDS as LINK_KINDS
 from plant_rt.errors import HilError
 
 from .controllers.registry import CONTROLLERS
@@ -51,7 +52,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--n2", type=int, help="maximum / fixed prediction horizon N2 (≥ 1)")
     run.add_argument("--kp", type=float, help="position gain Kp in 1/s (paper: 150 … 400)")
     run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
-    run.add_argument("--link", choices=("serial", "can"),
+    run.add_argument("--link", choices=LINK_KINDS,
                      help="emulated target: transport to the DSP process (default serial: pty)")
     run.add_argument("--timing", choices=("lockstep", "realtime"),
                      help="emulated target: lockstep (exact) or realtime (paced at fs)")

@@ -18,11 +18,9 @@ import tempfile
 import time
 from dataclasses import dataclass
 
-from drivers.can_link import CanLink
 from drivers.errors import LinkError
 from drivers.protocol import PROTOCOL_VERSION, Command, Control, Hello, Ident
-from drivers.registry import open_link
-from drivers.serial_link import PtyPair
+from drivers.registry import TRANSPORTS, open_child_link, open_link
 
 from .controllers.params import ControllerParams
 from .errors import DutError
@@ -50,8 +48,9 @@ class DutSession:
     """A running DUT with an open, handshaken link (``.link``) and its ``.ident``."""
 
     def __init__(self, options: DutOptions, control: ControllerParams, ts_s: float, flags: int):
-        if options.link not in ("serial", "can"):
-            raise DutError(f"link {options.link!r} is not supported: use 'serial' or 'can'")
+        if options.link not in TRANSPORTS:
+            raise DutError(f"link {options.link!r} is not supported: use "
+                           f"{' or '.join(repr(k) for k in TRANSPORTS)}")
         self.options = options
         self.control = control
         self.ts_s = ts_s
@@ -59,7 +58,7 @@ class DutSession:
         self.proc = None
         self.link = None
         self.ident: Ident | None = None
-        self._pair = None
+        self._child = None
         self._stderr = None
         self.started_s = None
 
@@ -81,14 +80,10 @@ class DutSession:
             self.link = open_link(self.options.link_spec, role="bench")
             self.cmd = [f"(board on {self.link.name})"]
             return
-        if self.options.link == "serial":
-            self._pair = PtyPair()
-            dut_link = f"serial:{self._pair.slave_path}"
-            self.link = self._pair.master_link("bench")
-        else:
-            dut_link = f"can:{self.options.can_interface}:{self.options.can_channel}"
-            self.link = CanLink(self.options.can_interface, self.options.can_channel,
-                                role="bench")
+        self._child = open_child_link(self.options.link, self.options.can_interface,
+                                      self.options.can_channel)
+        self.link = self._child.link
+        dut_link = self._child.dut_spec
         if self.options.dut_argv is not None:
             cmd = list(self.options.dut_argv(self.control, dut_link))
         elif self.options.dut_cmd:
@@ -132,8 +127,8 @@ class DutSession:
             raise DutError(f"wrong DUT: expected firmware {self.options.expect_name!r}, "
                            f"it identifies as {ident.firmware!r}")
         self.ident = ident
-        if self._pair is not None:
-            self._pair.close_slave()   # from now on EIO on read means: the DUT is gone
+        if self._child is not None:
+            self._child.dut_has_opened()   # from now on EIO on read means: the DUT is gone
 
     def reset(self) -> None:
         self.link.send(Control(command=Command.RESET))
@@ -171,8 +166,8 @@ class DutSession:
                     self.proc.wait(timeout=5.0)
         if self.link is not None:
             self.link.shutdown()
-        if self._pair is not None:
-            self._pair.close()
+        if self._child is not None:
+            self._child.close()
         if self._stderr is not None:
             self._stderr.close()
             self._stderr = None

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from drivers.registry import KINDS as LINK_KINDS
 from plant_rt.errors import ConfigError, HilError
 
 from .targets.kinds import TARGET_KINDS
@@ -68,7 +69,7 @@ def pytest_addoption(parser):
                 help="where the controller runs (default: emulated): " + " | ".join(TARGETS))
     g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
                 help="--target sil: the firmware's numeric type (default float)")
-    g.addoption("--link", choices=("serial", "can"), help="emulated/hil transport")
+    g.addoption("--link", choices=LINK_KINDS, help="emulated/hil transport")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/report.html)")

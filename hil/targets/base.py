@@ -7,7 +7,7 @@ are made by :func:`hil.targets.factory.open_target`, the one place that checks o
 bench files and link budgets, for the CLI and the pytest plugin alike.
 
 A new rung is one class with these members and one entry in
-:data:`hil.targets.factory.TARGET_KINDS`.
+:data:`hil.targets.kinds.TARGET_KINDS` (and a branch in the factory).
 """
 
 from __future__ import annotations
