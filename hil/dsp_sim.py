@@ -25,8 +25,8 @@ from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, Actuati
                               Ident, Reference, SensorCur, SensorPos, TruthId, TruthIq,
                               TruthOmega, TruthTheta)
 from drivers.registry import open_link
-from plant_rt import layout as PL
 from plant_rt.errors import HilError
+from plant_rt.sample import SampleBuffer
 
 from .controllers import layout as CL
 from .controllers.controller import controller_reset, controller_step
@@ -35,8 +35,8 @@ from .controllers.params import ControllerParams
 log = logging.getLogger("hil.dsp_sim")
 FIRMWARE_NAME = b"SIMD"
 FIRMWARE_VERSION = (1, 0)
-_TRUTH_SLOT = {TruthTheta: PL.M_THETA_E, TruthOmega: PL.M_OMEGA_E, TruthId: PL.M_ID,
-               TruthIq: PL.M_IQ}
+_TRUTH_SLOT = {TruthTheta: "theta_e_rad", TruthOmega: "omega_e_rad_s", TruthId: "i_d_a",
+               TruthIq: "i_q_a"}
 
 
 class SimulatedDsp:
@@ -47,7 +47,8 @@ class SimulatedDsp:
         self.c = control.as_array()
         self.x = np.zeros(CL.NX)
         self.out = np.zeros(CL.NO)
-        self.meas = np.zeros(PL.NM)
+        self.sample = SampleBuffer()
+        self.meas = self.sample.array          # what controller_step reads
         self.theta_ref = 0.0
         self.pos_seq = None
         self.ts_ns = int(round((ts_s or control.ts_s) * 1e9))
@@ -88,7 +89,7 @@ class SimulatedDsp:
             else:   # difference modulo 2**32: the 32-bit counter may wrap
                 self.count += (msg.encoder_count - self.raw_count + 2**31) % 2**32 - 2**31
             self.raw_count = msg.encoder_count
-            self.meas[PL.M_ENC_COUNT] = self.count
+            self.sample.set("encoder_count", self.count)
             return None
         if isinstance(msg, Reference):
             self.theta_ref = msg.theta_ref_rad
@@ -96,7 +97,7 @@ class SimulatedDsp:
             return None
         slot = _TRUTH_SLOT.get(type(msg))
         if slot is not None:
-            self.meas[slot] = msg.value
+            self.sample.set(slot, msg.value)
             self.truth_seen.add(slot)
             return None
         if isinstance(msg, Hello):
@@ -134,9 +135,7 @@ class SimulatedDsp:
             self.pos_ok = False
             return None
         self.pos_ok = False
-        self.meas[PL.M_ADC_A] = msg.adc_a
-        self.meas[PL.M_ADC_B] = msg.adc_b
-        self.meas[PL.M_VDC] = msg.vdc_dv / 10.0
+        self.sample.set_currents(msg.adc_a, msg.adc_b, msg.vdc_dv / 10.0)
         t0 = time.perf_counter_ns()
         state = controller_step(self.c, self.x, self.theta_ref, self.meas, self.out)
         dt_ns = time.perf_counter_ns() - t0

@@ -25,10 +25,10 @@ from drivers.errors import LinkError
 from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, Actuation, Reference,
                               SensorCur, SensorPos, TruthId, TruthIq, TruthOmega, TruthTheta,
                               seq16)
-from plant_rt import layout as PL
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.load import load_torque_at
+from plant_rt.sample import Sample
 
 from ..dut_process import DutOptions, DutSession
 from ..errors import DutError
@@ -72,14 +72,14 @@ class _Sender:
 
     def send(self, k: int, theta_ref: float, meas: np.ndarray, status: int = 0) -> None:
         seq = seq16(k)
+        s = Sample.of(meas)
         msgs = [Reference(float(theta_ref))]
         if self.truth:
-            msgs += [TruthTheta(float(meas[PL.M_THETA_E])), TruthOmega(float(meas[PL.M_OMEGA_E])),
-                     TruthId(float(meas[PL.M_ID])), TruthIq(float(meas[PL.M_IQ]))]
-        msgs.append(SensorPos(seq=seq, encoder_count=_int32(meas[PL.M_ENC_COUNT]),
-                              status=status))
-        msgs.append(SensorCur(seq=seq, adc_a=int(meas[PL.M_ADC_A]), adc_b=int(meas[PL.M_ADC_B]),
-                              vdc_dv=int(round(meas[PL.M_VDC] * 10))))
+            msgs += [TruthTheta(s.theta_e_rad), TruthOmega(s.omega_e_rad_s), TruthId(s.i_d_a),
+                     TruthIq(s.i_q_a)]
+        msgs.append(SensorPos(seq=seq, encoder_count=_int32(s.encoder_count), status=status))
+        msgs.append(SensorCur(seq=seq, adc_a=int(s.adc_a), adc_b=int(s.adc_b),
+                              vdc_dv=int(round(s.vdc_v * 10))))
         self.link.send_batch(msgs)
 
 
