@@ -17,7 +17,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from .html_report import DEFAULT_TITLE, build_report, collect_mcap
+from .compare import DEFAULT_COMPARE_TITLE, build_comparison
+from .loading import collect_mcap
+from .report_page import DEFAULT_TITLE, build_report
 
 EXIT_OK, EXIT_USAGE = 0, 2
 
@@ -57,7 +59,6 @@ def _missing(paths) -> list[str]:
 
 
 def _compare(args) -> int:
-    from .compare import DEFAULT_COMPARE_TITLE, build_comparison
     given = list(args.compare or [])
     if args.runs:
         return _usage_error(f"--compare takes no further RUNS ({' '.join(args.runs)}); "

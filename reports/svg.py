@@ -1,7 +1,10 @@
 """A tiny, dependency-free SVG plotting helper for the HTML report (numpy only).
 
 Every function returns one ``<svg>`` string with a ``viewBox`` and ``width="100%"``
-so the page can inline it and the browser scales it. All text is escaped.
+so the page can inline it and the browser scales it. Every piece of text that goes in
+(title, legend names, axis labels and units, tick and category labels, colours, dash
+patterns) passes :func:`esc`, and every number is formatted here, so the pages may
+insert the result as markup as it is (:func:`reports.figures.figure`).
 
 * :func:`line_plot` — named series over a shared x axis, one or more stacked panels
   (:class:`Panel`), ticks, axis labels with units, a legend. ``Series(step=True)``
@@ -229,19 +232,22 @@ def _step_points(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return xs, ys
 
 
-def _y_axis(parts, ticks, ymap, top, bottom, label, unit):
+def _y_axis(parts, ticks, ymap, top, bottom, label, unit, log: bool = False):
+    """Grid lines, tick labels and the rotated axis label; ``log``: the ticks are
+    decades (exponents), labelled 10^t, and the axis label says "(log)"."""
     for t in ticks:
         py = ymap(t)
         if top - 0.5 <= py <= bottom + 0.5:
             parts.append(f'<line x1="{MARGIN_L}" y1="{py:.1f}" x2="{WIDTH - MARGIN_R}" '
                          f'y2="{py:.1f}" stroke="#e4e4e4" stroke-width="1"/>')
+            text = f"{10 ** t:g}" if log else fmt_tick(t, ticks)
             parts.append(f'<text x="{MARGIN_L - 5}" y="{py + 4:.1f}" font-size="11" '
-                         f'text-anchor="end">{esc(fmt_tick(t, ticks))}</text>')
-    if label or unit:
+                         f'text-anchor="end">{esc(text)}</text>')
+    if label or unit or log:
         cy = (top + bottom) / 2
+        text = _axis_label(label, unit) + (" (log)" if log else "")
         parts.append(f'<text x="14" y="{cy:.1f}" font-size="12" text-anchor="middle" '
-                     f'transform="rotate(-90 14 {cy:.1f})">{esc(_axis_label(label, unit))}'
-                     f'</text>')
+                     f'transform="rotate(-90 14 {cy:.1f})">{esc(text)}</text>')
 
 
 def _frame(parts, top, bottom):
@@ -323,7 +329,7 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
             d = f' stroke-dasharray="{esc(s.dash)}"' if s.dash else ""
             for pts in _points_attr(px, py):
                 parts.append(f'<polyline points="{pts}" stroke="{esc(colors[s.name])}" '
-                             f'stroke-width="{s.width}" stroke-opacity="0.85" '
+                             f'stroke-width="{float(s.width)}" stroke-opacity="0.85" '
                              f'stroke-linejoin="round"{d}/>')
         parts.append('</g>')
         _frame(parts, top, bottom)
@@ -481,17 +487,7 @@ def sweep_plot(x, series: list[Series], *, title: str = "", xlabel: str = "",
 
     if logy:
         yticks = [float(k) for k in range(math.floor(y0), math.ceil(y1) + 1)]
-        for t in yticks:
-            py = ymap(t)
-            if top - 0.5 <= py <= bottom + 0.5:
-                parts.append(f'<line x1="{MARGIN_L}" y1="{py:.1f}" x2="{WIDTH - MARGIN_R}" '
-                             f'y2="{py:.1f}" stroke="#e4e4e4"/>')
-                parts.append(f'<text x="{MARGIN_L - 5}" y="{py + 4:.1f}" font-size="11" '
-                             f'text-anchor="end">{esc(f"{10 ** t:g}")}</text>')
-        cy = (top + bottom) / 2
-        parts.append(f'<text x="14" y="{cy:.1f}" font-size="12" text-anchor="middle" '
-                     f'transform="rotate(-90 14 {cy:.1f})">'
-                     f'{esc(_axis_label(ylabel, yunit) + " (log)")}</text>')
+        _y_axis(parts, yticks, ymap, top, bottom, ylabel, yunit, log=True)
     else:
         _y_axis(parts, nice_ticks(y0, y1, 5), ymap, top, bottom, ylabel, yunit)
     for i, (s, y) in enumerate(zip(series, ty)):

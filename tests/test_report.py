@@ -1,14 +1,15 @@
 """The HTML acceptance report, built from real MCAP run logs only.
 
 The logs come from real (short) model-target runs written with :class:`runrecord.RunLog`
-the way the pytest plugin will write them; beside them lie a truncated copy, a garbage
-file and a valid MCAP file that is not one of ours.
+the way the pytest plugin writes them; beside them lie a truncated copy, a garbage
+file and a valid MCAP file that is not one of ours. A second set is written as an
+older bench did, without the presentation hints: the report must render it neutrally.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
-import datetime as dt
 import os
 import re
 import shutil
@@ -17,16 +18,21 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from markupsafe import escape
 
+import reports
 from hil.controllers.loop_time import f2812_loop_time_us
-from hil.experiments import EXPERIMENTS
-from runrecord.measurements import Limit, Measurement
-from hil.model_target import RunResult, run_once
-from runrecord import RunLog, git_revision, package_versions, read_run
-from reports import build_report, collect_mcap
+from hil.controllers.registry import CONTROLLERS
+from hil.experiments import EXPERIMENTS, SENSING_REGIMES
+from hil.log_run import run_meta
+from hil.run_result import RunResult
+from hil.targets.model import run_once
+from reports import build_report, collect_mcap, fmt_num
 from reports.cli import main as report_main
-from reports.html_report import fmt_num
-from reports.svg import Series, decimate_minmax, histogram, line_plot, sweep_plot
+from reports.hints import NEUTRAL_COLOUR
+from reports.svg import Panel, Series, decimate_minmax, histogram, line_plot, sweep_plot
+from runrecord import RunLog, read_run
+from runrecord.measurements import Limit, Measurement
 
 from helpers import HtmlBalance
 
@@ -34,21 +40,18 @@ SESSION = "test-session-1"
 
 
 def log_result(path: Path, r: RunResult, exp, measurements=(), events=(),
-               test: str = "tests/test_report.py::fixture") -> Path:
-    """Write one run the way the pytest plugin will: meta, blocks, events, measurements,
-    link stats and the result record."""
+               test: str = "tests/test_report.py::fixture", strip=()) -> Path:
+    """Write one run the way the pytest plugin does: meta (with the presentation hints
+    of :func:`hil.log_run.run_meta`, less the keys in ``strip``), blocks, events,
+    measurements, link stats and the result record."""
     point = next(p for p in exp.points() if p.label == r.point)
-    meta = {
-        "experiment": exp.id, "title": exp.title, "figure": exp.figure, "case": r.case,
-        "point": r.point, "point_settings": point.settings_dict, "controller": r.controller,
-        "sensing": r.sensing, "target": r.target, "timing": r.timing, "link": r.link,
-        "dut": r.dut, "git_revision": git_revision(), "bench_file": None,
-        "plant": dataclasses.asdict(r.plant), "control": dataclasses.asdict(r.control),
-        "package_versions": package_versions(),
-        "started_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "test": test, "paper": [dataclasses.asdict(p) for p in exp.paper],
-        "session": SESSION,
-    }
+    meta = run_meta(exp, case=r.case, point=r.point, controller=r.controller,
+                    target=r.target, timing=r.timing, link=r.link, dut=r.dut,
+                    plant=r.plant, control=r.control,
+                    extra={"point_settings": point.settings_dict, "bench_file": None,
+                           "test": test, "session": SESSION})
+    for key in strip:                   # what an older bench did not write
+        meta.pop(key)
     data = dict(r.data)
     data["f2812_model_us"] = f2812_loop_time_us(data["horizon"])
     log = RunLog(path, meta)
@@ -89,7 +92,8 @@ def logs(tmp_path_factory):
             ms.append(Measurement("mean_horizon", r.metrics["mean_horizon"], "",
                                   Limit(low=1e6), paper=3.0, experiment="E1",
                                   controller=ctrl, why="bench vs paper",
-                                  note="known deviation (strict xfail in the test)"))
+                                  note="known deviation (strict xfail in the test)",
+                                  expected_fail=True))
         measurements += ms
         events = [(0.0, "start", f"{ctrl} started"),
                   *((k * 1e-3, "horizon", f"P changed <{k}> & more") for k in range(60))]
@@ -111,9 +115,10 @@ def logs(tmp_path_factory):
         rng = np.random.default_rng(1)
         r.data["loop_time_dut_us"] = f2812_loop_time_us(r.data["horizon"]) \
             + rng.normal(0, 1.0, r.periods_done)
-        r.target, r.timing, r.link, r.dut = "emulated", "lockstep", "serial", "SIMD 1.0"
-        r.link_stats = {"frames": r.periods_done, "late": 0, "crc_errors": 0,
-                        "response_us_max": 412.5}
+        r = dataclasses.replace(r, target="emulated", timing="lockstep", link="serial",
+                                dut="SIMD 1.0",
+                                link_stats={"frames": r.periods_done, "late": 0,
+                                            "crc_errors": 0, "response_us_max": 412.5})
         log_result(sub / f"E7-{ctrl}.mcap", r, e7)
     # a truncated copy of a longer E1 run
     e1_long = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.3)
@@ -266,8 +271,8 @@ def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     import sys as _sys
 
     from hil.dut_process import DutOptions
-    from hil.emulated_target import EmulatedOptions, run_emulated
-    from hil.run_logging import write_run_log
+    from hil.targets.emulated import EmulatedOptions, run_emulated
+    from hil.log_run import write_run_log
     from reports.html_report import build_report
 
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.1)
@@ -280,3 +285,131 @@ def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     write_run_log(r, exp, tmp_path / "died.mcap").finish()
     html = build_report([tmp_path], tmp_path / "r.html").read_text()
     assert "INCOMPLETE" in html and "lost at period 400" in html
+
+
+def test_report_shows_the_runs_as_their_logs_say(logs):
+    """Colours, order, units and sensing text come from the logs' presentation hints."""
+    page = logs["html"]
+    e1 = page.split('id="E1"', 1)[1].split("<section", 1)[0]
+    assert f'stroke="{CONTROLLERS["aave"].colour}"' in e1
+    assert f'stroke="{CONTROLLERS["nmpsc"].colour}"' in e1
+    assert str(escape(SENSING_REGIMES["ideal"])) in e1
+    assert "<th>itae_pos [rad·s²]</th>" in e1
+    assert page.index('id="E1"') < page.index('id="E4"') < page.index('id="E7"')
+    # the paper's "proposed" column is answered by the controller whose role says so
+    paper = e1.split("Paper values beside ours", 1)[1].split("<h3>", 1)[0]
+    assert "aave" in paper and "nmpsc" in paper
+
+
+class OldBenchMeasurement(Measurement):
+    """A measurement as an older bench logged it: no ``expected_fail`` flag."""
+
+    def to_dict(self) -> dict:
+        d = super().to_dict()
+        d.pop("expected_fail")
+        return d
+
+
+OLD_BENCH_KEYS = ("sensing_text", "controller_spec", "report", "metric_units")
+
+
+@pytest.fixture(scope="module")
+def old_bench_page(tmp_path_factory):
+    """Logs of an older bench: no presentation hints, no expected_fail. E1 is logged
+    under three ids (E1, E10, E2) to see the natural order; E4 is a two-point sweep."""
+    root = tmp_path_factory.mktemp("old-bench")
+    e1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+    e4 = dataclasses.replace(EXPERIMENTS["E4"], duration_s=0.05,
+                             sweep=EXPERIMENTS["E4"].sweep[:2])
+    for ctrl in ("aave", "nmpsc"):
+        r = run_once(e1, e1.cases[0], e1.points()[0], ctrl)
+        m = OldBenchMeasurement("mean_horizon", r.metrics["mean_horizon"], "",
+                                Limit(low=1e6), experiment="E1", controller=ctrl,
+                                note="strict xfail: known deviation")
+        for exp in (e1, dataclasses.replace(e1, id="E10", title="<i>ten</i> & co"),
+                    dataclasses.replace(e1, id="E2")):
+            log_result(root / f"{exp.id}-{ctrl}.mcap", r, exp,
+                       [m] if exp is e1 else [], strip=OLD_BENCH_KEYS)
+        for point in e4.points():
+            log_result(root / f"E4-{point.label}-{ctrl}.mcap",
+                       run_once(e4, e4.cases[0], point, ctrl), e4, strip=OLD_BENCH_KEYS)
+    page = build_report([root], root / "report.html").read_text(encoding="utf-8")
+    return page
+
+
+def test_a_log_without_presentation_hints_renders_neutrally(old_bench_page):
+    page = old_bench_page
+    p = HtmlBalance()
+    p.feed(page)
+    p.close()
+    assert not p.errors and not p.stack
+    assert "could not be drawn" not in page and "Traceback" not in page
+    # experiments in natural id order, every meta value escaped
+    assert (page.index('id="E1"') < page.index('id="E2"') < page.index('id="E4"')
+            < page.index('id="E10"'))
+    assert "&lt;i&gt;ten&lt;/i&gt; &amp; co" in page and "<i>ten</i>" not in page
+    # grey, no sensing text, no units
+    e1 = page.split('id="E1"', 1)[1].split("<section", 1)[0]
+    assert f'stroke="{NEUTRAL_COLOUR}"' in e1
+    assert CONTROLLERS["nmpsc"].colour not in e1
+    assert ('<span class="sensing unknown">IDEAL sensing</span> <span class="muted"></span>'
+            in e1)
+    assert SENSING_REGIMES["ideal"].split(",")[0] not in page
+    assert "<th>itae_pos</th>" in e1 and "itae_pos [" not in e1
+    # no role: the run answers neither column of the paper table
+    paper = e1.split("Paper values beside ours", 1)[1].split("<h3>", 1)[0]
+    assert "aave" not in paper and "nmpsc" not in paper
+    # one point per controller: time series; two points: sweep figures
+    assert "position θ*, θ and error" in e1
+    e4 = page.split('id="E4"', 1)[1].split("<section", 1)[0]
+    assert "itae_pos vs kp" in e4 and "representative run" in e4
+    # a note saying "xfail" does not make a failure expected: only the flag does
+    assert "expected (xfail / known deviation)" not in page
+    assert "of them expected: <b>0</b>" in page and "Overall: FAIL" in page
+
+
+def test_svg_escapes_every_text_it_draws():
+    """The pages insert svg.py's output as markup: every label must be escaped there."""
+    evil = '<x y="1">&'
+    ser = Series(evil, [0.0, 1.0, 2.0], [0.0, 1.0, 4.0], color=evil, dash=evil)
+    plots = [
+        line_plot([Panel([ser], ylabel=evil, yunit=evil)], title=evil, xlabel=evil,
+                  xunit=evil),
+        histogram([(evil, [1.0, 2.0, 2.5])], title=evil, xlabel=evil, xunit=evil,
+                  colors={evil: evil}),
+        sweep_plot([evil, "b"], [Series(evil, None, [1.0, 2.0], color=evil, dash=evil)],
+                   title=evil, xlabel=evil, xunit=evil, ylabel=evil, yunit=evil),
+        sweep_plot([1.0, 10.0, 1000.0], [Series(evil, None, [1.0, 100.0, 1e4])],
+                   logx=True, title=evil, xlabel=evil, ylabel=evil, yunit=evil),
+    ]
+    for s in plots:
+        assert "<x" not in s and '"1">' not in s
+        assert "&lt;x y=&quot;1&quot;&gt;&amp;" in s
+
+
+def _imports(path: Path):
+    """(line, absolute module, relative level, imported names) of every import."""
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield node.lineno, a.name, 0, []
+        elif isinstance(node, ast.ImportFrom):
+            yield node.lineno, node.module or "", node.level, [a.name for a in node.names]
+
+
+REPORT_MODULES = sorted(Path(reports.__file__).parent.glob("*.py"))
+
+
+@pytest.mark.parametrize("path", REPORT_MODULES, ids=lambda p: p.name)
+def test_reports_never_imports_hil(path):
+    """A report is built from the logs alone (on a machine without the bench)."""
+    for line, module, level, _ in _imports(path):
+        assert level or not (module == "hil" or module.startswith("hil.")), \
+            f"{path.name}:{line} imports {module}"
+
+
+@pytest.mark.parametrize("path", REPORT_MODULES, ids=lambda p: p.name)
+def test_reports_modules_use_only_public_names_of_each_other(path):
+    for line, module, level, names in _imports(path):
+        private = [n for n in names if n.startswith("_")]
+        assert not (level and private), f"{path.name}:{line} imports {private}"

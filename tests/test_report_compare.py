@@ -15,13 +15,13 @@ import pytest
 
 from hil.experiments import EXPERIMENTS
 from runrecord.measurements import Limit, Measurement
-from hil.model_target import run_once
-from hil.run_logging import write_run_log
+from hil.targets.model import run_once
+from hil.log_run import write_run_log
 from reports.cli import main as report_main
 from reports.compare import build_comparison, fmt_delta, fmt_pct
 
 from helpers import HtmlBalance
-from reports.html_report import build_report, fmt_num
+from reports import build_report, fmt_num
 
 V2 = {"kp": 250.0}
 GENERATED = re.compile(r"<dt>generated</dt><dd>[^<]*</dd>")
