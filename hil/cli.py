@@ -82,12 +82,12 @@ def _fmt(v, spec=".4g"):
 def _print_table(results, exp, out) -> None:
     cols = ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s", "mean_horizon",
             "horizon_convergence_s")
-    header = ["case", "point", "controller", *cols, "loop_f2812_us", "status"]
+    header = ["case", "point", "controller", *cols, "loop_time_f2812_max_us", "status"]
     rows = []
     for r in results:
         m = r.metrics
         rows.append([r.case, r.point, r.controller, *(_fmt(m.get(c, float("nan"))) for c in cols),
-                     _fmt(m.get("loop_time_us", {}).get("f2812_model_max", float("nan"))),
+                     _fmt(m.get("loop_time_f2812_max_us", float("nan"))),
                      "ok" if r.complete else f"INCOMPLETE: {r.trip or r.error}"])
         if "servo_stiffness" in m:
             rows[-1][-1] += f"  K={m['servo_stiffness']:.4g} N·m/rad"

@@ -104,6 +104,8 @@ PAPER_E1 = (
     PaperValue("max_delay_s", 0.004, 0.0042, "s", "Table 2 (≈)"),
     PaperValue("max_static_error_rad", 1.0, 1.2, "rad", "Table 2 (≈)"),
     PaperValue("horizon_convergence_s", 0.022, None, "s", "Fig. 6: P reaches 1 at ≈ 22 ms"),
+    PaperValue("itae_pos_improvement_pct", 100 * (1 - 0.7771 / 0.9499), None, "%",
+               "Table 2: 1 − 0.7771 / 0.9499"),
 )
 
 EXPERIMENTS: dict[str, Experiment] = {}
@@ -182,12 +184,14 @@ _add(Experiment(
     sweep=tuple(SweepPoint(f"lambda_omega={a:g},lambda_i={b:g}",
                            (("lambda_omega", float(a)), ("lambda_i", float(b))))
                 for a, b in TABLE4_PAIRS),
-    paper=tuple(PaperValue(f"servo_stiffness_mean[lambda_omega={a:g},lambda_i={b:g}]", v, c,
+    paper=tuple(PaperValue(f"servo_stiffness[lambda_omega={a:g},lambda_i={b:g}]", v, c,
                            "N·m/rad", "Table 4 (average)")
                 for (a, b), v, c in zip(TABLE4_PAIRS,
                                         (31.6162, 65.3566, 105.8032, 37.1100, 31.6480,
                                          50.7884, 6.5644, 14.5511, 31.6480),
-                                        (18.3050,) + (None,) * 8))))
+                                        (18.3050,) + (None,) * 8))
+          + (PaperValue("stiffness_gain_pct", 42.102, None, "%",
+                        "Sec. 4: servo stiffness +42.102 % at λω = λi = 1"),)))
 
 _add(Experiment(
     report_plot="time_series",
@@ -201,7 +205,9 @@ _add(Experiment(
            PaperValue("max_speed_rpm", 117.937, 158.665, "rpm", "Table 5"),
            PaperValue("max_static_error_rad", 0.366, 0.408, "rad", "Table 5"),
            PaperValue("mean_horizon", 2.973, 3.0, "", "Table 5"),
-           PaperValue("max_delay_s", 0.040, 0.052, "s", "Table 5"))))
+           PaperValue("max_delay_s", 0.040, 0.052, "s", "Table 5"),
+           PaperValue("itae_pos_improvement_pct", 15.033, None, "%",
+                      "Table 5: position ITAE −15.033 %"))))
 
 _add(Experiment(
     report_plot="time_series",
@@ -212,10 +218,26 @@ _add(Experiment(
     sweep=(SweepPoint("mpsc", (("controller", "mpsc"), ("n2", 1))),
            SweepPoint("nmpsc N=3", (("controller", "nmpsc"), ("n2", 3))),
            SweepPoint("aave N2=4", (("controller", "aave"), ("n2", 4)))),
-    paper=(PaperValue("loop_time_us[mpsc]", 25.0, None, "µs", "Sec. 5.2"),
-           PaperValue("loop_time_us[nmpsc N=3]", None, 65.0, "µs", "Sec. 5.2"),
-           PaperValue("loop_time_us_max[aave N2=4]", 85.0, None, "µs", "Sec. 5.2"),
-           PaperValue("loop_time_us_mean[aave N2=4]", 64.415, None, "µs", "Sec. 5.2"))))
+    paper=(PaperValue("loop_time_f2812_max_us[mpsc]", None, 25.0, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_f2812_max_us[nmpsc N=3]", None, 65.0, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_f2812_max_us[aave N2=4]", 85.0, None, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_f2812_mean_us[aave N2=4]", 64.415, None, "µs", "Sec. 5.2"),
+           PaperValue("loop_time_dut_max_us", 85.0, None, "µs",
+                      "Sec. 5.2: AAVE (N2 = 4) on the F2812 board"))))
+
+
+def paper_value(experiment: str, name: str, controller: str) -> float | None:
+    """The paper's number for measurement ``name`` of ``controller`` in ``experiment``.
+
+    The one source of paper values: the experiment's ``paper`` table; the controller's
+    role (registry) picks the proposed or the conventional column.
+    """
+    from .controllers.registry import CONTROLLERS, PROPOSED
+    exp = EXPERIMENTS.get(experiment)
+    row = next((p for p in exp.paper if p.metric == name), None) if exp else None
+    if row is None or controller not in CONTROLLERS:
+        return None
+    return row.proposed if CONTROLLERS[controller].role == PROPOSED else row.conventional
 
 
 def get_experiment(name: str) -> Experiment:

@@ -268,7 +268,7 @@ class HilSession:
 
     def run(self, experiment, controllers=None, overrides=None, *, full=None,
             test: str = "") -> ResultSet:
-        from .experiments import Experiment, get_experiment
+        from .experiments import Experiment, get_experiment, paper_value
         from .log_run import finish_run_log, start_run_log, write_run_log
         from .run_plan import plan_experiment
         from .sweep import run_plans
@@ -286,7 +286,7 @@ class HilSession:
                  "worker": self.settings.worker or "main",
                  "bench_file": self.settings.bench, "thresholds": {
                      f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
-                                      "paper": t.paper, "why": t.why}
+                                      "paper": paper_value(e, m, c), "why": t.why}
                      for (e, m, c), t in self.thresholds.items() if e == exp.id}}
         plans = plan_experiment(exp, tuple(controllers) if controllers else None, full=full,
                                 overrides=overrides)
@@ -337,19 +337,21 @@ def hil_session(request) -> HilSession:
 def measure(request, hil_session):
     """``measure(name, value, experiment=…, controller=…, run=RunResult, unit=…, note=…)``.
 
-    The limit, unit and paper value come from thresholds.toml entry
-    [experiment.name.controller] (no entry: an INFO measurement). The measurement
-    is written to ``run``'s MCAP log and to the JUnit XML properties; the test
-    asserts on ``.passed``.
+    The limit and unit come from thresholds.toml entry [experiment.name.controller]
+    (no entry: an INFO measurement); the paper's value from the experiment's paper
+    table (:func:`hil.experiments.paper_value`, the one source). The measurement is
+    written to ``run``'s MCAP log and to the JUnit XML properties; the test asserts on
+    ``.passed``.
     """
     from runrecord.measurements import Measurement
 
-    def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
-                 paper=None):
+    from .experiments import paper_value
+
+    def _measure(name, value, *, experiment, controller="", run=None, unit="", note=""):
         thr = hil_session.thresholds.get((experiment, name, controller))
         m = Measurement(name=name, value=float(value), unit=thr.unit if thr else unit,
                         limit=thr.limit if thr else None,
-                        paper=thr.paper if thr and thr.paper is not None else paper,
+                        paper=paper_value(experiment, name, controller),
                         experiment=experiment, controller=controller,
                         why=thr.why if thr else "", note=note,
                         expected_fail=_is_strict_xfail(request.node))

@@ -3,7 +3,7 @@
 One function for every target: the columns are the same everywhere (hil/recorder.py),
 so the numbers are too. Link metrics (DUT loop time, late periods, bench lateness)
 appear only when the run had a link that reported them. Host-timing fields
-(``loop_time_us.host_mean``, ``dut_*``, ``bench_lateness_us``) measure the machine, not
+(``loop_time_host_mean_us``, ``loop_time_dut_*``, ``bench_lateness_us``) measure the machine, not
 the controller; everything else is a property of the closed loop alone.
 """
 
@@ -25,10 +25,13 @@ METRIC_UNITS = {"itae_pos": "rad·s²", "itae_speed": "rad/s·s²", "max_static_
                 "max_horizon": "", "horizon_convergence_s": "s",
                 "servo_stiffness": "N·m/rad", "servo_stiffness_rms": "N·m/rad",
                 "max_speed_rpm": "rpm", "peak_current_a": "A", "rms_current_a": "A",
-                "late_periods": "", "late_fraction": ""}
+                "late_periods": "", "late_fraction": "",
+                "loop_time_f2812_mean_us": "µs", "loop_time_f2812_max_us": "µs",
+                "loop_time_host_mean_us": "µs", "loop_time_dut_mean_us": "µs",
+                "loop_time_dut_max_us": "µs", "loop_time_dut_p99_us": "µs"}
 #: metric keys that depend on the host's timing, not on the closed loop
-HOST_TIMING_KEYS = ("loop_time_us.host_mean", "loop_time_us.dut_mean", "loop_time_us.dut_max",
-                    "loop_time_us.dut_p99", "bench_lateness_us")
+HOST_TIMING_KEYS = ("loop_time_host_mean_us", "loop_time_dut_mean_us", "loop_time_dut_max_us",
+                    "loop_time_dut_p99_us", "bench_lateness_us")
 
 
 def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods: int,
@@ -55,11 +58,9 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
         "max_speed_rpm": float(np.max(np.abs(d["omega_rad_s"])) / poles * 60 / (2 * math.pi)),
         "peak_current_a": float(np.max(np.hypot(d["i_d_a"], d["i_q_a"]))),
         "rms_current_a": float(np.sqrt(np.mean(d["i_d_a"] ** 2 + d["i_q_a"] ** 2))),
-        "loop_time_us": {
-            "f2812_model_mean": float(np.mean(loop_us)),
-            "f2812_model_max": float(np.max(loop_us)),
-            "host_mean": host_wall_s / periods * 1e6,
-        },
+        "loop_time_f2812_mean_us": float(np.mean(loop_us)),
+        "loop_time_f2812_max_us": float(np.max(loop_us)),
+        "loop_time_host_mean_us": host_wall_s / periods * 1e6,
     }
     if np.ptp(d["theta_ref_rad"]) == 0 and np.any(d["load_nm"] != 0):
         k_mean, k_rms = M.servo_stiffness(d["load_nm"], err, t, exp.steady_after_s)
@@ -67,9 +68,9 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
         out["servo_stiffness_rms"] = k_rms
     lt = d.get("loop_time_dut_us")
     if lt is not None and np.any(~np.isnan(lt)):
-        out["loop_time_us"].update({"dut_mean": float(np.nanmean(lt)),
-                                    "dut_max": float(np.nanmax(lt)),
-                                    "dut_p99": float(np.nanpercentile(lt, 99))})
+        out.update({"loop_time_dut_mean_us": float(np.nanmean(lt)),
+                    "loop_time_dut_max_us": float(np.nanmax(lt)),
+                    "loop_time_dut_p99_us": float(np.nanpercentile(lt, 99))})
     if realtime:
         late = d["late"]
         out["late_periods"] = int(np.sum(late))
@@ -83,11 +84,4 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
 
 def closed_loop_metrics(metrics: dict) -> dict:
     """``metrics`` less its host-timing fields: what must be equal on every target."""
-    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in metrics.items()}
-    for key in HOST_TIMING_KEYS:
-        head, _, tail = key.partition(".")
-        if tail:
-            out.get(head, {}).pop(tail, None)
-        else:
-            out.pop(head, None)
-    return out
+    return {k: v for k, v in metrics.items() if k not in HOST_TIMING_KEYS}

@@ -3,11 +3,11 @@
     [E1.itae_pos.aave]
     max = 0.855           # and/or min
     unit = "rad·s²"
-    paper = 0.7771
     why = "paper value + 10 %"
 
 Keys are experiment → metric → controller. Every entry needs a limit (min/max),
-a unit and a reason; unknown keys are errors that name the entry.
+a unit and a reason; unknown keys are errors that name the entry. The paper's value
+is not repeated here: it comes from the experiment's paper table (one source).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from plant_rt.errors import ConfigError
 from runrecord.measurements import Limit
 from .toml_file import read_toml
 
-_KEYS = {"min", "max", "unit", "paper", "why"}
+_KEYS = {"min", "max", "unit", "why"}
 
 
 @dataclass(frozen=True)
@@ -30,7 +30,6 @@ class Threshold:
     controller: str
     limit: Limit
     unit: str
-    paper: float | None
     why: str
 
 
@@ -52,8 +51,12 @@ def parse_thresholds(doc: dict, where: str = "<thresholds>") -> dict:
                 name = f"[{exp}.{metric}.{ctrl}]"
                 if not isinstance(entry, dict):
                     raise ConfigError(f"{where}: {name} must be a table with min/max, unit, "
-                                      "paper, why")
+                                      "why")
                 unknown = set(entry) - _KEYS
+                if "paper" in unknown:
+                    raise ConfigError(f"{where}: {name} has a paper value: paper values live "
+                                      "in one place, the experiment's paper table "
+                                      "(hil/experiments.py); remove paper = … here")
                 if unknown:
                     raise ConfigError(f"{where}: {name} has unknown key(s) "
                                       f"{', '.join(sorted(unknown))}; allowed are "
@@ -61,7 +64,7 @@ def parse_thresholds(doc: dict, where: str = "<thresholds>") -> dict:
                 for req in ("unit", "why"):
                     if not isinstance(entry.get(req), str):
                         raise ConfigError(f"{where}: {name} needs {req} = \"…\"")
-                for num in ("min", "max", "paper"):
+                for num in ("min", "max"):
                     v = entry.get(num)
                     if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
                         raise ConfigError(f"{where}: {name} {num} = {v!r} must be a number")
@@ -70,5 +73,5 @@ def parse_thresholds(doc: dict, where: str = "<thresholds>") -> dict:
                 except ConfigError as err:
                     raise ConfigError(f"{where}: {name}: {err}") from None
                 out[(exp, metric, ctrl)] = Threshold(exp, metric, ctrl, limit, entry["unit"],
-                                                     entry.get("paper"), entry["why"])
+                                                     entry["why"])
     return out

@@ -29,8 +29,8 @@ COMPARE_METRICS = (
     ("max_static_error_rad", "max static error", LOWER),
     ("max_delay_s", "max delay", LOWER),
     ("mean_horizon", "mean horizon P", NEUTRAL),
-    ("loop_time_us.f2812_model_mean", "loop time (F2812 model) mean", LOWER),
-    ("loop_time_us.f2812_model_max", "loop time (F2812 model) max", LOWER),
+    ("loop_time_f2812_mean_us", "loop time (F2812 model) mean", LOWER),
+    ("loop_time_f2812_max_us", "loop time (F2812 model) max", LOWER),
     ("dut:mean", "loop time (DUT) mean", LOWER),
     ("dut:max", "loop time (DUT) max", LOWER),
     ("servo_stiffness", "servo stiffness", HIGHER),
@@ -40,7 +40,7 @@ LOOP_TIME_UNIT = "µs"
 
 
 def metric_unit(metric: str, hints: Hints) -> str:
-    if metric.startswith(("dut:", "loop_time_us.")):
+    if metric.startswith(("dut:", "loop_time_")):
         return LOOP_TIME_UNIT
     return hints.unit(metric)
 

@@ -112,7 +112,7 @@ def metrics(rec) -> dict:
 
 def metric_value(rec, name: str) -> float | None:
     """One metric of the result record; dotted names reach into nested dicts
-    (``loop_time_us.f2812_model_mean``)."""
+    (``bench_lateness_us.p99``)."""
     cur = metrics(rec)
     for part in name.split("."):
         if not isinstance(cur, dict) or part not in cur:
@@ -158,8 +158,7 @@ def loop_time(rec, kind: str) -> tuple[float | None, str]:
     dut = dut_loop_time(rec)
     if dut is not None:
         return (float(dut.mean()) if kind == "mean" else float(dut.max())), "DUT"
-    key = "loop_time_us.f2812_model_mean" if kind == "mean" else "loop_time_us.f2812_model_max"
-    return metric_value(rec, key), "F2812 model"
+    return metric_value(rec, f"loop_time_f2812_{kind}_us"), "F2812 model"
 
 
 # ------------------------------------------------------------------ keys and order

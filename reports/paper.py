@@ -90,9 +90,7 @@ def resolve_paper_value(name: str, role: str, runs: list, measurements: list,
         sel = [r for r in runs if qual in (model.case(r), model.point(r))]
         if not sel:
             return None, ""
-    ctrls = {model.controller(r) for r in sel}
-    if not (qual is not None and len(ctrls) == 1):   # a point pinned to one controller: as is
-        sel = _pick_role(sel, role, hints)
+    sel = _pick_role(sel, role, hints)
     if not sel:
         return None, ""
     who = model.controller(sel[0])
@@ -101,8 +99,8 @@ def resolve_paper_value(name: str, role: str, runs: list, measurements: list,
         return f"{ok}/{len(sel)} runs complete without trip", who
     if base == "trend":
         return _trend(sel, hints), who
-    if base.startswith("loop_time_us"):
-        kind = "max" if base.endswith("_max") else "mean"
+    if base in ("loop_time_f2812_max_us", "loop_time_f2812_mean_us"):
+        kind = "max" if "_max_" in base else "mean"
         vals = [model.loop_time(r, kind) for r in sel]
         nums = [v for v, _ in vals if v is not None]
         if not nums:

@@ -180,16 +180,15 @@ def runs_table(runs: list, base: Path, hints: Hints) -> dict:
     rows = []
     for r in runs:
         m = model.metrics(r)
-        lt = m.get("loop_time_us") if isinstance(m.get("loop_time_us"), dict) else {}
         d = model.dut_loop_time(r)
         rows.append(RunRow(
             case=model.case(r), point=_point_text(r), controller=model.controller(r),
             origin=model.origin(r), logged=counts[model.run_key(r)], complete=r.complete,
             reason=r.incomplete_reason or "", periods=_periods(r),
             metrics=[model.as_number(m.get(key)) for key, _ in RUN_COLUMNS],
-            model_loop_time=(f"{fmt_num(model.as_number(lt.get('f2812_model_mean')))} / "
-                             f"{fmt_num(model.as_number(lt.get('f2812_model_max')))}"
-                             if lt else "—"),
+            model_loop_time=(f"{fmt_num(model.metric_value(r, 'loop_time_f2812_mean_us'))} / "
+                             f"{fmt_num(model.metric_value(r, 'loop_time_f2812_max_us'))}"
+                             if "loop_time_f2812_max_us" in m else "—"),
             dut_loop_time=f"{d.mean():.4g} / {d.max():.4g}" if d is not None else "—",
             trip=str(model.result(r).get("trip") or "—"),
             link=file_link(r.path, base, short=True)))

@@ -28,7 +28,7 @@ def test_proposed_beats_conventional(runs, measure):
     a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
     gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
-            unit="%", paper=100 * (1 - 0.7771 / 0.9499))
+            unit="%")
     assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
 
 

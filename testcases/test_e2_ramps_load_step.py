@@ -25,12 +25,12 @@ def test_proposed_position_itae_within_10_percent_of_paper(runs, measure, case):
     assert m.passed, m.describe()
 
 
-@pytest.mark.parametrize("case, paper", [("+", 0.232), ("-", 0.213)])
-def test_conventional_position_itae_recorded(runs, measure, case, paper):
+@pytest.mark.parametrize("case", ["+", "-"])
+def test_conventional_position_itae_recorded(runs, measure, case):
     r = runs.get(controller="nmpsc", case=case)
     assert r.complete, r.error or r.trip
     measure(f"itae_pos[{case}]", r.metrics["itae_pos"], experiment=EXP, controller="nmpsc",
-            run=r, unit="rad·s²", paper=paper)
+            run=r, unit="rad·s²")
 
 
 def test_proposed_beats_conventional_on_the_positive_ramp(runs):

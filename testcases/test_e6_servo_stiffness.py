@@ -8,12 +8,11 @@ conventional ≈ 2.4. The paper's levels (6.6 … 106) are in unstated units and
 import numpy as np
 import pytest
 
+from hil.experiments import EXPERIMENTS
+
 EXP = "E6"
-PAPER = {"lambda_omega=1,lambda_i=1": 31.6162, "lambda_omega=1,lambda_i=0.6": 65.3566,
-         "lambda_omega=1,lambda_i=0.2": 105.8032, "lambda_omega=0.6,lambda_i=1": 37.1100,
-         "lambda_omega=0.6,lambda_i=0.6": 31.6480, "lambda_omega=0.6,lambda_i=0.2": 50.7884,
-         "lambda_omega=0.2,lambda_i=1": 6.5644, "lambda_omega=0.2,lambda_i=0.6": 14.5511,
-         "lambda_omega=0.2,lambda_i=0.2": 31.6480}
+#: the λω/λi pairs of the paper's Table 4 (its values: the experiment's paper table)
+POINTS = tuple(p.label for p in EXPERIMENTS[EXP].points())
 
 
 @pytest.fixture(scope="module")
@@ -28,10 +27,10 @@ def _k(runs, controller, point):
 
 
 def test_stiffness_table(runs, measure):
-    for point, paper in PAPER.items():
+    for point in POINTS:
         r, k = _k(runs, "aave", point)
         m = measure(f"servo_stiffness[{point}]", k, experiment=EXP, controller="aave", run=r,
-                    unit="N·m/rad", paper=paper)
+                    unit="N·m/rad")
         assert m.passed, m.describe()
 
 
@@ -48,9 +47,9 @@ def test_proposed_stiffer_than_conventional(runs, measure):
     r, ka = _k(runs, "aave", "lambda_omega=1,lambda_i=1")
     rc, kc = _k(runs, "nmpsc", "lambda_omega=1,lambda_i=1")
     measure("servo_stiffness[lambda_omega=1,lambda_i=1]", kc, experiment=EXP,
-            controller="nmpsc", run=rc, unit="N·m/rad", paper=18.3050)
+            controller="nmpsc", run=rc, unit="N·m/rad")
     measure("stiffness_gain_pct", 100 * (ka / kc - 1), experiment=EXP, controller="aave",
-            run=r, unit="%", paper=42.102)
+            run=r, unit="%")
     assert ka > kc
 
 

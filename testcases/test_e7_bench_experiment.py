@@ -11,8 +11,9 @@ the rising-horizon variant gets 0.633 with mean P 3.46.
 
 import pytest
 
+from hil.run_metrics import METRIC_UNITS
+
 EXP = "E7"
-PAPER_GAIN_PCT = 15.033        # Table 5: position ITAE −15.033 %
 
 
 @pytest.fixture(scope="module")
@@ -35,19 +36,15 @@ def test_proposed_within_paper_bounds(runs, measure, metric):
 
 
 def test_all_metrics_recorded(runs, measure):
-    for ctrl, paper in (("aave", {"mean_horizon": 2.973, "max_speed_rpm": 117.937,
-                                  "max_delay_s": 0.040}),
-                        ("nmpsc", {"itae_pos": 2.734, "max_static_error_rad": 0.408,
-                                   "mean_horizon": 3.0, "max_speed_rpm": 158.665,
-                                   "max_delay_s": 0.052}),
-                        ("aave-rising", {"itae_pos": 2.323, "mean_horizon": 2.973})):
+    for ctrl, metrics in (("aave", ("mean_horizon", "max_speed_rpm", "max_delay_s")),
+                          ("nmpsc", ("itae_pos", "max_static_error_rad", "mean_horizon",
+                                     "max_speed_rpm", "max_delay_s")),
+                          ("aave-rising", ("itae_pos", "mean_horizon"))):
         r = runs.get(controller=ctrl)
         assert r.complete, r.error or r.trip
-        for metric, value in paper.items():
+        for metric in metrics:
             measure(metric, r.metrics[metric], experiment=EXP, controller=ctrl, run=r,
-                    paper=value, unit={"itae_pos": "rad·s²", "max_delay_s": "s",
-                                       "max_static_error_rad": "rad",
-                                       "max_speed_rpm": "rpm"}.get(metric, ""))
+                    unit=METRIC_UNITS[metric])
 
 
 @pytest.mark.xfail(strict=True, reason=(
@@ -58,7 +55,7 @@ def test_proposed_beats_conventional_on_the_bench(runs, measure):
     a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
     gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
-            unit="%", paper=PAPER_GAIN_PCT, note="strict xfail: known deviation from the paper")
+            unit="%", note="strict xfail: known deviation from the paper")
     assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
 
 
@@ -67,6 +64,6 @@ def test_rising_variant_recovers_the_claim(runs, measure):
     v, c = runs.get(controller="aave-rising"), runs.get(controller="nmpsc")
     gain = 100 * (1 - v.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave-rising", run=v,
-            unit="%", paper=PAPER_GAIN_PCT)
+            unit="%")
     assert v.metrics["itae_pos"] < c.metrics["itae_pos"]
     assert 1 < v.metrics["mean_horizon"] < 4

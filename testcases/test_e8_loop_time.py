@@ -23,7 +23,7 @@ def test_f2812_model_loop_time(runs, measure, point, controller):
     r = runs.get(point=point)
     assert r.complete, r.error or r.trip
     m = measure(f"loop_time_f2812_max_us[{point}]",
-                r.metrics["loop_time_us"]["f2812_model_max"], experiment=EXP,
+                r.metrics["loop_time_f2812_max_us"], experiment=EXP,
                 controller=controller, run=r)
     assert m.passed, m.describe()
 
@@ -31,19 +31,19 @@ def test_f2812_model_loop_time(runs, measure, point, controller):
 def test_proposed_mean_loop_time_recorded(runs, measure):
     """Paper: mean 64.415 µs (mean P ≈ 2.97); the literal law's mean P ≈ 1 gives ≈ 25 µs."""
     r = runs.get(point="aave N2=4")
-    measure("loop_time_f2812_mean_us", r.metrics["loop_time_us"]["f2812_model_mean"],
-            experiment=EXP, controller="aave", run=r, unit="µs", paper=64.415)
-    lt = r.metrics["loop_time_us"]
-    if "dut_max" in lt:
-        measure("loop_time_dut_p99_us", lt["dut_p99"], experiment=EXP, controller="aave",
-                run=r, unit="µs", note="host time of the simulated DSP: reference only")
-        measure("loop_time_dut_max_us_host", lt["dut_max"], experiment=EXP, controller="aave",
-                run=r, unit="µs", note="host time of the simulated DSP: reference only")
+    measure("loop_time_f2812_mean_us[aave N2=4]", r.metrics["loop_time_f2812_mean_us"],
+            experiment=EXP, controller="aave", run=r, unit="µs")
+    m = r.metrics
+    if "loop_time_dut_max_us" in m:
+        for name, key in (("loop_time_dut_p99_us", "loop_time_dut_p99_us"),
+                          ("loop_time_dut_max_us_host", "loop_time_dut_max_us")):
+            measure(name, m[key], experiment=EXP, controller="aave", run=r, unit="µs",
+                    note="host time of the simulated DSP: reference only")
 
 
 @pytest.mark.hil_only
 def test_board_loop_time_never_overruns(runs, measure):
     r = runs.get(point="aave N2=4")
-    m = measure("loop_time_dut_max_us", r.metrics["loop_time_us"]["dut_max"], experiment=EXP,
+    m = measure("loop_time_dut_max_us", r.metrics["loop_time_dut_max_us"], experiment=EXP,
                 controller="aave", run=r)
     assert m.passed, m.describe()

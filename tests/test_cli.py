@@ -25,9 +25,9 @@ def test_run_json_has_the_required_keys(capsys):
     assert doc["experiment"] == "E2" and len(doc["runs"]) == 2
     m = doc["runs"][0]["metrics"]
     for key in ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s",
-                "mean_horizon", "loop_time_us"):
+                "mean_horizon", "loop_time_f2812_max_us"):
         assert key in m
-    assert set(m["loop_time_us"]) >= {"f2812_model_mean", "f2812_model_max", "host_mean"}
+    assert {"loop_time_f2812_mean_us", "loop_time_f2812_max_us", "loop_time_host_mean_us"} <= set(m)
     assert "E2 [1/2]" in captured.err   # progress goes to stderr
 
 

@@ -65,7 +65,7 @@ def test_e7_realistic_lockstep_over_serial_matches_model_exactly():
     assert r.switching_digest == model.switching_digest
     # the DUT reports its loop time and the horizon it used
     assert np.all(r.data["horizon"] == 4)
-    assert r.metrics["loop_time_us"]["dut_max"] > 0
+    assert r.metrics["loop_time_dut_max_us"] > 0
 
 
 CAN_SCRIPT = r"""

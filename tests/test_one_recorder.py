@@ -15,7 +15,6 @@ counts, ADC codes, delays) with its load step moved into the shortened window.
 import dataclasses
 import json
 import math
-import sys
 from pathlib import Path
 
 import pytest

@@ -49,9 +49,9 @@ from hil.controllers.controller import controller_reset, controller_step        
 from hil.controllers.params import ControllerParams                                   # noqa: E402
 from hil.dut_process import DutOptions                                        # noqa: E402
 from hil.targets.emulated import EmulatedOptions, _int32, run_emulated         # noqa: E402
-from hil.experiments import EXPERIMENTS                                       # noqa: E402
-from hil.run_plan import build_configs                          # noqa: E402
-from hil.targets.model import run_once                          # noqa: E402
+from hil.experiments import EXPERIMENTS, paper_value                          # noqa: E402
+from hil.run_plan import build_configs                                        # noqa: E402
+from hil.targets.model import run_once                                       # noqa: E402
 from hil.thresholds import load_thresholds                                    # noqa: E402
 from plant_rt import layout as PL                                             # noqa: E402
 from plant_rt.emulator import PlantEmulator                                   # noqa: E402
@@ -211,7 +211,7 @@ def emulated(binary, exp_id, controller, case):
 def check(exp_id, metric, controller, value):
     thr = THRESHOLDS[(exp_id, metric, controller)]
     return thr.limit.check(value), f"{exp_id} {metric} {controller} = {value:.4f} " \
-                                   f"(limit {thr.limit.text(thr.unit)}, paper {thr.paper})"
+                                   f"(limit {thr.limit.text(thr.unit)}, paper {paper_value(exp_id, metric, controller)})"
 
 
 # ---------------------------------------------------------------- (a) recorded streams
@@ -290,7 +290,7 @@ def test_fixed_build_e7_within_thresholds(binaries, record_property):
         texts.append(text)
         assert ok, text
     print("; ".join(texts))
-    assert r.metrics["loop_time_us"]["dut_max"] > 0
+    assert r.metrics["loop_time_dut_max_us"] > 0
 
 
 # ---------------------------------------------------- (c) float closed loop vs model

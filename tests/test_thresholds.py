@@ -5,17 +5,27 @@ from pathlib import Path
 import pytest
 
 from runrecord.measurements import Limit, Measurement
+from hil.experiments import paper_value
 from hil.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def test_shipped_thresholds_load_and_carry_paper_values():
+def test_shipped_thresholds_load_and_every_limit_has_its_paper_value():
     t = load_thresholds(ROOT / "testcases" / "thresholds.toml")
     e1 = t[("E1", "itae_pos", "aave")]
-    assert e1.paper == 0.7771 and e1.limit.low == pytest.approx(0.7771 * 0.9, abs=1e-4)
+    assert paper_value("E1", "itae_pos", "aave") == 0.7771
+    assert e1.limit.low == pytest.approx(0.7771 * 0.9, abs=1e-4)
     assert all(th.why for th in t.values())
+    missing = [k for k in t if paper_value(*k) is None]
+    assert not missing, f"thresholds without a paper value in hil/experiments.py: {missing}"
+
+
+def test_a_paper_value_in_the_thresholds_file_is_refused_and_says_where_they_live():
+    doc = {"E1": {"itae_pos": {"aave": {"max": 1, "unit": "x", "why": "y", "paper": 0.7}}}}
+    with pytest.raises(ConfigError, match="paper values live in one place"):
+        parse_thresholds(doc, "t.toml")
 
 
 @pytest.mark.parametrize("doc, words", [
