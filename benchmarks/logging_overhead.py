@@ -22,10 +22,12 @@ try:
 except ImportError:  # running from a checkout without pip install -e
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from hil.targets.emulated import run_emulated
 from hil.experiments import EXPERIMENTS
+from hil.log_run import finish_run_log, start_run_log, write_run_log
+from hil.recorder import RECORD_COLUMNS
+from hil.run_plan import plan_run
+from hil.targets.emulated import EmulatedTarget
 from hil.targets.model import run_once
-from hil.log_run import start_run_log, write_run_log
 
 
 def main() -> int:
@@ -43,20 +45,22 @@ def main() -> int:
         write_run_log(r, exp, tmp / f"m{i}.mcap").finish()
         best = min(best, time.perf_counter() - t0)
     size = (tmp / "m0.mcap").stat().st_size
-    print(f"1. write a whole run log (model target, {r.periods_done:,} periods, 13 arrays): "
+    print(f"1. write a whole run log (model target, {r.periods_done:,} periods, "
+          f"{len(RECORD_COLUMNS)} arrays): "
           f"{best * 1e3:.1f} ms = {best / r.periods_done * 1e6:.2f} µs/period, "
           f"{size / 1e6:.2f} MB ({size / r.periods_done:.0f} B/period, zstd)")
     print(f"   the run itself took {r.host_wall_s * 1e3:.1f} ms in numba")
 
     short = dataclasses.replace(e1, duration_s=0.3 if args.quick else 1.0)
+    plan = plan_run(short, short.cases[0], short.points()[0], "aave")
+    target = EmulatedTarget()
     rows = []
     for rep in range(2):
         for logged in (False, True):
-            logger = (lambda res: start_run_log(res, short, tmp / f"live{rep}.mcap")) \
-                if logged else None
-            res = run_emulated(short, short.cases[0], short.points()[0], "aave", logger=logger)
-            if res.log is not None:
-                res.log.finish()
+            log = start_run_log(plan, target, tmp / f"live{rep}.mcap") if logged else None
+            res = target.run(plan, log=log)
+            if log is not None:
+                finish_run_log(log, res).finish()
             rows.append((logged, res.host_wall_s, res.periods_done))
     plain = min(w for lg, w, _ in rows if not lg)
     live = min(w for lg, w, _ in rows if lg)

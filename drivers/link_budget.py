@@ -1,4 +1,4 @@
-"""Can this link carry one control period's frames in one period? (ARCHITECTURE.md)
+"""Can this link carry one control period's frames in one period? (docs/architecture.md)
 
 Serial (8N1): 10 bits per byte, full duplex: each direction on its own.
 Classic CAN: one shared half-duplex bus. A data frame with an 11-bit identifier

@@ -290,14 +290,16 @@ class HilSession:
                      for (e, m, c), t in self.thresholds.items() if e == exp.id}}
         plans = plan_experiment(exp, tuple(controllers) if controllers else None, full=full,
                                 overrides=overrides)
-        outcomes = run_plans(
-            target, plans, progress=self.progress, workers=self.settings.sweep_workers,
-            open_log=lambda plan: start_run_log(plan, target, self._log_path(plan), extra))
-        results = ResultSet()
-        for plan, log, r in outcomes:
-            results.append(r)
+        def log_result(plan, log, r):
+            """Right after each run: its result record, before the next run starts."""
             self.logs[id(r)] = (finish_run_log(log, r) if log is not None
                                 else write_run_log(r, exp, self._log_path(r), extra))
+
+        outcomes = run_plans(
+            target, plans, progress=self.progress, workers=self.settings.sweep_workers,
+            open_log=lambda plan: start_run_log(plan, target, self._log_path(plan), extra),
+            on_result=log_result)
+        results = ResultSet(r for _, _, r in outcomes)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
         return results

@@ -21,8 +21,15 @@ from .targets.base import Target
 
 def run_plans(target: Target, plans: list[RunPlan], *,
               progress: Callable[[str], None] | None = None, workers: int = 1,
-              open_log: Callable[[RunPlan], object] | None = None) -> list[RunResult]:
-    """Run ``plans`` on ``target``; ``open_log(plan)`` gives a live log (or None) per run."""
+              open_log: Callable[[RunPlan], object] | None = None,
+              on_result: Callable[[RunPlan, object, RunResult], None] | None = None
+              ) -> list[tuple[RunPlan, object, RunResult]]:
+    """Run ``plans`` on ``target``; return (plan, live log or None, result) per plan.
+
+    ``open_log(plan)`` gives a run its live log (targets that log live); ``on_result``
+    is called as soon as each run has ended, in plan order, before the next serial run
+    starts — so a run's log can be completed while the others are still to come.
+    """
     if workers > 1 and not target.thread_safe:
         raise ConfigError(f"workers > 1 parallelises the model target only; the {target.name} "
                           "target parallelises across pytest-xdist workers (-n)")
@@ -41,6 +48,8 @@ def run_plans(target: Target, plans: list[RunPlan], *,
     results = []
     for i, (plan, log, r) in enumerate(outcomes, 1):
         results.append((plan, log, r))
+        if on_result is not None:
+            on_result(plan, log, r)
         if progress:
             status = "ok" if r.complete else f"INCOMPLETE ({r.trip or r.error})"
             progress(f"{plan.experiment.id} [{i}/{len(plans)}] case={r.case} point={r.point} "

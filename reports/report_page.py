@@ -7,8 +7,7 @@ Every ``*.mcap`` file (directories are searched recursively) is read with
 :func:`runrecord.read_run`. A file that is not one of our run logs is listed under
 "Unreadable logs" with the reason; a truncated run is shown, marked INCOMPLETE,
 with whatever data it has. The page has inline CSS and inline SVG plots only: it
-names no URL, so it opens anywhere without a network (ARCHITECTURE.md "Logs and
-reports").
+names no URL, so it opens anywhere without a network.
 
 Sections: header (files, bench/DUT metadata), summary of the measurements with
 PASS/FAIL/INFO and an overall verdict, then one section per experiment with its

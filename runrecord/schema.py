@@ -4,7 +4,7 @@ Channels (JSON messages with JSON-schema, so Foxglove opens the file). Per-perio
 data are written in blocks of ``BLOCK`` periods: one message holds arrays, e.g.
 ``/plant_state`` → ``{"k0": 0, "t0_s": 0.0, "ts_s": 1e-4, "theta_rad": [...], ...}``
 (in Foxglove, plot ``/plant_state.theta_rad[:]``). Blocks keep the cost at a few
-µs per period instead of ≈ 18 µs per JSON message (FIELD-NOTES.md).
+µs per period instead of ≈ 18 µs per JSON message (measured with the mcap writer).
 
 Metadata records: ``run`` (experiment, controller, target, DUT ident, git
 revision, bench file, parameters, thresholds, package versions) at the start and

@@ -57,11 +57,12 @@ class HtmlBalance(HTMLParser):
             self.stack.pop()
 
 
-def run_in_netns(script: str) -> dict:
-    """Run a Python script in a private network namespace with a multicast route on lo.
+def run_in_netns(script: str, cwd=None, timeout_s: float = 300) -> dict:
+    """Run a Python script in a private network namespace with a multicast route on lo;
+    return the JSON of its last line of output.
 
-    udp_multicast needs that route (FIELD-NOTES.md); a namespace keeps the host's
-    routing untouched and the traffic on this machine's loopback only.
+    udp_multicast needs that route (without it the sender gets ENETUNREACH); a namespace
+    keeps the host's routing untouched and the traffic on this machine's loopback only.
     """
     if shutil.which("unshare") is None or shutil.which("ip") is None:
         pytest.skip("CAN over udp_multicast needs `unshare` and `ip` (util-linux, iproute2) "
@@ -73,6 +74,6 @@ def run_in_netns(script: str) -> dict:
     shell = ("ip link set lo up && ip route add 239.0.0.0/8 dev lo && "
              f"exec {shlex.quote(sys.executable)} -c {shlex.quote(script)}")
     out = subprocess.run(["unshare", "-n", "sh", "-c", shell], capture_output=True, text=True,
-                         timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
+                         timeout=timeout_s, cwd=cwd)
+    assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])

@@ -94,3 +94,36 @@ def test_hil_with_absent_board_fails_clearly(pytester, tmp_path):
 def _thresholds():
     from pathlib import Path
     return str(Path(__file__).resolve().parent.parent / "testcases" / "thresholds.toml")
+
+
+INFEASIBLE_BENCH = textwrap.dedent("""
+    [target]
+    kind = "hil"
+    [link]
+    type = "can"
+    interface = "virtual"
+    channel = "nobody"
+    bitrate = 1000000
+    [timing]
+    mode = "realtime"
+    fs_hz = 10000
+""")
+
+
+def test_an_infeasible_real_time_bench_is_refused_once_before_any_test(pytester):
+    """The link budget is checked by the one target factory: pytest refuses as the CLI does."""
+    pytester.makefile(".toml", board=INFEASIBLE_BENCH)
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest_subprocess("--hil", "--bench", "board.toml")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    err = result.stderr.str()
+    assert err.count("board.toml") == 1 and "CAN" in err and "Traceback" not in err
+
+
+def test_the_cli_refuses_the_same_bench_with_the_same_words(tmp_path, capsys):
+    from hil.cli import EXIT_USAGE, main
+    bench = tmp_path / "board.toml"
+    bench.write_text(INFEASIBLE_BENCH)
+    assert main(["run", "E1", "--bench", str(bench)]) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert str(bench) in err and "CAN" in err

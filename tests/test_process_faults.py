@@ -18,9 +18,7 @@ import json
 import os
 import re
 import shlex
-import shutil
 import signal
-import subprocess
 import sys
 import textwrap
 import time
@@ -29,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import helpers
 from hil.dut_process import DutOptions
 from hil.run_plan import plan_run
 from hil.targets.emulated import EmulatedOptions, EmulatedTarget
@@ -246,20 +245,7 @@ CAN_SCRIPT = textwrap.dedent(r"""
 
 
 def run_in_netns(script: str) -> dict:
-    """A Python script in a private network namespace with a multicast route on lo
-    (python-can udp_multicast needs it; the host's routing stays untouched)."""
-    if shutil.which("unshare") is None or shutil.which("ip") is None:
-        pytest.skip("CAN over udp_multicast needs `unshare` and `ip` (util-linux, iproute2)")
-    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True)
-    if probe.returncode != 0:
-        pytest.skip(f"cannot create a network namespace (unshare -n): "
-                    f"{probe.stderr.decode().strip()} — needs root or CAP_SYS_ADMIN")
-    shell = ("ip link set lo up && ip route add 239.0.0.0/8 dev lo && "
-             f"exec {shlex.quote(sys.executable)} -c {shlex.quote(script)}")
-    out = subprocess.run(["unshare", "-n", "sh", "-c", shell], capture_output=True, text=True,
-                         timeout=120, cwd=REPO)
-    assert out.returncode == 0, out.stderr[-3000:]
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return helpers.run_in_netns(script, cwd=REPO, timeout_s=120)
 
 
 def test_can_bus_goes_silent(tmp_path, record_property):

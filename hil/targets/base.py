@@ -17,7 +17,7 @@ from typing import Protocol, runtime_checkable
 from ..run_plan import RunPlan
 from ..run_result import RunResult
 
-#: timing modes of a target with a link (ARCHITECTURE: lockstep is exact, realtime paced)
+#: timing modes of a target with a link: lockstep is exact, realtime is paced by the clock
 TIMINGS = ("lockstep", "realtime")
 
 

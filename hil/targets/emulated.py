@@ -1,7 +1,7 @@
 """The ``emulated`` target: the plant here, the controller in another process, every
 period's frames over a real transport (pty serial or CAN).
 
-Two timing modes (ARCHITECTURE.md):
+Two timing modes (docs/architecture.md):
 
 * **lockstep** — the plant waits for the actuation of period k before stepping.
   Deterministic and bit-identical to the ``model`` target (same arithmetic on the
@@ -162,7 +162,7 @@ class EmulatedTarget:
 
 
 def _target_name(dut: DutOptions) -> str:
-    """Which rung of the target ladder this run is on (ARCHITECTURE.md)."""
+    """Which rung of the target ladder this run is on (docs/architecture.md)."""
     if dut.link_spec is not None:
         return "hil"
     if dut.dut_argv is not None:

@@ -67,11 +67,11 @@ def check_request(req: TargetRequest) -> CheckedRequest:
             raise ConfigError(f"{what} applies to a target with a DUT (emulated, sil, hil), "
                               "not to the model target")
         return CheckedRequest(req, kind)
-    bench = bench or BenchConfig(path="<defaults>")
-    if kind == "hil" and bench.target != "hil":
-        got = (f"{req.bench} has kind {bench.target!r}" if req.bench else "no --bench given")
+    if kind == "hil" and bench is None:      # (a bench of another kind: resolve_kind said so)
         raise ConfigError("--target hil (--hil) needs a bench file with [target] kind = "
-                          "\"hil\" and the board's [link] (see bench.example.toml); " + got)
+                          "\"hil\" and the board's [link] (see bench.example.toml); no "
+                          "--bench given")
+    bench = bench or BenchConfig(path="<defaults>")
     changes = {key: value for key, value in (("link_type", req.link), ("timing", req.timing),
                                              ("dut_command", req.dut_cmd)) if value}
     if req.worker_index is not None and (req.link or bench.link_type) == "can" \
