@@ -26,7 +26,7 @@ EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
 
 
 def _experiments_epilog() -> str:
-    lines = ["experiments (SPEC section 6):"]
+    lines = ["experiments (docs/experiments.md):"]
     for e in EXPERIMENTS.values():
         lines.append(f"  {e.id}  {e.title}: {e.summary}")
     lines.append("")

@@ -1,4 +1,4 @@
-"""The paper's experiments E1–E8 (SPEC section 6) as data, shared by tests, CLI and reports.
+"""The paper's experiments E1–E8 (docs/experiments.md) as data, shared by tests, CLI and reports.
 
 Each experiment fixes the reference, load, duration, controller tuning, sensing
 regime and the paper's reference values. Sweeps (E3–E6, E8) list their points;
@@ -100,7 +100,7 @@ TABLE4_PAIRS = ((1, 1), (1, 0.6), (1, 0.2), (0.6, 1), (0.6, 0.6), (0.6, 0.2),
 PAPER_E1 = (
     PaperValue("itae_pos", 0.7771, 0.9499, "rad·s²", "Table 2"),
     PaperValue("itae_speed", 7.931, 10.73, "rad/s·s²", "Table 2; not reproducible under "
-               "the SPEC section 7 conventions — reference only"),
+               "the conventions of docs/conventions.md — reference only"),
     PaperValue("max_delay_s", 0.004, 0.0042, "s", "Table 2 (≈)"),
     PaperValue("max_static_error_rad", 1.0, 1.2, "rad", "Table 2 (≈)"),
     PaperValue("horizon_convergence_s", 0.022, None, "s", "Fig. 6: P reaches 1 at ≈ 22 ms"),

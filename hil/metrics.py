@@ -1,4 +1,4 @@
-"""Acceptance metrics computed from a run's per-period arrays (SPEC section 6).
+"""Acceptance metrics computed from a run's per-period arrays (docs/metrics.md).
 
 Definitions (also in docs/metrics.md):
 

@@ -1,4 +1,4 @@
-"""Position references θ*(t), in electrical radians (SPEC section 7 conventions)."""
+"""Position references θ*(t), in electrical radians (docs/conventions.md)."""
 
 from __future__ import annotations
 

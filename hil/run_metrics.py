@@ -1,4 +1,4 @@
-"""The metric dictionary of one run (SPEC section 6), from the recorder's columns.
+"""The metric dictionary of one run (docs/metrics.md), from the recorder's columns.
 
 One function for every target: the columns are the same everywhere (hil/recorder.py),
 so the numbers are too. Link metrics (DUT loop time, late periods, bench lateness)

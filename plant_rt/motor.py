@@ -1,4 +1,4 @@
-"""SPMSM equations in the rotating dq frame (SPEC section 1, eqs 1–4 and 8 plus load).
+"""SPMSM equations in the rotating dq frame (the paper's eqs 1–4 and 8, plus load).
 
 State: i_d, i_q (A), ω_e (electrical rad/s), θ_e (electrical rad, unwrapped).
 The friction term B·ω_e/J is eq. 8's, i.e. B acts on the mechanical speed

@@ -24,7 +24,7 @@ MAX_DELAY_PERIODS = L.MAX_DELAY_PERIODS
 
 @dataclass(frozen=True)
 class MotorParams:
-    """Surface PMSM in the dq frame (SPEC section 1, Table 1: INOVANCE ISMH2-10C30CD)."""
+    """Surface PMSM in the dq frame (the paper's Table 1: INOVANCE ISMH2-10C30CD)."""
 
     rs_ohm: float = 2.875          #: stator resistance
     ls_h: float = 0.835e-3         #: stator inductance, Ld = Lq
@@ -64,7 +64,7 @@ class InverterParams:
 class EncoderParams:
     """Incremental encoder read by the CPLD as a signed count.
 
-    10 000 counts/rev = 2500-line quadrature, the SPEC's default for the EI34H class
+    10 000 counts/rev = 2500-line quadrature, the default for the EI34H class
     (the paper does not give the resolution).
     """
 

@@ -1,7 +1,7 @@
 """E2 — ramps θ* = ±200·t rad with a 3 N·m load step at 0.3 s (paper Fig. 7, Table 3).
 
 Measured: proposed position ITAE 0.216 (+) / 0.213 (−) vs the paper's 0.2241 / 0.2171.
-The paper's speed ITAEs and "±95 rpm" do not follow from the SPEC section 7
+The paper's speed ITAEs and "±95 rpm" do not follow from the docs/conventions.md
 conventions; they are reported, not tested. The conventional NMPSC (0.300 / 0.263 here
 vs 0.232 / 0.213) is recorded for the report.
 """

@@ -5,7 +5,7 @@ one-period computation delay — what the DSP sees.
 Reference assumed (not given in the paper): θ* = 10·sin(2π·1t) rad, 3 s, N2 = 4,
 2 N·m load step at 1.5 s. Measured (model/emulated, identical): position ITAE
 0.652 (literal AAVE) vs 0.642 (conventional NMPSC, N = 4) — the literal law settles at
-P = 1 and does *worse* than the conventional controller, as SPEC section 7 predicts;
+P = 1 and does *worse* than the conventional controller, as docs/controllers.md explains;
 the rising-horizon variant gets 0.633 with mean P 3.46.
 """
 

@@ -1,6 +1,6 @@
 """E8 — controller loop time (paper Sec. 5.2) on the E7 setup.
 
-On the emulated DSP the F2812 loop-time model (5 µs + 20 µs·P, SPEC section 7) must
+On the emulated DSP the F2812 loop-time model (5 µs + 20 µs·P, docs/controllers.md) must
 give 25 / 65 / 85 µs for MPSC / NMPSC (N = 3) / AAVE (N2 = 4). The DUT's own measured
 loop time is recorded (host time for the simulated DSP) and held to ≤ 90 µs only on
 the real board (--hil): a Python process on a time-shared host sees OS preemption that

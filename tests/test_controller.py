@@ -128,7 +128,7 @@ def test_aave_starts_at_n2_and_falls():
 
 
 def test_codes_sensing_decodes_like_firmware():
-    """Encoder count → θ_e, count difference → ω_e, ADC codes → i_dq (SPEC section 5)."""
+    """Encoder count → θ_e, count difference → ω_e, ADC codes → i_dq (docs/protocol.md)."""
     cp = ControllerParams(controller="mpsc", sensing="codes")
     c = cp.as_array()
     x = np.zeros(CL.NX)
@@ -151,7 +151,7 @@ def test_codes_sensing_decodes_like_firmware():
 
 
 def test_f2812_loop_time_model_matches_paper_figures():
-    """SPEC section 7: 25 / 65 / 85 µs for P = 1 / 3 / 4 (750 + 3000·P cycles at 150 MHz)."""
+    """docs/controllers.md: 25 / 65 / 85 µs for P = 1 / 3 / 4 (750 + 3000·P cycles at 150 MHz)."""
     np.testing.assert_allclose(f2812_loop_time_us([1, 3, 4]), [25.0, 65.0, 85.0])
     assert f2812_cycles(1) == 3750
 

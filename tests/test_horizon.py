@@ -55,7 +55,7 @@ def test_literal_law_lowers_p_by_k1_omega_when_accelerating():
 
 
 def test_literal_law_never_raises_p_with_k2_equal_one():
-    """SPEC section 7: with K2 = 1, ΔP ∈ {−K1·|ω|, 0}, whatever the signs."""
+    """docs/controllers.md: with K2 = 1, ΔP ∈ {−K1·|ω|, 0}, whatever the signs."""
     for w_ref in (-400.0, -1.0, 0.0, 1.0, 400.0):
         for w in (-300.0, -20.0, 0.0, 20.0, 300.0):
             assert next_horizon(50, w_ref, w, K1, K2, M, N2) <= 50

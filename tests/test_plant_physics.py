@@ -4,7 +4,7 @@ Everything here runs the kernels the bench runs (``plant_rt.kernel`` through
 ``PlantEmulator`` / ``simulate_open_loop``, or ``plant_rt.motor.derivs_dq`` called from a
 small jitted RK4 loop) and compares with something derived independently: an exponential,
 the steady state of the dq equations, an energy balance, the convergence rate of RK4, and
-scipy's DOP853. Model (SPEC section 1):
+scipy's DOP853. Model (the paper's eqs 1–4, docs/conventions.md):
 
     di_d/dt = (−R·i_d + ω·L·i_q + v_d)/L
     di_q/dt = (−R·i_q − ω·L·i_d − ψ·ω + v_q)/L
@@ -40,7 +40,7 @@ def _random_sequence(n, seed=RNG_SEED, p_zero=0.3):
 
     With Vdc = 540 V an active vector moves the current by ≈ 43 A per period and L/R is
     ≈ 3 periods, so this keeps |i| below ≈ 100 A — the range the paper's FCS controllers
-    really produce (SPEC / ProtectionParams docstring).
+    really produce (ProtectionParams docstring).
     """
     rng = np.random.default_rng(seed)
     prob = np.full(8, (1.0 - p_zero) / 6.0)
@@ -290,7 +290,7 @@ def test_agrees_with_scipy_dop853():
 
     300 random periods at Vdc = 540 V from ω_e = 100 rad/s, with a load ramp 0.5 → 2 N·m
     between periods 100 and 200 (continuous, so no RK4 step straddles a jump). The
-    reference is written from the SPEC equations, not from plant_rt. Measured max errors:
+    reference is written from the paper's equations, not from plant_rt. Measured max errors:
     substeps = 10 (the default): 6.9e-7 A, 9.7e-7 rad/s, 1.6e-9 rad; substeps = 40:
     2.6e-9 A, 3.7e-9 rad/s, 6e-12 rad — 4⁴ times smaller, i.e. the difference is RK4
     truncation, not a modelling difference. Asserted: < 3e-6 A / rad/s at 10 sub-steps

@@ -3,7 +3,7 @@ self-tuning horizon (the algorithm a simulated DSP build runs each period).
 
 Per period (``controller_step``):
   1. decode the sample (ideal: true state; codes: encoder/ADC as firmware does);
-  2. position loop, ω* = Kp·(θ* − θ) (θ, ω electrical, SPEC section 7);
+  2. position loop, ω* = Kp·(θ* − θ) (θ, ω electrical, docs/conventions.md);
   3. for each of the 8 switching states, v_dq at the measured θ_e held over the
      horizon, predict P Heun steps (eq. 9) with the *model* parameters and
      accumulate G = Σ 1/(1+j)·[λω(ω − ω*)² + λi·i_d²] (eqs 10–14);

@@ -1,4 +1,4 @@
-"""AAVE prediction-horizon self-tuning, eqs 15–22 of the paper (SPEC section 4), literally.
+"""AAVE prediction-horizon self-tuning, eqs 15–22 of the paper, literally (docs/controllers.md).
 
 Each equation is its own function so it can be unit-tested on its own:
 
@@ -11,7 +11,7 @@ Each equation is its own function so it can be unit-tested on its own:
 
 ω_r is the *electrical* speed in rad/s (the state of the plant model). Using the
 mechanical speed would slow the tuning by the pole-pair count p = 4.
-With K2 = 1 the law can only lower P (SPEC section 7); ``next_horizon_rising``
+With K2 = 1 the law can only lower P (docs/controllers.md); ``next_horizon_rising``
 is the documented variant that raises P by one per period while |e_k| grows.
 """
 

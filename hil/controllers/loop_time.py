@@ -1,4 +1,4 @@
-"""Loop-time model of the TMS320F2812 running the controller (SPEC section 7).
+"""Loop-time model of the TMS320F2812 running the controller (docs/controllers.md).
 
 The paper's measurements fit t = 5 µs + 20 µs·P exactly (P = 1 → 25 µs,
 P = 3 → 65 µs, P = 4 → 85 µs): 2.5 µs per predicted step per vector for the
