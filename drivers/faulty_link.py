@@ -75,6 +75,7 @@ class FaultyLink(Link):
         self._rx_ready: deque = deque()
         self.stats = inner.stats             # one set of counters: the bench's
         self.events = inner.events
+        self.event_counts = inner.event_counts
 
     def _subject(self, msg: Message) -> bool:
         return self.only is None or msg.ID in self.only

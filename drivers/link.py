@@ -42,6 +42,9 @@ class LinkStats:
     timeouts: int = 0
     late: int = 0
     stale: int = 0
+    #: events the event list had to drop (it keeps the latest ``max_events``);
+    #: ``Link.event_counts`` has every event by kind, kept or not
+    events_dropped: int = 0
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -67,6 +70,7 @@ class Link(ABC):
         self._accepts = ROLES[role]
         self.stats = LinkStats()
         self.events: deque[LinkEvent] = deque(maxlen=max_events)
+        self.event_counts: dict[str, int] = {}
         self._closed = False
 
     # --- backend hooks ---
@@ -129,6 +133,10 @@ class Link(ABC):
         return None
 
     def event(self, kind: str, detail: str) -> None:
+        """Record an event; past ``max_events`` the oldest is dropped — and counted."""
+        self.event_counts[kind] = self.event_counts.get(kind, 0) + 1
+        if len(self.events) == self.events.maxlen:
+            self.stats.events_dropped += 1
         self.events.append(LinkEvent(time.time(), kind, detail))
 
     def _count(self, counter: str, kind: str, detail: str) -> None:

@@ -391,8 +391,12 @@ def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
     assert int(late.sum()) == injected + own + int(late[-1] and not seen[-1])
     # the bench's own count of answers that came after their deadline agrees
     assert r.link_stats["stale"] == own
-    # every late period has its event in the log, and holds the previous state
-    assert sum(1 for ev in rec.events if ev["kind"] == "late") == int(late.sum())
+    # every late period has its event, counted even where the event list (the latest
+    # 1000) had to drop the oldest; each event kept in the log is a late period's
+    assert r.link_stats["events_by_kind"]["late"] == int(late.sum())
+    kept = sum(1 for ev in rec.events if ev["kind"] == "late")
+    assert kept <= int(late.sum())
+    assert kept + r.link_stats["events_dropped"] >= int(late.sum())
     k = np.nonzero(late)[0]
     k = k[k > 0]
     np.testing.assert_array_equal(rec.data["chosen_state"][k], rec.data["chosen_state"][k - 1])

@@ -318,7 +318,8 @@ def test_fuzz_can_link_recv(record_property):
                 msg = link.recv(0.0)
             after = link.stats.as_dict()
             delta = {k: after[k] - before[k] for k in after if after[k] != before[k]}
-            counted = {k: v for k, v in delta.items() if k != "received"}
+            counted = {k: v for k, v in delta.items()
+                       if k not in ("received", "events_dropped")}
             msg_id = f["arbitration_id"] - DEFAULT_BASE_ID
             plain = not (f["is_extended_id"] or f["is_remote_frame"] or f["is_error_frame"])
             if msg is None:

@@ -40,3 +40,16 @@ def test_a_serial_child_link_is_a_fresh_pty():
     finally:
         child.link.shutdown()
         child.close()
+
+
+def test_events_past_the_list_limit_are_counted_not_lost_silently():
+    from drivers.registry import open_link
+    link = open_link("serial:loop://")
+    try:
+        for k in range(1322):
+            link.event("late" if k % 2 else "stale", f"period {k}")
+        assert len(link.events) == 1000 and link.stats.events_dropped == 322
+        assert link.event_counts == {"stale": 661, "late": 661}
+        assert link.events[-1].detail == "period 1321"      # the latest are kept
+    finally:
+        link.shutdown()

@@ -145,14 +145,14 @@ class EmulatedTarget:
                 done = loop(run)
                 if run.trip:   # tell the DUT, as the drive's fault line would
                     run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
-                run.link_stats = dut.link.stats.as_dict()
+                run.link_stats = _link_stats(dut.link)
                 run.events = _events(dut.link)
                 if options.faults is not None:
                     run.link_stats["faults_injected"] = dict(dut.link.injected)
         except (DutError, LinkError) as err:
             run.error = str(err)
             if session is not None and session.link is not None:
-                run.link_stats = session.link.stats.as_dict()
+                run.link_stats = _link_stats(session.link)
                 run.events = _events(session.link)
             done = max(done, int(np.sum(~np.isnan(run.rec[:, R_APPLIED]))))
         return result_of(plan, record_columns(run.rec, done), periods=done, trip=run.trip,
@@ -170,6 +170,11 @@ def _target_name(dut: DutOptions) -> str:
     if dut.dut_cmd:
         return "external-sil"
     return "emulated"
+
+
+def _link_stats(link) -> dict:
+    """The link's counters, with every event counted by kind (kept in the list or not)."""
+    return {**link.stats.as_dict(), "events_by_kind": dict(link.event_counts)}
 
 
 def _events(link) -> list:
