@@ -73,6 +73,8 @@ def pytest_addoption(parser):
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/report.html)")
+    g.addoption("--thresholds", help="thresholds TOML (default: ini hil_thresholds, else "
+                                     "testcases/thresholds.toml in the rootdir)")
     g.addoption("--full", action="store_true", default=None,
                 help="the paper's full sweep grids (slow)")
     g.addoption("--sweep-workers", type=int, default=1,
@@ -118,8 +120,8 @@ def _resolve(config) -> HilSettings:
     if workers > 1 and target != "model":
         raise pytest.UsageError("--sweep-workers applies to --target model; the emulated and "
                                 "hil targets parallelise with pytest-xdist (-n N)")
-    thr = config.getini("hil_thresholds")
-    thresholds = Path(thr) if thr else root / "testcases" / "thresholds.toml"
+    thresholds = _thresholds_path(config, root)
+    _check_runs_dir(runs_dir, "--runs-dir" if opt("--runs-dir") else "ini hil_runs_dir")
     return HilSettings(target=target, request=request, link=opt("--link"), timing=opt("--timing"),
                        bench=bench, runs_dir=runs_dir, worker=worker_input.get(
                            "workerid", "") if worker_input else "", sweep_workers=workers,
@@ -127,7 +129,51 @@ def _resolve(config) -> HilSettings:
                        session_dir=runs_dir / stamp,
                        report=Path(opt("--report") or runs_dir / "report.html"),
                        full=bool(opt("--full")),
-                       thresholds=thresholds if thresholds.exists() else None)
+                       thresholds=thresholds)
+
+
+def _thresholds_path(config, root: Path) -> Path | None:
+    """The thresholds file, loaded once now so that a bad one is one usage error.
+
+    Given (--thresholds or ini hil_thresholds) and missing: a usage error. Not given
+    and the default (testcases/thresholds.toml) missing: None — a test that measures
+    then fails with the reason (a pytest run of another project is not disturbed).
+    """
+    from .thresholds import load_thresholds
+    given = config.getoption("--thresholds")
+    where = "--thresholds" if given else "ini hil_thresholds"
+    given = given or config.getini("hil_thresholds")
+    path = Path(given) if given else root / "testcases" / "thresholds.toml"
+    if not path.is_absolute():
+        path = (Path.cwd() if config.getoption("--thresholds") else root) / path
+    if not path.exists():
+        if given:
+            raise pytest.UsageError(f"{where} {given}: no such file (the acceptance "
+                                    "thresholds: see testcases/thresholds.toml)")
+        return None
+    try:
+        load_thresholds(path)
+    except HilError as err:
+        raise pytest.UsageError(str(err)) from None
+    return path
+
+
+def _check_runs_dir(runs_dir: Path, where: str) -> None:
+    """The run logs must be writable there: say so before any test runs, once.
+
+    Nothing is created here (the plugin is active in every pytest run of this
+    environment): an existing path must be a writable folder, a missing one must have
+    a writable folder above it.
+    """
+    existing = runs_dir
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise pytest.UsageError(f"{where} {runs_dir}: {existing} is not a folder; the run "
+                                "logs (MCAP) need a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise pytest.UsageError(f"{where} {runs_dir}: {existing} is not writable; give "
+                                "--runs-dir a folder you can write to")
 
 
 def _target_request(explicit, default, bench, opt, worker_input):
@@ -350,6 +396,10 @@ def measure(request, hil_session):
     from .experiments import paper_value
 
     def _measure(name, value, *, experiment, controller="", run=None, unit="", note=""):
+        if hil_session.settings.thresholds is None:
+            raise ConfigError(
+                f"measure({name!r}): no thresholds file — testcases/thresholds.toml is not in "
+                f"the rootdir {request.config.rootpath}; give --thresholds FILE")
         thr = hil_session.thresholds.get((experiment, name, controller))
         m = Measurement(name=name, value=float(value), unit=thr.unit if thr else unit,
                         limit=thr.limit if thr else None,

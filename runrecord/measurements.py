@@ -11,9 +11,13 @@ import math
 import sys
 from dataclasses import asdict, dataclass
 
-from plant_rt.errors import ConfigError
+from plant_rt.errors import ConfigError, HilError
 
 PASS, FAIL, INFO = "PASS", "FAIL", "INFO"
+
+
+class UnjudgedMeasurement(HilError):
+    """A test asked whether a measurement without a limit passed."""
 
 
 @dataclass(frozen=True)
@@ -73,7 +77,18 @@ class Measurement:
 
     @property
     def passed(self) -> bool:
-        return self.outcome != FAIL
+        """True for PASS, False for FAIL; asking it of an INFO measurement is an error.
+
+        An INFO measurement has no limit, so it can neither pass nor fail: a test that
+        asserts on one would count as a pass what nothing judged.
+        """
+        if self.limit is None:
+            raise UnjudgedMeasurement(
+                f"{self.experiment} {self.name}[{self.controller}] has no limit, so it cannot "
+                f"pass: add [{self.experiment}.\"{self.name}\".{self.controller or '…'}] with "
+                "min and/or max to the thresholds file, or do not assert on it (it is "
+                "reported as INFO)")
+        return self.outcome == PASS
 
     def describe(self) -> str:
         lim = f" (limit {self.limit.text(self.unit)})" if self.limit else ""

@@ -26,12 +26,17 @@ def _k(runs, controller, point):
     return r, r.metrics["servo_stiffness"]
 
 
-def test_stiffness_table(runs, measure):
+def test_stiffness_at_equal_weights_at_least_the_papers(runs, measure):
+    """Table 4's λω = λi = 1 cell has a limit; the other eight cells are reported (INFO)
+    beside the paper's values: their levels are in unstated units and load."""
+    judged = []
     for point in POINTS:
         r, k = _k(runs, "aave", point)
         m = measure(f"servo_stiffness[{point}]", k, experiment=EXP, controller="aave", run=r,
                     unit="N·m/rad")
-        assert m.passed, m.describe()
+        if m.limit is not None:
+            judged.append(m)
+    assert len(judged) == 1 and judged[0].passed, [m.describe() for m in judged]
 
 
 def test_equal_weight_ratios_give_equal_stiffness(runs):

@@ -127,3 +127,54 @@ def test_the_cli_refuses_the_same_bench_with_the_same_words(tmp_path, capsys):
     assert main(["run", "E1", "--bench", str(bench)]) == EXIT_USAGE
     err = capsys.readouterr().err
     assert str(bench) in err and "CAN" in err
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--thresholds", "nope.toml"], "--thresholds nope.toml: no such file"),
+    (["-o", "hil_thresholds=also-nope.toml"], "ini hil_thresholds also-nope.toml: no such file"),
+])
+def test_a_thresholds_file_that_does_not_exist_is_one_usage_error(pytester, args, words):
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest_subprocess("--target", "model", *args)
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    err = result.stderr.str()
+    assert words in err and err.count("no such file") == 1 and "Traceback" not in err
+
+
+def test_a_bad_thresholds_file_is_one_usage_error_naming_the_file(pytester):
+    pytester.makefile(".toml", bad='[E1.itae_pos.aave]\nmax = "0.8"\nunit = "x"\nwhy = "y"\n')
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest_subprocess("--target", "model", "--thresholds", "bad.toml")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*bad.toml*max = '0.8' must be a number*"])
+
+
+def test_a_runs_dir_below_a_file_is_one_usage_error(pytester, tmp_path):
+    (tmp_path / "a-file").write_text("")
+    pytester.makepyfile("def test_x(): pass")
+    result = pytester.runpytest_subprocess("--target", "model", "--runs-dir",
+                                           str(tmp_path / "a-file" / "runs"))
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--runs-dir*a-file is not a folder*"])
+
+
+def test_asserting_on_a_measurement_without_a_limit_is_an_error_not_a_pass(pytester, tmp_path):
+    source = SHORT_TEST.replace(
+        "    assert m.limit is not None", "    info = measure('itae_speed', 1.0, "
+        "experiment='E1', controller='aave', run=r)\n    assert info.outcome == 'INFO'\n"
+        "    info.passed\n    assert m.limit is not None")
+    assert source != SHORT_TEST
+    pytester.makepyfile(source)
+    result = pytester.runpytest_subprocess("--target", "model", "--runs-dir",
+                                           str(tmp_path / "runs"),
+                                           "--thresholds", _thresholds())
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*UnjudgedMeasurement: E1 itae_speed[[]aave[]] has no limit*"])
+
+
+def test_measuring_without_a_thresholds_file_says_how_to_give_one(pytester, tmp_path):
+    pytester.makepyfile(SHORT_TEST)
+    result = pytester.runpytest_subprocess("--target", "model", "--runs-dir",
+                                           str(tmp_path / "runs"))
+    result.assert_outcomes(failed=1)
+    result.stdout.fnmatch_lines(["*no thresholds file*give --thresholds FILE*"])

@@ -29,6 +29,9 @@ MODULE = textwrap.dedent("""
 """)
 
 
+THRESHOLDS = str(Path(__file__).resolve().parent.parent / "testcases" / "thresholds.toml")
+
+
 def _write_modules(pytester):
     for eid in ("E1", "E2", "E7"):
         pytester.makepyfile(**{f"test_{eid.lower()}": MODULE.format(eid=eid)})
@@ -47,7 +50,8 @@ def test_workers_share_one_session_and_one_report(pytester, tmp_path, dist_args)
     runs = tmp_path / "runs"
     report = tmp_path / "report.html"
     result = pytester.runpytest_subprocess(*dist_args, "--runs-dir", str(runs), "--report",
-                                           str(report), "-p", "no:cacheprovider")
+                                           str(report), "-p", "no:cacheprovider",
+                                           "--thresholds", THRESHOLDS)
     result.assert_outcomes(passed=3)
     logs = _logs(runs)
     assert len(logs) == 4                       # E1, E2 (+, −), E7 — each exactly once
@@ -71,7 +75,7 @@ def test_one_bench_file_per_worker(pytester, tmp_path):
         benches += ["--bench", str(p)]
     runs = tmp_path / "runs"
     result = pytester.runpytest_subprocess("-n", "2", *benches, "--runs-dir", str(runs),
-                                           "-p", "no:cacheprovider")
+                                           "-p", "no:cacheprovider", "--thresholds", THRESHOLDS)
     result.assert_outcomes(passed=3)
     mapping = {read_run(p).meta["worker"]: read_run(p).meta["bench_file"] for p in _logs(runs)}
     assert mapping == {"gw0": benches[1], "gw1": benches[3]}
