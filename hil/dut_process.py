@@ -23,7 +23,7 @@ from drivers.protocol import PROTOCOL_VERSION, Command, Control, Hello, Ident
 from drivers.registry import TRANSPORTS, open_child_link, open_link
 
 from .controllers.params import ControllerParams
-from .errors import DutError
+from .errors import BenchSetupError, DutError
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,10 @@ class DutSession:
 
     def _start(self) -> None:
         if self.options.link_spec is not None:
-            self.link = open_link(self.options.link_spec, role="bench")
+            try:
+                self.link = open_link(self.options.link_spec, role="bench")
+            except LinkError as err:
+                raise BenchSetupError(f"cannot reach the board: {err}") from err
             self.cmd = [f"(board on {self.link.name})"]
             return
         self._child = open_child_link(self.options.link, self.options.can_interface,
@@ -99,7 +102,7 @@ class DutSession:
                                          stdout=subprocess.DEVNULL, stderr=self._stderr,
                                          start_new_session=True)
         except OSError as err:
-            raise DutError(f"cannot start the DUT {cmd[0]!r}: {err}") from err
+            raise BenchSetupError(f"cannot start the DUT {cmd[0]!r}: {err}") from err
         self.started_s = time.monotonic()
 
     def _handshake(self) -> None:

@@ -274,7 +274,8 @@ class HilSession:
         self.reporter = reporter
         self.capture = capture
         self._cache: dict = {}
-        self.logs: dict[int, object] = {}       # id(RunResult) → open RunLog
+        self.logs: dict[int, object] = {}       # id(RunResult) → its RunLog
+        self._logs_by_file: dict[str, list] = {}  # test file → logs of the runs it made
         self._thresholds = None
         self._target = None
         self.current_test = ""
@@ -314,6 +315,7 @@ class HilSession:
 
     def run(self, experiment, controllers=None, overrides=None, *, full=None,
             test: str = "") -> ResultSet:
+        from .errors import BenchSetupError
         from .experiments import Experiment, get_experiment, paper_value
         from .log_run import finish_run_log, start_run_log, write_run_log
         from .run_plan import plan_experiment
@@ -340,11 +342,16 @@ class HilSession:
             """Right after each run: its result record, before the next run starts."""
             self.logs[id(r)] = (finish_run_log(log, r) if log is not None
                                 else write_run_log(r, exp, self._log_path(r), extra))
+            self._logs_by_file.setdefault(test.split("::")[0], []).append(self.logs[id(r)])
 
-        outcomes = run_plans(
-            target, plans, progress=self.progress, workers=self.settings.sweep_workers,
-            open_log=lambda plan: start_run_log(plan, target, self._log_path(plan), extra),
-            on_result=log_result)
+        try:
+            outcomes = run_plans(
+                target, plans, progress=self.progress, workers=self.settings.sweep_workers,
+                open_log=lambda plan: start_run_log(plan, target, self._log_path(plan), extra),
+                on_result=log_result)
+        except BenchSetupError as err:
+            pytest.exit(f"hil: no test can run on {target.describe()}: {err}",
+                        returncode=pytest.ExitCode.USAGE_ERROR)
         results = ResultSet(r for _, _, r in outcomes)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
@@ -361,14 +368,17 @@ class HilSession:
         return path
 
     def log_of(self, result):
-        return self.logs.get(id(result))
+        """The open log of a run (None once its tests are done and it is finished)."""
+        log = self.logs.get(id(result))
+        return None if log is None or log.finished else log
+
+    def finish_logs_of(self, test_file: str) -> None:
+        """The tests of ``test_file`` are done: finish the logs of the runs it made, so
+        they are complete on disk (a later SIGKILL of the session cannot touch them)."""
+        _finish_all(self._logs_by_file.pop(test_file, []))
 
     def finish(self) -> None:
-        for log in self.logs.values():
-            try:
-                log.finish()
-            except Exception:  # noqa: BLE001 — never lose the other logs over one
-                pass
+        _finish_all(self.logs.values())
 
 
 @pytest.fixture(scope="session")
@@ -429,10 +439,27 @@ def pytest_sessionstart(session):
     config.stash[session_key] = HilSession(config.stash[settings_key], reporter, capture)
 
 
+def _finish_all(logs) -> None:
+    for log in list(logs):
+        try:
+            log.finish()
+        except Exception:  # noqa: BLE001 — never lose the other logs over one
+            pass
+
+
 def pytest_runtest_setup(item):
     hs = item.config.stash.get(session_key, None)
     if hs is not None:
         hs.current_test = item.nodeid
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    """After the last test of a file, finish the run logs that file's experiments made."""
+    hs = item.config.stash.get(session_key, None)
+    if hs is not None and (nextitem is None or nextitem.nodeid.split("::")[0]
+                           != item.nodeid.split("::")[0]):
+        hs.finish_logs_of(item.nodeid.split("::")[0])
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -36,7 +36,12 @@ def run_plans(target: Target, plans: list[RunPlan], *,
 
     def one(plan):
         log = open_log(plan) if open_log is not None and target.logs_live else None
-        return plan, log, target.run(plan, log=log)
+        try:
+            return plan, log, target.run(plan, log=log)
+        except BaseException as err:   # the log says why the run never happened
+            if log is not None:
+                log.finish({"complete": False, "error": f"{type(err).__name__}: {err}"})
+            raise
 
     if workers > 1 and len(plans) > 1:
         from concurrent.futures import ThreadPoolExecutor

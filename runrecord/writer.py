@@ -97,6 +97,11 @@ class RunLog:
         self._add(LINK_STATS_TOPIC, time_s, stats)
         self._flush()
 
+    @property
+    def finished(self) -> bool:
+        """The summary is written and the file closed: it is complete on disk."""
+        return self._finished
+
     def finish(self, result: dict | None = None) -> None:
         """Write the ``result`` record (unless already written) and the summary; idempotent."""
         if self._finished:

@@ -60,8 +60,10 @@ def test_hil_target_with_an_absent_board_fails_clearly(tmp_path, capsys):
                      'url = "/dev/ttyUSB_absent_for_test"\n[dut]\nstartup_timeout_s = 1\n')
     code = main(["run", "E7", "--target", "hil", "--bench", str(bench), "--controller", "aave"])
     err = capsys.readouterr()
-    assert code == 3
-    assert "cannot open serial port '/dev/ttyUSB_absent_for_test'" in err.err + err.out
+    assert code == 2 and err.out == ""
+    assert err.err.count("\n") == 1
+    assert "cannot reach the board: cannot open serial port '/dev/ttyUSB_absent_for_test'" \
+        in err.err
 
 
 def test_hil_target_with_a_board_that_never_answers_times_out(tmp_path, capsys):

@@ -78,17 +78,18 @@ def test_measurements_reach_mcap_junit_and_report(pytester, tmp_path):
     assert report.exists() and "itae_pos" in report.read_text()
 
 
-def test_hil_with_absent_board_fails_clearly(pytester, tmp_path):
+def test_hil_with_absent_board_is_one_error_for_the_session(pytester, tmp_path):
     bench = tmp_path / "board.toml"
     bench.write_text('[target]\nkind = "hil"\n[link]\ntype = "serial"\n'
                      'url = "/dev/ttyUSB_absent"\n[dut]\nstartup_timeout_s = 1\n')
-    pytester.makepyfile(SHORT_TEST.replace("        r = runs.get",
-                                           "        assert runs[0].complete, runs[0].error\n"
-                                           "        r = runs.get"))
+    second = SHORT_TEST.replace("def test_short_e1", "def test_again")
+    pytester.makepyfile(test_one=SHORT_TEST, test_two=second)
     result = pytester.runpytest_subprocess("--hil", "--bench", str(bench), "--runs-dir",
-                                str(tmp_path / "runs"))
-    result.assert_outcomes(failed=1)
-    result.stdout.fnmatch_lines(["*cannot open serial port '/dev/ttyUSB_absent'*"])
+                                           str(tmp_path / "runs"))
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    out = result.stdout.str()
+    assert out.count("cannot open serial port '/dev/ttyUSB_absent'") == 1, out
+    assert "no test can run on target hil" in out and "Traceback" not in out
 
 
 def _thresholds():
@@ -178,3 +179,57 @@ def test_measuring_without_a_thresholds_file_says_how_to_give_one(pytester, tmp_
                                            str(tmp_path / "runs"))
     result.assert_outcomes(failed=1)
     result.stdout.fnmatch_lines(["*no thresholds file*give --thresholds FILE*"])
+
+
+KILLED_SESSION_A = textwrap.dedent("""
+    import dataclasses
+    from hil.experiments import EXPERIMENTS
+
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    def test_a(hil_session, measure):
+        r = hil_session.run(E1, ("aave",)).get(controller="aave")
+        measure("itae_pos", r.metrics["itae_pos"], experiment="E1", controller="aave", run=r)
+""")
+KILLED_SESSION_B = textwrap.dedent("""
+    import dataclasses, pathlib, time
+    from hil.experiments import EXPERIMENTS
+
+    E2 = dataclasses.replace(EXPERIMENTS["E2"], duration_s=0.05)
+
+    def test_b(hil_session):
+        hil_session.run(E2, ("aave",))
+        pathlib.Path("in-test-b").write_text("")
+        time.sleep(120)               # the session is killed here
+""")
+
+
+def test_a_session_killed_with_sigkill_keeps_every_finished_file_complete(pytester, tmp_path):
+    """test_a.py's run is finished (measurement, result, summary) once test_a.py is done:
+    a SIGKILL during test_b.py loses at most test_b.py's own runs."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    pytester.makepyfile(test_a=KILLED_SESSION_A, test_b=KILLED_SESSION_B)
+    runs = tmp_path / "runs"
+    proc = subprocess.Popen([sys.executable, "-m", "pytest", "-p", "no:cacheprovider",
+                             "--target", "model", "--runs-dir", str(runs), "--thresholds",
+                             _thresholds()], cwd=pytester.path, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not (pytester.path / "in-test-b").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, "test_b never started"
+            time.sleep(0.1)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    by_experiment = {read_run(p).meta["experiment"]: read_run(p) for p in runs.rglob("*.mcap")}
+    done = by_experiment["E1"]
+    assert done.complete and not done.truncated
+    assert [m["name"] for m in done.measurements] == ["itae_pos"]
+    assert not by_experiment["E2"].complete       # the run in progress may be lost

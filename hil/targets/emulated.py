@@ -31,7 +31,7 @@ from plant_rt.load import load_torque_at
 from plant_rt.sample import Sample
 
 from ..dut_process import DutOptions, DutSession
-from ..errors import DutError
+from ..errors import BenchSetupError, DutError
 from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE, new_record,
                         new_view, record_answer, record_columns, record_plant, record_sample)
 from ..run_plan import RunPlan
@@ -149,6 +149,8 @@ class EmulatedTarget:
                 run.events = _events(dut.link)
                 if options.faults is not None:
                     run.link_stats["faults_injected"] = dict(dut.link.injected)
+        except BenchSetupError:
+            raise                      # no run can be made at all: the caller says so once
         except (DutError, LinkError) as err:
             run.error = str(err)
             if session is not None and session.link is not None:
