@@ -378,17 +378,18 @@ def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
     assert int(late.sum()) == r.metrics["late_periods"] == r.link_stats["late"]
     dropped, late_own, seen = answer_timing(link, n)
     assert int(dropped.sum()) == injected
-    # the last period's answer may still be on its way when the run ends
+    # the answers of the last periods may still be on their way when the run ends (a
+    # host stall near the end: CI saw 3): a short trailing run, never a gap mid-run
     unseen = np.nonzero(~seen)[0]
-    assert set(unseen) <= {n - 1}, f"periods never answered: {unseen}"
+    assert np.array_equal(unseen, np.arange(n - unseen.size, n)) \
+        and unseen.size <= max(1, n // 100), f"periods never answered: {unseen}"
     expect = dropped | late_own
-    if not seen[-1]:
-        expect[-1] = late[-1]
+    expect[unseen] = late[unseen]
     mismatch = np.nonzero(late != expect)[0]
     assert mismatch.size == 0, f"late in the log but not dropped/late on the wire (or the " \
                                f"reverse) at periods {mismatch[:20]}"
     own = int((late_own & ~dropped).sum())
-    assert int(late.sum()) == injected + own + int(late[-1] and not seen[-1])
+    assert int(late.sum()) == injected + own + int((late & ~seen).sum())
     # the bench's own count of answers that came after their deadline agrees
     assert r.link_stats["stale"] == own
     # every late period has its event, counted even where the event list (the latest
