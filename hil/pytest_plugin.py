@@ -45,7 +45,9 @@ class HilSettings:
     report: Path
     full: bool
     thresholds: Path | None
-    request: object = None       # targets.factory.TargetRequest, checked at configure time
+    #: the target request, checked at configure time (targets.factory.CheckedRequest;
+    #: a plain TargetRequest on the xdist controller of several benches, which runs none)
+    request: object = None
     worker: str = ""             # pytest-xdist worker id ("" when not distributed)
     sweep_workers: int = 1
     sil_numeric: str = "float"
@@ -180,19 +182,23 @@ def _target_request(explicit, default, bench, opt, worker_input):
     """The factory's request for this process, checked now: a bad bench file or a
     wrong combination is a usage error before any test runs, said once."""
     from .targets.factory import TargetRequest, check_request
-    wid = (worker_input or {}).get("workerid", "")
-    index = int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else None
     request = TargetRequest(kind=explicit, default_kind=default, bench=bench,
                             link=opt("--link"), timing=opt("--timing"),
-                            sil_numeric=opt("--sil-numeric"), worker_index=index)
+                            sil_numeric=opt("--sil-numeric"),
+                            worker_index=_worker_index(worker_input))
     if bench is None and opt("--bench"):
         # the xdist controller of several benches runs no test: each worker checks its own
         return replace(request, kind=explicit or default)
     try:
-        checked = check_request(request)
+        return check_request(request)   # the session's target is made from this, unchecked
     except HilError as err:
         raise pytest.UsageError(str(err)) from None
-    return replace(request, kind=checked.kind)
+
+
+def _worker_index(worker_input) -> int | None:
+    """N of pytest-xdist worker gwN (None when not distributed)."""
+    wid = (worker_input or {}).get("workerid", "")
+    return int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else None
 
 
 def _bench_for_worker(benches, worker_input, distributed=False) -> str | None:
@@ -208,7 +214,7 @@ def _bench_for_worker(benches, worker_input, distributed=False) -> str | None:
                                 f"run with -n {len(benches)} (one bench per worker) or give "
                                 "one --bench")
     wid = worker_input.get("workerid", "gw0")
-    index = int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else 0
+    index = _worker_index(worker_input) or 0
     if index >= len(benches):
         raise pytest.UsageError(f"worker {wid} has no bench file: {len(benches)} --bench "
                                 f"given for more workers; give one per worker (-n "
@@ -342,7 +348,7 @@ class HilSession:
             """Right after each run: its result record, before the next run starts."""
             self.logs[id(r)] = (finish_run_log(log, r) if log is not None
                                 else write_run_log(r, exp, self._log_path(r), extra))
-            self._logs_by_file.setdefault(test.split("::")[0], []).append(self.logs[id(r)])
+            self._logs_by_file.setdefault(_test_file(test), []).append(self.logs[id(r)])
 
         try:
             outcomes = run_plans(
@@ -457,9 +463,13 @@ def pytest_runtest_setup(item):
 def pytest_runtest_teardown(item, nextitem):
     """After the last test of a file, finish the run logs that file's experiments made."""
     hs = item.config.stash.get(session_key, None)
-    if hs is not None and (nextitem is None or nextitem.nodeid.split("::")[0]
-                           != item.nodeid.split("::")[0]):
-        hs.finish_logs_of(item.nodeid.split("::")[0])
+    done = _test_file(item.nodeid)
+    if hs is not None and (nextitem is None or _test_file(nextitem.nodeid) != done):
+        hs.finish_logs_of(done)
+
+
+def _test_file(nodeid: str) -> str:
+    return nodeid.split("::")[0]
 
 
 def pytest_sessionfinish(session, exitstatus):

@@ -88,8 +88,15 @@ def new_view() -> np.ndarray:
     return np.zeros(VIEW_SIZE)
 
 
-def record_columns(record: np.ndarray, periods: int) -> dict[str, np.ndarray]:
-    """The first ``periods`` rows as named columns (copies; ``late`` as bool)."""
-    data = {name: record[:periods, i].copy() for i, name in enumerate(RECORD_COLUMNS)}
+def record_columns(record: np.ndarray, periods: int,
+                   copy: bool = True) -> dict[str, np.ndarray]:
+    """The first ``periods`` rows as named columns (``late`` as bool).
+
+    ``copy=False`` gives views, for a live log flush that reads them at once: copying
+    the whole prefix at every flush would make a long run's logging quadratic.
+    """
+    data = {name: record[:periods, i] for i, name in enumerate(RECORD_COLUMNS)}
+    if copy:
+        data = {name: values.copy() for name, values in data.items()}
     data["late"] = data["late"].astype(bool)
     return data

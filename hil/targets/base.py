@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
+from ..run_metrics import compute_metrics
 from ..run_plan import RunPlan
 from ..run_result import RunResult
 
@@ -50,7 +51,6 @@ def result_of(plan: RunPlan, data: dict, *, periods: int, trip: str | None, host
               link_stats: dict | None = None, error: str | None = None,
               events: tuple = ()) -> RunResult:
     """The RunResult of a finished (or ended) run, with its metrics — for every target."""
-    from ..run_metrics import compute_metrics
     metrics = compute_metrics(data, plan.plant, plan.experiment, periods=periods,
                               host_wall_s=host_wall_s, realtime=timing == "realtime")
     return RunResult(experiment=plan.experiment.id, case=plan.case.label,

@@ -27,17 +27,16 @@ from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, Actuatio
                               seq16)
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
-from plant_rt.load import load_torque_at
 from plant_rt.sample import Sample
 
 from ..dut_process import DutOptions, DutSession
 from ..errors import BenchSetupError, DutError
-from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE, new_record,
-                        new_view, record_answer, record_columns, record_plant, record_sample)
-from ..run_plan import RunPlan
+from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE,
+                        new_record, new_view, record_answer, record_columns, record_plant,
+                        record_sample)
+from ..run_plan import RunPlan, plan_run
 from ..run_result import RunResult
 from .base import TIMINGS, result_of
-
 
 
 @dataclass(frozen=True)
@@ -205,12 +204,9 @@ def _apply(run: "_Run", k: int, act: Actuation | None, state: int) -> bool:
         run.emu.step(state)
     except PlantTrip as trip:
         run.trip = trip.reason
-        record_answer(row, state, act.horizon if act is not None else np.nan,
-                      run.emu.applied_state)
-        return False
     record_answer(row, state, act.horizon if act is not None else np.nan,
                   run.emu.applied_state)
-    return True
+    return run.trip is None
 
 
 def _lost(dut, k: int, ts: float, err: Exception) -> DutError:
@@ -249,8 +245,8 @@ class _Run:
     def flush(self, upto: int) -> None:
         if self.log is not None:
             from ..log_run import with_derived
-            self.log.write_blocks(with_derived(record_columns(self.rec, upto)), upto,
-                                  self.plan.ts_s)
+            self.log.write_blocks(with_derived(record_columns(self.rec, upto, copy=False)),
+                                  upto, self.plan.ts_s)
 
 
 def _guarded(loop):
@@ -320,14 +316,13 @@ def _realtime(run: _Run) -> int:
     ts_ns = int(round(ts * 1e9))
     held = 0
     silent = 0
-    # warm up the bench's own jitted paths outside the paced loop (first call ≈ 4 ms)
-    PlantEmulator(emu.config, emu.load).step(0)
-    load_torque_at(0.0, run.load_t, run.load_v)
+    # warm up the bench's own jitted paths (plant step, recorder) outside the paced loop
+    # (first call ≈ 4 ms), on a scratch plant and record
     scratch = _Run(plan=run.plan, options=options, theta_ref=run.theta_ref,
                    rec=new_record(1), c=run.c, emu=PlantEmulator(emu.config, emu.load),
                    load_t=run.load_t, load_v=run.load_v)
     _record(scratch, 0)
-    record_answer(scratch.rec[0], 0, 1.0, 0)
+    _apply(scratch, 0, None, 0)
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
     meas = _record(run, 0)
@@ -380,6 +375,5 @@ def run_emulated(exp, case, point, controller: str, overrides: dict | None = Non
                  plant=None, *, options: EmulatedOptions | None = None,
                  log=None) -> RunResult:
     """One (case, point, controller) of ``exp`` against a DUT (scripts and tests)."""
-    from ..run_plan import plan_run
     return EmulatedTarget(options).run(plan_run(exp, case, point, controller, overrides, plant),
                                        log=log)

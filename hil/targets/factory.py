@@ -118,9 +118,7 @@ def _check_budget(bench) -> None:
     from drivers.link_budget import link_budget
     if bench.target != "hil":
         return
-    if bench.link_type == "serial":
-        budget = link_budget("serial", bench.baudrate, bench.fs_hz)
-    else:
-        budget = link_budget("can", bench.can_bitrate or 1_000_000, bench.fs_hz)
+    rate = bench.baudrate if bench.link_type == "serial" else bench.can_bitrate or 1_000_000
+    budget = link_budget(bench.link_type, rate, bench.fs_hz)
     if not budget.feasible:
         raise ConfigError(f"{bench.path}: {budget.explain()}")

@@ -13,7 +13,7 @@ import numpy as np
 from plant_rt import layout as PL
 
 from ..recorder import new_record, record_columns
-from ..run_plan import RunPlan
+from ..run_plan import RunPlan, plan_run
 from ..run_result import RunResult
 from .base import result_of
 from .closed_loop import run_closed_loop
@@ -51,5 +51,4 @@ class ModelTarget:
 def run_once(exp, case, point, controller: str, overrides: dict | None = None,
              plant=None) -> RunResult:
     """One (case, point, controller) of ``exp`` on the model target (scripts and tests)."""
-    from ..run_plan import plan_run
     return ModelTarget().run(plan_run(exp, case, point, controller, overrides, plant))
