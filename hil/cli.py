@@ -24,6 +24,17 @@ from .targets.kinds import TARGET_KINDS, kinds_help
 
 EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
 
+#: ``hil run`` options that set a controller setting: option → (ControllerParams field,
+#: type, help). The one place that maps a user's option to the field it sets: the parser,
+#: the overrides and the error texts (``--n2 0: must be >= 1 and <= 1000``, never the
+#: field's internal name) all come from it. No bench-file key sets a controller or plant
+#: setting (bench files choose target, link, DUT and timing; hil/bench_config.py names
+#: ``[table] key`` in its own errors).
+CONTROLLER_OPTIONS = {
+    "--n2": ("n2", int, "maximum / fixed prediction horizon N2"),
+    "--kp": ("kp", float, "position gain Kp in 1/s (paper: 150 … 400)"),
+}
+
 
 def _experiments_epilog() -> str:
     lines = ["experiments (docs/experiments.md):"]
@@ -49,8 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--controller", choices=tuple(CONTROLLERS), action="append",
                      help="controller(s) to run; repeat for several "
                           "(default: the experiment's, proposed and conventional)")
-    run.add_argument("--n2", type=int, help="maximum / fixed prediction horizon N2 (≥ 1)")
-    run.add_argument("--kp", type=float, help="position gain Kp in 1/s (paper: 150 … 400)")
+    from .controllers.params import ControllerParams
+    for option, (field, kind, text) in CONTROLLER_OPTIONS.items():
+        run.add_argument(option, type=kind, dest=field,
+                         help=f"{text}; {ControllerParams.setting_range(field)}")
     run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
     run.add_argument("--link", choices=LINK_KINDS,
                      help="emulated target: transport to the DSP process (default serial: pty)")
@@ -102,14 +115,22 @@ def _print_table(results, exp, out) -> None:
                   f"  ({p.note})", file=out)
 
 
+def controller_overrides(args) -> dict:
+    """The controller settings the options give, each checked under its option's name."""
+    from .controllers.params import ControllerParams
+    overrides = {}
+    for option, (field, _kind, _text) in CONTROLLER_OPTIONS.items():
+        value = getattr(args, field)
+        if value is not None:
+            ControllerParams.check_setting(field, value, where=option)
+            overrides[field] = value
+    return overrides
+
+
 def cmd_run(args) -> int:
     from .targets.factory import TargetRequest, open_target
     exp = get_experiment(args.experiment)
-    overrides = {}
-    if args.n2 is not None:
-        overrides["n2"] = args.n2
-    if args.kp is not None:
-        overrides["kp"] = args.kp
+    overrides = controller_overrides(args)
     target = open_target(TargetRequest(kind=args.target, default_kind="model",
                                        bench=args.bench, link=args.link, timing=args.timing,
                                        dut_cmd=args.dut_cmd, sil_numeric=args.sil_numeric))

@@ -1,7 +1,9 @@
 """Range checks for frozen parameter dataclasses.
 
 One helper so that every invalid value produces the same kind of message:
-``MotorParams.ls_h = -0.001 H is out of range: must be > 0``.
+``MotorParams.ls_h = -0.001 H is out of range: must be > 0``. A value the user typed
+as a command-line option (or another name of their own) is checked with ``where=``, and
+the message names that instead of the field: ``--n2 0: must be >= 1 and <= 1000``.
 """
 
 from __future__ import annotations
@@ -11,22 +13,8 @@ import math
 from .errors import ConfigError
 
 
-def check_range(owner: str, field: str, value, *, unit: str = "", gt=None, ge=None,
-                lt=None, le=None, integer: bool = False) -> None:
-    """Raise :class:`ConfigError` unless ``value`` lies in the given range.
-
-    ``gt``/``ge``/``lt``/``le`` are the open/closed bounds; ``integer`` requires a
-    whole number (``bool`` is rejected, since ``True`` is almost always a typo).
-    """
-    name = f"{owner}.{field}"
-    shown = f"{value!r}{(' ' + unit) if unit else ''}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{name} = {value!r} must be a number"
-                          f"{' (integer)' if integer else ''}")
-    if integer and (isinstance(value, float) and not value.is_integer()):
-        raise ConfigError(f"{name} = {shown} must be a whole number")
-    if not math.isfinite(value):
-        raise ConfigError(f"{name} = {shown} must be finite")
+def range_text(*, gt=None, ge=None, lt=None, le=None) -> str:
+    """The bounds in words, ``">= 1 and <= 1000"`` ("" when unbounded)."""
     parts = []
     if gt is not None:
         parts.append(f"> {gt}")
@@ -36,15 +24,51 @@ def check_range(owner: str, field: str, value, *, unit: str = "", gt=None, ge=No
         parts.append(f"< {lt}")
     if le is not None:
         parts.append(f"<= {le}")
+    return " and ".join(parts)
+
+
+def _plain(value) -> str:
+    """A number as a user would type it: ``-5`` for -5.0, ``nan``, ``0.0001``."""
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
+        return str(int(value))
+    return repr(value)
+
+
+def check_range(owner: str, field: str, value, *, unit: str = "", gt=None, ge=None,
+                lt=None, le=None, integer: bool = False, where: str | None = None) -> None:
+    """Raise :class:`ConfigError` unless ``value`` lies in the given range.
+
+    ``gt``/``ge``/``lt``/``le`` are the open/closed bounds; ``integer`` requires a
+    whole number (``bool`` is rejected, since ``True`` is almost always a typo).
+    ``where``: the name the user gave the value (``"--n2"``); the message then reads
+    ``--n2 0: must be …`` and does not name ``owner.field``.
+    """
+    u = f" {unit}" if unit else ""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        problem = f"must be a number{' (integer)' if integer else ''}"
+        _raise(owner, field, repr(value), problem, problem, where, value)
+    if integer and (isinstance(value, float) and not value.is_integer()):
+        _raise(owner, field, f"{value!r}{u}", "must be a whole number",
+               "must be a whole number", where, value)
+    if not math.isfinite(value):
+        _raise(owner, field, f"{value!r}{u}", "must be finite", "must be finite", where,
+               value)
     ok = ((gt is None or value > gt) and (ge is None or value >= ge)
           and (lt is None or value < lt) and (le is None or value <= le))
     if not ok:
-        raise ConfigError(f"{name} = {shown} is out of range: must be {' and '.join(parts)}"
-                          f"{(' ' + unit) if unit else ''}")
+        bounds = range_text(gt=gt, ge=ge, lt=lt, le=le) + u
+        _raise(owner, field, f"{value!r}{u}", f"is out of range: must be {bounds}",
+               f"must be {bounds}", where, value)
 
 
-def check_choice(owner: str, field: str, value, allowed) -> None:
+def check_choice(owner: str, field: str, value, allowed, *, where: str | None = None) -> None:
     """Raise :class:`ConfigError` unless ``value`` is one of ``allowed``."""
     if value not in allowed:
-        raise ConfigError(f"{owner}.{field} = {value!r} is not allowed: choose one of "
-                          f"{', '.join(repr(a) for a in allowed)}")
+        choose = f"choose one of {', '.join(repr(a) for a in allowed)}"
+        _raise(owner, field, repr(value), f"is not allowed: {choose}", choose, where, value)
+
+
+def _raise(owner, field, shown, problem, problem_at, where, value):
+    if where is not None:
+        raise ConfigError(f"{where} {_plain(value)}: {problem_at}")
+    raise ConfigError(f"{owner}.{field} = {shown} {problem}")

@@ -45,8 +45,8 @@ def test_n2_override_reaches_the_controller(capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["run", "E9"], "unknown experiment 'E9'"),
-    (["run", "E1", "--n2", "0"], "n2 = 0 is out of range"),
-    (["run", "E1", "--kp", "-5"], "kp = -5.0 1/s is out of range"),
+    (["run", "E1", "--n2", "0"], "--n2 0: must be >= 1 and <= 1000"),
+    (["run", "E1", "--kp", "-5"], "--kp -5: must be > 0 1/s"),
     (["run", "E1", "--link", "can"], "--link applies to a target with a DUT"),
     (["run", "E1", "--target", "hil"], "--target hil (--hil) needs a bench file"),
     (["run", "E1", "--bench", "no/such/bench.toml"], "bench file no/such/bench.toml not found"),
@@ -63,3 +63,50 @@ def test_argparse_rejects_unknown_controller(capsys):
         main(["run", "E1", "--controller", "pid"])
     assert exc.value.code == 2
     assert "invalid choice: 'pid'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--n2", "0"], "--n2 0: must be >= 1 and <= 1000"),
+    (["--n2", "1001"], "--n2 1001: must be >= 1 and <= 1000"),
+    (["--kp", "-5"], "--kp -5: must be > 0 1/s"),
+    (["--kp", "nan"], "--kp nan: must be finite"),
+    (["--kp", "inf"], "--kp inf: must be finite"),
+])
+def test_bad_controller_option_names_the_option_not_the_field(args, words):
+    """The user typed an option: the error names it, not ControllerParams' field."""
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", "E1", *args],
+                          capture_output=True, text=True)
+    assert proc.returncode == EXIT_USAGE
+    assert proc.stderr.strip() == f"hil: error: {words}"
+    assert "ControllerParams" not in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bad_controller_option_is_refused_before_a_dut_starts(capsys, monkeypatch):
+    """Checked before the target opens: no DSP process is started for a bad --n2."""
+    import hil.targets.factory as factory
+    monkeypatch.setattr(factory, "open_target", lambda req: pytest.fail("target opened"))
+    assert main(["run", "E1", "--target", "emulated", "--n2", "0"]) == EXIT_USAGE
+    assert "--n2 0: must be" in capsys.readouterr().err
+
+
+def test_every_controller_option_is_a_checked_setting_and_its_help_gives_the_range():
+    from hil.cli import CONTROLLER_OPTIONS, build_parser
+    from hil.controllers.params import ControllerParams
+    run = build_parser()._subparsers._group_actions[0].choices["run"]
+    helps = {a.option_strings[0]: a.help for a in run._actions if a.option_strings}
+    for option, (field, _kind, _text) in CONTROLLER_OPTIONS.items():
+        ControllerParams.check_setting(field, getattr(ControllerParams(), field))
+        assert ControllerParams.setting_range(field) in helps[option]
+
+
+def test_help_and_examples_stand_alone():
+    """No references to files outside the clone or to work in progress."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parent.parent
+    help_text = subprocess.run([sys.executable, "-m", "hil.cli", "run", "--help"],
+                               capture_output=True, text=True, check=True).stdout
+    for name, text in (("hil run --help", help_text),
+                       ("README.md", (root / "README.md").read_text()),
+                       ("bench.example.toml", (root / "bench.example.toml").read_text())):
+        for words in ("SPEC.md", "SPEC section", "once the plugin lands", "../shared"):
+            assert words not in text, f"{name} cites {words!r}"

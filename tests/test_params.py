@@ -49,3 +49,49 @@ def test_scaled_mismatch_copy():
     m = MotorParams().scaled(rs=10, psi_m=0.5)
     assert m.rs_ohm == pytest.approx(28.75) and m.psi_m_wb == pytest.approx(0.0875)
     assert m.ls_h == MotorParams().ls_h
+
+
+@pytest.mark.parametrize("field, value, where, message", [
+    ("n2", 0, "--n2", "--n2 0: must be >= 1 and <= 1000"),
+    ("n2", 2.5, "--n2", "--n2 2.5: must be a whole number"),
+    ("kp", -5.0, "--kp", "--kp -5: must be > 0 1/s"),
+    ("kp", float("nan"), "--kp", "--kp nan: must be finite"),
+    ("sensing", "perfect", "[controller] sensing", "[controller] sensing 'perfect': choose one of"),
+])
+def test_a_setting_checked_under_the_users_name_does_not_name_the_field(field, value, where,
+                                                                         message):
+    from hil.controllers.params import ControllerParams
+    with pytest.raises(ConfigError) as err:
+        ControllerParams.check_setting(field, value, where=where)
+    assert str(err.value).startswith(message)
+    assert "ControllerParams" not in str(err.value)
+
+
+def test_check_setting_applies_the_constructors_rule():
+    """One rule per field: check_setting refuses exactly what the constructor refuses."""
+    from hil.controllers.params import _RANGES, ControllerParams
+    for field in _RANGES:
+        for value in (0, -1, 1e-4, 0.5, 1, 1000, 1001, float("inf")):
+            try:
+                ControllerParams.check_setting(field, value)
+                checked = None
+            except ConfigError as e:
+                checked = str(e)
+            try:
+                ControllerParams(**{field: value})
+                built = None
+            except ConfigError as e:
+                built = str(e)
+            if checked is not None:
+                assert built == checked, (field, value)
+            else:
+                assert built is None or "both 0" in built, (field, value, built)
+
+
+def test_where_leaves_the_default_message_unchanged():
+    from plant_rt.validation import check_range
+    with pytest.raises(ConfigError, match=r"^MotorParams.ls_h = -0.001 H is out of range: "
+                                          r"must be > 0 H$"):
+        check_range("MotorParams", "ls_h", -0.001, unit="H", gt=0)
+    with pytest.raises(ConfigError, match=r"^--ls -0.001: must be > 0 H$"):
+        check_range("MotorParams", "ls_h", -0.001, unit="H", gt=0, where="--ls")

@@ -13,12 +13,26 @@ import numpy as np
 
 from plant_rt.errors import ConfigError
 from plant_rt.params import AdcParams, EncoderParams, MotorParams
-from plant_rt.validation import check_choice, check_range
+from plant_rt.validation import check_choice, check_range, range_text
 
 from . import layout as L
 from .registry import CONTROLLERS
 
 SENSING = ("ideal", "codes")
+
+#: the rule of every checked setting, in checking order: one table for the constructor,
+#: ``check_setting`` (the CLI checks an option's value with it) and ``setting_range`` (help)
+_CHOICES = {"controller": None, "sensing": SENSING}     # controller: the registry's names
+_RANGES = {
+    "ts_s": dict(unit="s", gt=0, le=0.1),
+    "lambda_omega": dict(ge=0),
+    "lambda_i": dict(ge=0),
+    "n2": dict(ge=1, le=1000, integer=True),
+    "k1": dict(ge=0),
+    "k2": dict(),
+    "m": dict(),
+    "kp": dict(unit="1/s", gt=0),
+}
 
 
 @dataclass(frozen=True)
@@ -42,20 +56,35 @@ class ControllerParams:
     adc: AdcParams = field(default_factory=AdcParams)
 
     def __post_init__(self):
-        o = type(self).__name__
-        check_choice(o, "controller", self.controller, tuple(CONTROLLERS))
-        check_choice(o, "sensing", self.sensing, SENSING)
-        check_range(o, "ts_s", self.ts_s, unit="s", gt=0, le=0.1)
-        check_range(o, "lambda_omega", self.lambda_omega, ge=0)
-        check_range(o, "lambda_i", self.lambda_i, ge=0)
+        for name in (*_CHOICES, *_RANGES):
+            self.check_setting(name, getattr(self, name))
         if self.lambda_omega == 0 and self.lambda_i == 0:
-            raise ConfigError(f"{o}: lambda_omega and lambda_i are both 0 — the cost would "
-                              "not depend on the vector; set at least one > 0")
-        check_range(o, "n2", self.n2, ge=1, le=1000, integer=True)
-        check_range(o, "k1", self.k1, ge=0)
-        check_range(o, "k2", self.k2)
-        check_range(o, "m", self.m)
-        check_range(o, "kp", self.kp, unit="1/s", gt=0)
+            raise ConfigError(f"{type(self).__name__}: lambda_omega and lambda_i are both 0 "
+                              "— the cost would not depend on the vector; set at least one > 0")
+
+    @classmethod
+    def check_setting(cls, name: str, value, where: str | None = None) -> None:
+        """Check one setting's value against its rule (the same rule the constructor uses).
+
+        ``where``: the name the user gave it, e.g. the CLI option ``"--n2"``; the error then
+        says ``--n2 0: must be >= 1 and <= 1000`` instead of ``ControllerParams.n2 = 0 …``.
+        """
+        o = cls.__name__
+        if name in _CHOICES:
+            allowed = tuple(CONTROLLERS) if name == "controller" else _CHOICES[name]
+            check_choice(o, name, value, allowed, where=where)
+        elif name in _RANGES:
+            check_range(o, name, value, where=where, **_RANGES[name])
+        else:
+            raise ConfigError(f"{o} has no range-checked setting {name!r}")
+
+    @staticmethod
+    def setting_range(name: str) -> str:
+        """A setting's allowed range in words (``">= 1 and <= 1000"``), for help texts."""
+        rule = dict(_RANGES[name])
+        unit, integer = rule.pop("unit", ""), rule.pop("integer", False)
+        text = range_text(**rule) or "any finite number"
+        return f"{'whole number ' if integer else ''}{text}{(' ' + unit) if unit else ''}"
 
     @property
     def horizon_law(self) -> int:
