@@ -24,8 +24,13 @@ _SCHEMA = {
              "bitrate": int},
     "dut": {"command": str, "expect_name": str, "startup_timeout_s": (int, float)},
     "timing": {"mode": str, "fs_hz": (int, float), "response_timeout_s": (int, float),
-               "retries": int},
+               "retries": int, "late_fraction_max": (int, float)},
+    "station": {"operator": str, "name": str},
 }
+
+#: real time: a run with more late periods than this share is INCONCLUSIVE (the bench
+#: broke its own timing contract, so neither PASS nor FAIL says anything of the DUT)
+DEFAULT_LATE_FRACTION_MAX = 0.01
 
 
 @dataclass(frozen=True)
@@ -45,6 +50,9 @@ class BenchConfig:
     fs_hz: float = 10_000.0
     response_timeout_s: float = 1.0
     retries: int = 2
+    late_fraction_max: float = DEFAULT_LATE_FRACTION_MAX
+    operator: str | None = None       # [station] operator: who ran the session
+    station: str | None = None        # [station] name: which bench
 
     def link_spec(self) -> LinkSpec | None:
         """The bench-side link of a real board (hil); None for a spawned DUT."""
@@ -101,12 +109,16 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         startup_timeout_s=float(get("dut", "startup_timeout_s", 60.0)),
         timing=timing, fs_hz=float(get("timing", "fs_hz", 10_000.0)),
         response_timeout_s=float(get("timing", "response_timeout_s", 1.0)),
-        retries=get("timing", "retries", 2))
+        retries=get("timing", "retries", 2),
+        late_fraction_max=float(get("timing", "late_fraction_max",
+                                    DEFAULT_LATE_FRACTION_MAX)),
+        operator=get("station", "operator") or None, station=get("station", "name") or None)
     for table, key, value, lo, hi in (
             ("link", "baudrate", cfg.baudrate, 300, 100_000_000),
             ("timing", "fs_hz", cfg.fs_hz, 1, 100_000),
             ("timing", "response_timeout_s", cfg.response_timeout_s, 1e-3, 600),
             ("timing", "retries", cfg.retries, 0, 100),
+            ("timing", "late_fraction_max", cfg.late_fraction_max, 0.0, 1.0),
             ("dut", "startup_timeout_s", cfg.startup_timeout_s, 0.1, 3600)):
         if not lo <= value <= hi:
             raise ConfigError(f"{where}: [{table}] {key} = {value!r} is out of range: "

@@ -85,7 +85,8 @@ def result_meta(r: RunResult) -> dict:
     return {"complete": r.complete, "trip": r.trip, "error": r.error,
             "periods": r.periods_done, "periods_planned": r.periods_planned,
             "metrics": r.metrics, "link_stats": r.link_stats,
-            "switching_digest": r.switching_digest, "host_wall_s": r.host_wall_s}
+            "switching_digest": r.switching_digest, "host_wall_s": r.host_wall_s,
+            "inconclusive": list(r.inconclusive)}
 
 
 def with_derived(data: dict) -> dict:
@@ -120,6 +121,8 @@ def finish_run_log(log: RunLog, r: RunResult) -> RunLog:
         log.event(r.periods_done * r.plant.ts_s, "trip", r.trip)
     if r.error:
         log.event(r.periods_done * r.plant.ts_s, "error", r.error)
+    for reason in r.inconclusive:
+        log.event(r.periods_done * r.plant.ts_s, "inconclusive", reason)
     if r.link_stats:
         log.link_stats(r.link_stats, r.periods_done * r.plant.ts_s)
     log.write_result(result_meta(r))

@@ -51,6 +51,21 @@ class HilSettings:
     worker: str = ""             # pytest-xdist worker id ("" when not distributed)
     sweep_workers: int = 1
     sil_numeric: str = "float"
+    operator: str | None = None      # --operator, else the bench file's [station] operator
+    station: str | None = None       # --station, else the bench file's [station] name
+    #: --report given: the report goes there instead of SESSION/report.html
+    report_given: bool = False
+
+    @property
+    def session_id(self) -> str:
+        return self.session_dir.name
+
+    def signing(self) -> dict:
+        """What the report's sign-off block names: files with their hashes, who, where."""
+        return {"operator": self.operator, "station": self.station,
+                "bench_file": self.bench, "bench_sha256": _sha256(self.bench),
+                "thresholds_file": str(self.thresholds) if self.thresholds else None,
+                "thresholds_sha256": _sha256(self.thresholds)}
 
     def describe(self) -> str:
         """The request as given (the made target describes itself once it exists)."""
@@ -74,7 +89,12 @@ def pytest_addoption(parser):
     g.addoption("--link", choices=LINK_KINDS, help="emulated/hil transport")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
-    g.addoption("--report", help="HTML report path (default: RUNS_DIR/report.html)")
+    g.addoption("--report", help="HTML report path (default: RUNS_DIR/SESSION/report.html; "
+                                 "RUNS_DIR/report.html always opens the latest)")
+    g.addoption("--operator", help="who runs the session: named in the report's sign-off "
+                                   "block (default: the bench file's [station] operator)")
+    g.addoption("--station", help="which bench: named in the report's sign-off block "
+                                  "(default: the bench file's [station] name)")
     g.addoption("--thresholds", help="thresholds TOML (default: ini hil_thresholds, else "
                                      "testcases/thresholds.toml in the rootdir)")
     g.addoption("--full", action="store_true", default=None,
@@ -124,14 +144,30 @@ def _resolve(config) -> HilSettings:
                                 "hil targets parallelise with pytest-xdist (-n N)")
     thresholds = _thresholds_path(config, root)
     _check_runs_dir(runs_dir, "--runs-dir" if opt("--runs-dir") else "ini hil_runs_dir")
+    session_dir = runs_dir / stamp
+    bench_cfg = getattr(request, "bench", None)
     return HilSettings(target=target, request=request, link=opt("--link"), timing=opt("--timing"),
                        bench=bench, runs_dir=runs_dir, worker=worker_input.get(
                            "workerid", "") if worker_input else "", sweep_workers=workers,
                        sil_numeric=opt("--sil-numeric"),
-                       session_dir=runs_dir / stamp,
-                       report=Path(opt("--report") or runs_dir / "report.html"),
+                       session_dir=session_dir,
+                       report=Path(opt("--report") or session_dir / "report.html"),
+                       report_given=bool(opt("--report")),
                        full=bool(opt("--full")),
-                       thresholds=thresholds)
+                       thresholds=thresholds,
+                       operator=opt("--operator") or getattr(bench_cfg, "operator", None),
+                       station=opt("--station") or getattr(bench_cfg, "station", None))
+
+
+def _sha256(path) -> str | None:
+    """SHA-256 of a file the verdict depends on (None: no such file given)."""
+    if not path:
+        return None
+    import hashlib
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
 
 
 def _thresholds_path(config, root: Path) -> Path | None:
@@ -241,6 +277,13 @@ def pytest_configure(config):
     _keep_files_together(config)
     config.addinivalue_line("markers", "hil_only: needs the real board (--hil)")
     config.addinivalue_line("markers", "experiment(id): the paper experiment a test checks")
+    config.addinivalue_line("markers", "known_deviation(claim): a paper claim this bench "
+                                       "measurably does not reproduce (strict: XFAIL with "
+                                       "this run's numbers, FAIL once it holds)")
+    from . import pytest_verdicts
+    if not config.pluginmanager.is_registered(pytest_verdicts):
+        config.pluginmanager.register(pytest_verdicts, "hil-verdicts")
+        pytest_verdicts.pytest_configure(config)
     config.stash[settings_key] = _resolve(config)
 
 
@@ -260,16 +303,38 @@ def pytest_collection_modifyitems(config, items):
 
 
 class ResultSet(list):
-    """The runs of one experiment, with lookup by controller/case/point."""
+    """The runs of one experiment, with lookup by controller/case/point.
+
+    Every run a test reads (by :meth:`get`, iteration or index) is noted for that test,
+    so that a test that used an INCONCLUSIVE run is reported INCONCLUSIVE.
+    """
+
+    def __init__(self, runs=(), on_use=None):
+        super().__init__(runs)
+        self._on_use = on_use
+
+    def _used(self, runs):
+        if self._on_use is not None:
+            self._on_use(runs)
+        return runs
+
+    def __iter__(self):
+        return iter(self._used(list(super().__iter__())))
+
+    def __getitem__(self, index):
+        got = super().__getitem__(index)
+        self._used(got if isinstance(index, slice) else [got])
+        return got
 
     def get(self, controller=None, case=None, point=None):
-        found = [r for r in self if (controller is None or r.controller == controller)
+        everything = list(super().__iter__())
+        found = [r for r in everything if (controller is None or r.controller == controller)
                  and (case is None or r.case == case) and (point is None or r.point == point)]
         if len(found) != 1:
             raise LookupError(f"{len(found)} runs match controller={controller} case={case} "
                               f"point={point} (have: "
-                              f"{[(r.controller, r.case, r.point) for r in self]})")
-        return found[0]
+                              f"{[(r.controller, r.case, r.point) for r in everything]})")
+        return self._used(found)[0]
 
 
 class HilSession:
@@ -285,6 +350,31 @@ class HilSession:
         self._thresholds = None
         self._target = None
         self.current_test = ""
+        #: test node id → the reasons of the INCONCLUSIVE runs it used
+        self._inconclusive: dict[str, dict] = {}
+        #: test node id → thresholds keys its measurements were judged against
+        self.thresholds_used: dict[str, set] = {}
+        from .pytest_verdicts import OutcomeBook
+        self.book = OutcomeBook(settings.session_dir, self.session_meta)
+
+    def session_meta(self) -> dict:
+        """The session log's first record: who, what, where, against which limits."""
+        from runrecord import git_revision
+        s = self.settings
+        return {"session": s.session_id, "target": s.describe(),
+                "started_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(
+                    timespec="seconds"),
+                "git_revision": git_revision(), "full": s.full, **s.signing()}
+
+    def note_use(self, runs) -> None:
+        """The current test read these runs: remember the inconclusive ones' reasons."""
+        for r in runs:
+            if getattr(r, "inconclusive", ()):
+                self._inconclusive.setdefault(self.current_test, {}).update(
+                    dict.fromkeys(r.inconclusive))
+
+    def inconclusive_reasons(self, nodeid: str) -> list[str]:
+        return list(self._inconclusive.get(nodeid, {}))
 
     # --- thresholds
     @property
@@ -338,7 +428,7 @@ class HilSession:
                       f"point(s) on {target.describe()}")
         extra = {"test": test, "session": self.settings.session_dir.name,
                  "worker": self.settings.worker or "main",
-                 "bench_file": self.settings.bench, "thresholds": {
+                 **self.settings.signing(), "thresholds": {
                      f"{e}.{m}.{c}": {"limit": str(t.limit), "unit": t.unit,
                                       "paper": paper_value(e, m, c), "why": t.why}
                      for (e, m, c), t in self.thresholds.items() if e == exp.id}}
@@ -358,7 +448,7 @@ class HilSession:
         except BenchSetupError as err:
             pytest.exit(f"hil: no test can run on {target.describe()}: {err}",
                         returncode=pytest.ExitCode.USAGE_ERROR)
-        results = ResultSet(r for _, _, r in outcomes)
+        results = ResultSet((r for _, _, r in outcomes), on_use=self.note_use)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
         return results
@@ -399,30 +489,51 @@ def hil_session(request) -> HilSession:
 
 @pytest.fixture
 def measure(request, hil_session):
-    """``measure(name, value, experiment=…, controller=…, run=RunResult, unit=…, note=…)``.
+    """``measure(name, value, experiment=…, controller=…, run=RunResult, unit=…, note=…,
+    info=False)``.
 
-    The limit and unit come from thresholds.toml entry [experiment.name.controller]
-    (no entry: an INFO measurement); the paper's value from the experiment's paper
-    table (:func:`hil.experiments.paper_value`, the one source). The measurement is
-    written to ``run``'s MCAP log and to the JUnit XML properties; the test asserts on
-    ``.passed``.
+    The limit and unit come from the thresholds file's entry
+    [experiment."name".controller]; a measurement without one is an error naming the
+    key and the file, unless ``info=True`` says nothing is asserted on it (it is then
+    reported as INFO beside the paper's value, and asking whether it passed is an
+    error). The paper's value comes from the experiment's paper table
+    (:func:`hil.experiments.paper_value`, the one source). The measurement is written
+    to ``run``'s MCAP log and to the JUnit XML properties; a run the bench cannot stand
+    behind makes it INCONCLUSIVE. The test asserts on ``.passed``.
     """
     from runrecord.measurements import Measurement
 
     from .experiments import paper_value
 
-    def _measure(name, value, *, experiment, controller="", run=None, unit="", note=""):
-        if hil_session.settings.thresholds is None:
+    def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
+                 info=False):
+        path = hil_session.settings.thresholds
+        if path is None:
             raise ConfigError(
                 f"measure({name!r}): no thresholds file — testcases/thresholds.toml is not in "
                 f"the rootdir {request.config.rootpath}; give --thresholds FILE")
+        key = f'[{experiment}."{name}".{controller or "…"}]'
         thr = hil_session.thresholds.get((experiment, name, controller))
+        if thr is None and not info:
+            raise ConfigError(f"measure({name!r}): no limit for {key} in {path}: add the "
+                              "entry (min and/or max, unit, why), or pass info=True if the "
+                              "test asserts nothing on it")
+        if thr is not None and info:
+            raise ConfigError(f"measure({name!r}, info=True): {key} has a limit in {path} "
+                              "— a limited measurement is judged: drop info=True")
+        if thr is not None:
+            hil_session.thresholds_used.setdefault(request.node.nodeid, set()).add(
+                f"{experiment}.{name}.{controller}")
+        if run is not None:
+            hil_session.note_use([run])
         m = Measurement(name=name, value=float(value), unit=thr.unit if thr else unit,
                         limit=thr.limit if thr else None,
                         paper=paper_value(experiment, name, controller),
                         experiment=experiment, controller=controller,
                         why=thr.why if thr else "", note=note,
-                        expected_fail=_is_strict_xfail(request.node))
+                        expected_fail=request.node.get_closest_marker("known_deviation")
+                        is not None,
+                        inconclusive="; ".join(getattr(run, "inconclusive", ()) or ()))
         log = hil_session.log_of(run) if run is not None else None
         if log is not None:
             log.measurement(m)
@@ -433,9 +544,13 @@ def measure(request, hil_session):
     return _measure
 
 
-def _is_strict_xfail(node) -> bool:
-    marker = node.get_closest_marker("xfail")
-    return bool(marker and marker.kwargs.get("strict", node.config.getini("xfail_strict")))
+@pytest.fixture
+def claim():
+    """``claim(holds, measured)``: state a paper claim in a test marked
+    ``@pytest.mark.known_deviation("…")``; ``measured`` is this run's numbers, which
+    become the XFAIL reason when the claim is not met (hil.pytest_verdicts)."""
+    from .pytest_verdicts import check_claim
+    return check_claim
 
 
 def pytest_sessionstart(session):
@@ -481,24 +596,76 @@ def pytest_sessionfinish(session, exitstatus):
     s = hs.settings
     if hasattr(config, "workerinput"):
         return                    # a worker: the controller builds one report for all
-    if not any(s.session_dir.glob("*.mcap")):
+    unused = _unused_thresholds(config, hs)
+    if unused and session.exitstatus == pytest.ExitCode.OK:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+    config.stash[unused_key] = unused
+    hs.book.finish({"exitstatus": int(session.exitstatus), "unused_thresholds": unused,
+                    "thresholds_file": str(s.thresholds) if s.thresholds else None})
+    if not s.session_dir.is_dir() or not any(s.session_dir.glob("*.mcap")):
         return
     try:
-        from reports.html_report import build_report
-        build_report([s.session_dir], s.report, title="PMSM HIL acceptance report")
+        from reports.report_page import write_report
+        page = write_report([s.session_dir], s.report, title="PMSM HIL acceptance report")
         config.stash[report_key] = str(s.report)
+        config.stash[verdict_key] = page.verdict
+        from reports.latest import point_to_latest
+        point_to_latest(s.runs_dir, s.session_dir, s.report)
     except (ImportError, HilError, OSError, ConfigError) as err:
         config.stash[report_key] = f"NOT written: {err}"
 
 
+def _unused_thresholds(config, hs) -> list[str]:
+    """Thresholds entries no test of this session used, where that means something.
+
+    An entry counts as unused only for an experiment whose tests all ran and passed (or
+    met their known deviation): a skipped, deselected, failed or errored test may be
+    the one that uses it. When tests were picked by node id, -k, -m, --lf or
+    --deselect, the selection is partial and nothing is checked.
+    """
+    if hs.settings.thresholds is None or not hs.book.entries:
+        return []
+    opt = config.option
+    if any("::" in str(a) for a in config.args) or getattr(opt, "keyword", "") or \
+            getattr(opt, "markexpr", "") or getattr(opt, "lf", False) or \
+            getattr(opt, "deselect", None):
+        return []
+    complete = {e for e, cats in hs.book.categories_by_experiment.items()
+                if cats <= {"passed", "xfailed"} and e not in hs.book.partial_experiments}
+    return sorted(f"[{e}.\"{m}\".{c}]" for (e, m, c) in hs.thresholds
+                  if e in complete and f"{e}.{m}.{c}" not in hs.book.thresholds_used)
+
+
 report_key = pytest.StashKey[str]()
+verdict_key = pytest.StashKey[str]()
+unused_key = pytest.StashKey[list]()
 
 
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     hs = config.stash.get(session_key, None)
-    if hs is None or report_key not in config.stash:
+    if hs is None or hasattr(config, "workerinput"):
         return
-    where = config.stash[report_key]
-    terminalreporter.write_sep("-", "HIL acceptance")
-    terminalreporter.write_line(f"run logs (MCAP): {hs.settings.session_dir}")
-    terminalreporter.write_line(f"HTML report: {where}")
+    tr = terminalreporter
+    inconclusive = tr.stats.get("inconclusive", [])
+    if inconclusive:
+        tr.write_sep("=", "INCONCLUSIVE (the bench broke its own contract: neither PASS "
+                          "nor FAIL)", yellow=True)
+        from .pytest_verdicts import reason_of
+        for rep in inconclusive:
+            tr.write_line(f"INCONCLUSIVE {rep.nodeid} - {reason_of(rep)}")
+    unused = config.stash.get(unused_key, [])
+    if unused:
+        tr.write_sep("=", "thresholds entries no test used", red=True)
+        tr.write_line(f"{hs.settings.thresholds}: {len(unused)} entr(y/ies) no test of "
+                      "this session judged a measurement against — a typo in a key, or a "
+                      "limit nobody checks; fix or remove them:")
+        for key in unused:
+            tr.write_line(f"  {key}")
+    if report_key not in config.stash:
+        return
+    tr.write_sep("-", "HIL acceptance")
+    tr.write_line(f"run logs (MCAP): {hs.settings.session_dir}")
+    verdict = config.stash.get(verdict_key, "")
+    tr.write_line(f"HTML report: {config.stash[report_key]}"
+                  + (f" (verdict {verdict}; {hs.settings.runs_dir / 'report.html'} opens "
+                     "the latest)" if verdict else ""))

@@ -36,6 +36,8 @@ class RunResult:
     link_stats: dict | None = None
     error: str | None = None                    # why a run over a link ended early
     events: tuple = ()                          # {"time_s", "kind", "detail"} (link events)
+    #: why the bench cannot stand behind this run (hil.bench_contract); empty when it can
+    inconclusive: tuple = ()
 
     @property
     def complete(self) -> bool:
@@ -55,5 +57,5 @@ class RunResult:
                 "n2": self.control.max_horizon, "complete": self.complete, "trip": self.trip,
                 "error": self.error, "target": self.target, "timing": self.timing,
                 "link": self.link, "dut": self.dut, "link_stats": self.link_stats,
-                "periods": self.periods_done, "periods_planned": self.periods_planned,
+                "inconclusive": list(self.inconclusive), "periods": self.periods_done, "periods_planned": self.periods_planned,
                 "switching_digest": self.switching_digest, "metrics": self.metrics}

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,11 +30,12 @@ from . import model, svg
 from .figures import sweep_plots, time_plots
 from .formatting import fmt_any, fmt_num, list_text, sorted_values
 from .hints import TIME_SERIES, Hints
-from .loading import collect_mcap, load_runs
+from .loading import collect_mcap, collect_sessions, load_runs, load_sessions
 from .paper import paper_table
 from .render import (badge, file_link, fragment, generated_now, relpath, render,
                      section_error, stylesheet)
-from .verdict import MeasurementRow, verdict
+from .tests_section import tests_section
+from .verdict import MeasurementRow, Verdict, inconclusive_reasons, verdict
 
 DEFAULT_TITLE = "PMSM HIL acceptance report"
 MAX_EVENTS = 50
@@ -55,11 +57,13 @@ def distinct_text(runs: list, key: str, none: str = "—") -> str:
     return ", ".join(fmt_any(v) if v is not None else none for v in vals)
 
 
-def provenance_items(runs: list, with_started: bool = True) -> list[tuple]:
-    """Header lines saying where the runs come from: every value found, sorted."""
+def provenance_items(runs: list, with_started: bool = True,
+                     skip: tuple = ()) -> list[tuple]:
+    """Header lines saying where the runs come from: every value found, sorted; the
+    meta keys in ``skip`` are left out (the report's sign-off block names them)."""
     items = [(label, list_text([model.meta(r, key) for r in runs],
                                none="none (model)" if key == "dut" else "—"))
-             for key, label in PROVENANCE]
+             for key, label in PROVENANCE if key not in skip]
     items.append(("machine(s)", list_text([model.machine(r) for r in runs])))
     started = started_text(runs)
     if started and with_started:
@@ -93,10 +97,110 @@ class FileEntry:
     status: str                 # ok / INCOMPLETE / unreadable / ?
 
 
+#: what the station lines say when no run log names an operator / station
+NOT_GIVEN = "—, not given (bench file [station] or --operator/--station)"
+#: the empty lines a printed page is signed on by hand: (role, label)
+SIGNATURES = (("tested by", "Signed (name, date)"), ("accepted by", "Signed (name, date)"))
+#: the meta keys the sign-off block names (the provenance lines below it leave them out)
+SIGNOFF_KEYS = ("dut", "dut_build", "bench_file", "bench_sha256", "thresholds_file",
+                "thresholds_sha256", "operator", "station")
+_HEX = re.compile(r"^[0-9a-fA-F]+$")
+
+
+@dataclass(frozen=True)
+class Digest:
+    """A hash as the sign-off block shows it: the first :attr:`SHORT` hex digits, the
+    whole value in the element's title (and, printed, in full: paper has no hover)."""
+
+    full: str
+    SHORT = 12
+
+    @property
+    def short(self) -> str:
+        return self.full[:self.SHORT] if _HEX.match(self.full) else self.full
+
+    @property
+    def rest(self) -> str:
+        return self.full[len(self.short):]
+
+
+@dataclass(frozen=True)
+class SignoffLine:
+    """One line of the sign-off block: every distinct value the runs give, each a tuple
+    of parts (text or :class:`Digest`); ``missing``: no run gives one."""
+
+    label: str
+    values: list
+    missing: bool = False
+
+
+def _distinct_parts(parts_of_runs) -> list[tuple]:
+    """Distinct part tuples in a fixed order (the page never depends on file order)."""
+    out = {}
+    for parts in parts_of_runs:
+        out.setdefault(tuple(p.full if isinstance(p, Digest) else p for p in parts), parts)
+    return [out[k] for k in sorted(out)]
+
+
+def _file_parts(r, file_key: str, sha_key: str, none: str) -> tuple:
+    """``name — SHA-256 abc…`` of a bench / thresholds file of one run."""
+    f, sha = model.meta(r, file_key), model.meta(r, sha_key)
+    if not f:
+        return (none,) if not sha else ("(file not named), SHA-256 ", Digest(str(sha)))
+    if not sha:
+        return (str(f), ", SHA-256 not logged")
+    return (str(f), ", SHA-256 ", Digest(str(sha)))
+
+
+def _build_parts(r, several_duts: bool) -> tuple:
+    """The DUT's build hash of one run, or why there is none."""
+    dut, build = model.meta(r, "dut"), model.meta(r, "dut_build")
+    if not dut and not build:
+        return ("— (no DUT: model target)",)
+    who = (f"{dut}: ",) if several_duts and dut else ()
+    if not build:
+        return who + ("not reported by the DUT",)
+    return who + (Digest(str(build)),)
+
+
+def _station_line(runs: list, key: str, label: str) -> SignoffLine:
+    vals = [model.meta(r, key) for r in runs]
+    given = sorted({str(v) for v in vals if v not in (None, "")})
+    parts = [(v,) for v in given]
+    lacking = sum(v in (None, "") for v in vals)
+    if lacking or not vals:
+        parts.append((NOT_GIVEN,) if not given else (f"{NOT_GIVEN} in {lacking} run log(s)",))
+    return SignoffLine(label, parts, missing=not given)
+
+
+def signoff(runs: list) -> dict:
+    """The sign-off block: what a signature on this page vouches for (beside the
+    summary's verdict, which the template puts at its top) — the DUT firmware and
+    build, the bench and thresholds files with their SHA-256, who ran it where — and
+    the empty lines to sign on. Where merged runs disagree, every distinct value is
+    listed."""
+    duts = sorted({str(d) for r in runs if (d := model.meta(r, "dut"))})
+    no_dut = any(not model.meta(r, "dut") for r in runs)
+    fw = [(d,) for d in duts] + ([("none (model target)",)] if no_dut or not runs else [])
+    lines = [SignoffLine("DUT firmware", fw),
+             SignoffLine("DUT build", _distinct_parts(_build_parts(r, len(duts) > 1)
+                                                      for r in runs) or [("—",)]),
+             SignoffLine("bench file", _distinct_parts(
+                 _file_parts(r, "bench_file", "bench_sha256", "none (no bench file given)")
+                 for r in runs) or [("—",)]),
+             SignoffLine("thresholds file", _distinct_parts(
+                 _file_parts(r, "thresholds_file", "thresholds_sha256",
+                             "none (no thresholds file: every measurement INFO)")
+                 for r in runs) or [("—",)]),
+             _station_line(runs, "operator", "operator"),
+             _station_line(runs, "station", "station")]
+    return {"lines": lines, "signatures": SIGNATURES}
+
+
 def header(runs: list, bad: list, files: list, base: Path) -> dict:
     items = [("generated", generated_now()),
              ("MCAP files", f"{len(files)} ({len(runs)} run logs, {len(bad)} unreadable)")]
-    items += provenance_items(runs)
+    items += provenance_items(runs, skip=SIGNOFF_KEYS)
     dup = model.duplicate_keys(runs)
     if dup:
         items.append(("merged", f"{len(dup)} run key(s) (experiment, case, point, "
@@ -113,7 +217,7 @@ def header(runs: list, bad: list, files: list, base: Path) -> dict:
         st, r = status.get(os.path.abspath(f), ("?", None))
         what = f"{model.exp_id(r)} {model.run_label(r)} {model.case(r)}" if r else ""
         entries.append(FileEntry(file_link(str(f), base), what, st))
-    return {"lines": items, "files": entries}
+    return {"signoff": signoff(runs), "lines": items, "files": entries}
 
 
 def all_measurements(runs: list, hints: Hints) -> list[tuple[dict, object]]:
@@ -123,14 +227,20 @@ def all_measurements(runs: list, hints: Hints) -> list[tuple[dict, object]]:
     return out
 
 
-def summary(runs: list, bad: list, base: Path, hints: Hints) -> dict:
+def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=()) -> dict:
     meas = all_measurements(runs, hints)
     incomplete = [r for r in runs if not r.complete]
-    return {"verdict": verdict([m for m, _ in meas], runs, bad),
+    rows = [MeasurementRow.of(m, r) for m, r in meas]
+    tests = tests_section(list(sessions), rows)
+    return {"verdict": verdict([m for m, _ in meas], runs, bad, tests),
             "incomplete": [{"exp": model.exp_id(r), "what": f"{model.run_label(r)} "
                             f"{model.case(r)}", "reason": r.incomplete_reason or "",
                             "link": file_link(r.path, base)} for r in incomplete],
-            "rows": [MeasurementRow.of(m, r) for m, r in meas],
+            "inconclusive": [{"exp": model.exp_id(r), "what": f"{model.run_label(r)} "
+                              f"{model.case(r)}", "reason": "; ".join(inconclusive_reasons(r)),
+                              "link": file_link(r.path, base)}
+                             for r in runs if inconclusive_reasons(r)],
+            "rows": rows, "tests": tests,
             "origin": model.show_origin(runs)}
 
 
@@ -321,8 +431,14 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
 # ------------------------------------------------------------------ page
 
 def render_report(runs: list, bad: list, files: list, title: str = DEFAULT_TITLE,
-                  base: str | Path = ".") -> str:
+                  base: str | Path = ".", sessions=(), banner=()) -> str:
     """The page as a string; ``base`` is the folder the links to MCAP files start from."""
+    return _page(runs, bad, files, title, base, sessions, banner)[0]
+
+
+def _page(runs, bad, files, title, base, sessions, banner) -> tuple[str, Verdict]:
+    """The page and its verdict. ``sessions``: session logs (pytest's outcomes);
+    ``banner``: (label, text) lines shown above everything (a re-judgement says so)."""
     base = Path(base)
     svg.reset_ids()
     hints = Hints(runs)
@@ -340,24 +456,53 @@ def render_report(runs: list, bad: list, files: list, title: str = DEFAULT_TITLE
                                      s=section(e, by_exp[e], base, hints)))
         except Exception as err:  # noqa: BLE001 — one odd log must not lose the page
             sections.append(section_error(e, err))
-    return render("report.html.j2", title=title, css=stylesheet("report.css"),
-                  header=header(runs, bad, files, base),
-                  nav=[("summary", "Summary")] + [(e, e) for e in order]
+    summ = summary(runs, bad, base, hints, sessions)
+    page = render("report.html.j2", title=title, css=stylesheet("report.css"),
+                  header=header(runs, bad, files, base), banner=list(banner),
+                  nav=[("summary", "Summary")]
+                  + ([("tests", "Tests")] if summ["tests"].sessions else [])
+                  + [(e, e) for e in order]
                   + ([("unreadable", "Unreadable logs")] if bad else []),
-                  summary=summary(runs, bad, base, hints), sections=sections,
+                  summary=summ, sections=sections,
                   unreadable=[(relpath(b.path, base), b.reason) for b in bad])
+    return page, summ["verdict"]
+
+
+@dataclass(frozen=True)
+class WrittenReport:
+    """A report on disk and the verdict it states."""
+
+    path: Path
+    verdict: str                # one of verdict.VERDICTS
+    runs: int
+    sessions: int
+
+
+def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
+                 banner=()) -> WrittenReport:
+    """Read the run logs and session logs under ``paths``, write the page to ``out``.
+
+    ``rejudge`` (measurement dict → measurement dict) re-evaluates every measurement
+    before anything is shown (``hil judge``); ``banner`` says so at the top.
+    """
+    out = Path(out)
+    files = collect_mcap(paths)
+    runs, bad = load_runs(files)
+    sessions, bad_sessions = load_sessions(collect_sessions(paths))
+    bad = bad + bad_sessions
+    if rejudge is not None:
+        for r in runs:
+            r.measurements = [rejudge(m) for m in r.measurements]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    page, v = _page(runs, bad, files, title, out.parent, sessions, banner)
+    out.write_text(page, encoding="utf-8")
+    return WrittenReport(out, v.key, len(runs), len(sessions))
 
 
 def build_report(paths, out, title: str = DEFAULT_TITLE) -> Path:
     """Read the MCAP files under ``paths`` and write the report to ``out``; returns its path."""
-    out = Path(out)
-    files = collect_mcap(paths)
-    runs, bad = load_runs(files)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    page = render_report(runs, bad, files, title, base=out.parent)
-    out.write_text(page, encoding="utf-8")
-    return out
+    return write_report(paths, out, title).path
 
 
-__all__ = ["build_report", "render_report", "DEFAULT_TITLE", "provenance_items",
-           "started_text"]
+__all__ = ["WrittenReport", "build_report", "render_report", "write_report",
+           "DEFAULT_TITLE", "provenance_items", "started_text"]

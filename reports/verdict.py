@@ -9,14 +9,18 @@ Note text is never searched for it: a note is for people.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
-from runrecord import FAIL, INFO, PASS
+from runrecord import FAIL, INCONCLUSIVE, INFO, PASS
 
 from . import model
 from .formatting import fmt_num
 
-OUTCOMES = (PASS, FAIL, INFO)
+OUTCOMES = (PASS, FAIL, INFO, INCONCLUSIVE)
+#: the page's verdicts; every one but PASS makes ``hil report`` exit non-zero
+NO_VERDICT = "NO VERDICT"
+VERDICTS = (PASS, FAIL, INCONCLUSIVE, NO_VERDICT)
 
 
 def outcome(m: dict) -> str:
@@ -46,6 +50,29 @@ def limit_text(m: dict) -> str:
     return "—"
 
 
+FAR_FROM_PAPER_PCT = 50.0
+"""|deviation from the paper| in % from which an INFO row is highlighted (``≫ paper``).
+
+An INFO measurement has no limit, so nothing else on the page draws the eye to it,
+and a reader signing the page may take it as agreeing with the paper. Where the bench
+judges, its limits sit about 10 % from the paper's value, and the documented reasons
+our numbers differ (sensing regime, integration, how a quantity is measured) move a
+figure by tens of per cent at most. At half the paper's value or more away, the row
+is not measuring the paper's quantity the paper's way (another definition, unit or
+operating point) or the bench disagrees with the paper: E7's max speed 584 vs
+118 rpm is one. Either needs reading before signing; the mark says so and judges
+nothing. Judged rows (PASS / FAIL) show their deviation too but are not marked:
+their limit already says what counts."""
+
+
+def deviation_pct(value: float | None, paper: float | None) -> float | None:
+    """``(ours − paper) / |paper|`` in %; None without both numbers or for a paper 0."""
+    if value is None or paper is None or paper == 0 \
+            or not math.isfinite(value) or not math.isfinite(paper):
+        return None
+    return (value - paper) / abs(paper) * 100.0
+
+
 @dataclass(frozen=True)
 class MeasurementRow:
     """One measurement as a table shows it."""
@@ -72,7 +99,21 @@ class MeasurementRow:
                    paper=model.as_number(m.get("paper")), outcome=o,
                    note=" ".join(x for x in (str(m.get("why") or ""),
                                              str(m.get("note") or "")) if x),
-                   expected=o != PASS and is_expected_fail(m))
+                   expected=o == FAIL and is_expected_fail(m))
+
+    @property
+    def deviation_pct(self) -> float | None:
+        """How far ours is from the paper's value, in % of the paper's (None: no paper)."""
+        return deviation_pct(self.value, self.paper)
+
+    @property
+    def far_from_paper(self) -> str:
+        """``≫ paper`` / ``≪ paper`` for an INFO row at least :data:`FAR_FROM_PAPER_PCT`
+        from the paper's value; "" otherwise (and always for a judged row)."""
+        d = self.deviation_pct
+        if self.outcome != INFO or d is None or abs(d) < FAR_FROM_PAPER_PCT:
+            return ""
+        return "≫ paper" if d > 0 else "≪ paper"
 
 
 @dataclass
@@ -80,15 +121,27 @@ class Verdict:
     """The summary of a page: the overall verdict, why, and the counts."""
 
     text: str
-    cls: str                                    # pass / fail / info (CSS)
+    cls: str                                    # pass / fail / info / inconclusive (CSS)
     why: list = field(default_factory=list)
     counts: list = field(default_factory=list)  # (label, number)
+    key: str = NO_VERDICT                       # one of VERDICTS (exit status, summaries)
 
 
-def verdict(meas: list[dict], runs: list, bad: list) -> Verdict:
-    """FAIL on an unexpected failure or an incomplete run; PASS when something passed
-    and nothing else failed; otherwise no verdict (nothing was checked)."""
-    n = {PASS: 0, FAIL: 0, INFO: 0}
+def inconclusive_reasons(rec) -> list[str]:
+    """Why the bench cannot stand behind a run (its result record says; [] if it can)."""
+    reasons = model.result(rec).get("inconclusive") if model.result(rec) else None
+    return [str(x) for x in reasons] if isinstance(reasons, list) else []
+
+
+def verdict(meas: list[dict], runs: list, bad: list, tests=None) -> Verdict:
+    """FAIL on an unexpected failure, an incomplete run, a failed or errored test or a
+    thresholds entry no test used; else INCONCLUSIVE when the bench broke its contract
+    in a run or a test; PASS when something passed; otherwise no verdict.
+
+    ``tests`` (a :class:`reports.tests_section.TestsSection`) brings pytest's outcomes.
+    """
+    from .tests_section import FAILING, INCONCLUSIVE as INCONCLUSIVE_TESTS
+    n = {PASS: 0, FAIL: 0, INFO: 0, INCONCLUSIVE: 0}
     expected = 0
     for m in meas:
         o = outcome(m)
@@ -96,28 +149,46 @@ def verdict(meas: list[dict], runs: list, bad: list) -> Verdict:
         if o == FAIL and is_expected_fail(m):
             expected += 1
     incomplete = [r for r in runs if not r.complete]
+    inconclusive_runs = [r for r in runs if inconclusive_reasons(r)]
+    totals = tests.totals if tests is not None else {}
+    failing = sum(totals.get(c, 0) for c in FAILING)
+    inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)
+    unused = list(tests.unused_thresholds) if tests is not None else []
     unexpected = n[FAIL] - expected
-    if unexpected or incomplete:
-        text, cls = "FAIL", "fail"
+    if unexpected or incomplete or failing or unused:
+        text, cls, key = FAIL, "fail", FAIL
+    elif inconclusive_runs or inconclusive_tests or n[INCONCLUSIVE]:
+        text, cls, key = INCONCLUSIVE, "inconclusive", INCONCLUSIVE
     elif n[PASS]:
-        text, cls = "PASS", "pass"
+        text, cls, key = PASS, "pass", PASS
     else:
-        text, cls = "NO VERDICT (no limits checked)", "info"
+        text, cls, key = f"{NO_VERDICT} (no limits checked)", "info", NO_VERDICT
     why = []
     if unexpected:
         why.append(f"{unexpected} failed measurement(s)")
     if incomplete:
         why.append(f"{len(incomplete)} incomplete run(s)")
+    if failing:
+        why.append(f"{failing} failed or errored test report(s)")
+    if unused:
+        why.append(f"{len(unused)} thresholds entr(y/ies) no test used")
+    if inconclusive_runs or inconclusive_tests:
+        why.append(f"{len(inconclusive_runs)} run(s) and {inconclusive_tests} test(s) "
+                   "INCONCLUSIVE: the bench broke its own contract")
     if expected:
         why.append(f"{expected} expected failure(s) (xfail / known deviation) shown, "
                    "not counted against the verdict")
     if bad:
         why.append(f"{len(bad)} unreadable log(s)")
     counts = [("measurements", len(meas)), (PASS, n[PASS]), (FAIL, n[FAIL]),
-              ("of them expected", expected), (INFO, n[INFO]), ("runs", len(runs)),
-              ("incomplete runs", len(incomplete)), ("unreadable logs", len(bad))]
-    return Verdict(text, cls, why, counts)
+              ("of them expected", expected), (INFO, n[INFO])]
+    if n[INCONCLUSIVE] or inconclusive_runs:
+        counts += [(INCONCLUSIVE, n[INCONCLUSIVE]), ("inconclusive runs", len(inconclusive_runs))]
+    counts += [("runs", len(runs)), ("incomplete runs", len(incomplete)),
+               ("unreadable logs", len(bad))]
+    return Verdict(text, cls, why, counts, key)
 
 
-__all__ = ["PASS", "FAIL", "INFO", "OUTCOMES", "outcome",
-           "is_expected_fail", "limit_text", "MeasurementRow", "Verdict", "verdict"]
+__all__ = ["PASS", "FAIL", "INFO", "INCONCLUSIVE", "NO_VERDICT", "OUTCOMES", "VERDICTS",
+           "outcome", "inconclusive_reasons", "is_expected_fail", "limit_text",
+           "MeasurementRow", "Verdict", "verdict"]

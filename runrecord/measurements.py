@@ -13,11 +13,16 @@ from dataclasses import asdict, dataclass
 
 from plant_rt.errors import ConfigError, HilError
 
-PASS, FAIL, INFO = "PASS", "FAIL", "INFO"
+PASS, FAIL, INFO, INCONCLUSIVE = "PASS", "FAIL", "INFO", "INCONCLUSIVE"
 
 
 class UnjudgedMeasurement(HilError):
     """A test asked whether a measurement without a limit passed."""
+
+
+class InconclusiveRun(HilError):
+    """A test asked whether a measurement passed whose run the bench cannot stand behind
+    (it broke its own timing, re-sent periods, saw bad or foreign frames)."""
 
 
 @dataclass(frozen=True)
@@ -68,11 +73,15 @@ class Measurement:
     #: the test that took it is marked strict xfail: a FAIL is the known deviation it
     #: documents (set by the pytest plugin from the marker, never from note text)
     expected_fail: bool = False
+    #: why the run it was taken from is INCONCLUSIVE ("" when the bench kept its contract)
+    inconclusive: str = ""
 
     @property
     def outcome(self) -> str:
         if self.limit is None:
             return INFO
+        if self.inconclusive:
+            return INCONCLUSIVE
         return PASS if self.limit.check(self.value) else FAIL
 
     @property
@@ -88,6 +97,10 @@ class Measurement:
                 f"pass: add [{self.experiment}.\"{self.name}\".{self.controller or '…'}] with "
                 "min and/or max to the thresholds file, or do not assert on it (it is "
                 "reported as INFO)")
+        if self.inconclusive:
+            raise InconclusiveRun(f"{self.experiment} {self.name}[{self.controller}] = "
+                                  f"{self.value:.6g} {self.unit} is not judged: the run is "
+                                  f"INCONCLUSIVE ({self.inconclusive})")
         return self.outcome == PASS
 
     def describe(self) -> str:
@@ -111,4 +124,5 @@ class Measurement:
                    limit=Limit(**lim) if lim else None, paper=d.get("paper"),
                    experiment=d.get("experiment", ""), controller=d.get("controller", ""),
                    why=d.get("why", ""), note=d.get("note", ""),
-                   expected_fail=bool(d.get("expected_fail", False)))
+                   expected_fail=bool(d.get("expected_fail", False)),
+                   inconclusive=str(d.get("inconclusive") or ""))

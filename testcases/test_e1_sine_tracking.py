@@ -28,7 +28,7 @@ def test_proposed_beats_conventional(runs, measure):
     a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
     gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
-            unit="%")
+            unit="%", info=True)
     assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
 
 
@@ -46,15 +46,14 @@ def test_proposed_tracking_delay(runs, measure):
     assert m.passed, m.describe()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured 5.07 ms (level-crossing max delay) for the conventional NMPSC vs the paper's "
-    "≈ 4.2 ms (+10 % = 4.62 ms): with N2 = 100 the conventional controller lags more here; "
-    "the paper does not define its delay measure"))
-def test_conventional_tracking_delay(runs, measure):
+@pytest.mark.known_deviation(
+    "Table 2: the conventional NMPSC's max delay ≈ 4.2 ms (+10 % = 4.62 ms); with N2 = 100 "
+    "it lags more here (level-crossing delay; the paper does not define its delay measure)")
+def test_conventional_tracking_delay(runs, measure, claim):
     r = runs.get(controller="nmpsc")
     m = measure("max_delay_s", r.metrics["max_delay_s"], experiment=EXP, controller="nmpsc",
-                run=r, note="strict xfail: known deviation from the paper")
-    assert m.passed, m.describe()
+                run=r, note="known deviation from the paper")
+    claim(m.passed, m.describe())
 
 
 def test_horizon_converges_to_one(runs, measure):

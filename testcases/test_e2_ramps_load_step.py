@@ -30,7 +30,7 @@ def test_conventional_position_itae_recorded(runs, measure, case):
     r = runs.get(controller="nmpsc", case=case)
     assert r.complete, r.error or r.trip
     measure(f"itae_pos[{case}]", r.metrics["itae_pos"], experiment=EXP, controller="nmpsc",
-            run=r, unit="rad·s²")
+            run=r, unit="rad·s²", info=True)
 
 
 def test_proposed_beats_conventional_on_the_positive_ramp(runs):

@@ -30,7 +30,7 @@ def test_proposed_spread_at_most_the_papers(runs, measure):
     m = measure("itae_pos_variation_pct", variation_pct(itae), experiment=EXP,
                 controller="aave", run=rs[0])
     measure("itae_pos_mean", float(itae.mean()), experiment=EXP, controller="aave", run=rs[0],
-            unit="rad·s²", note="paper window unknown: reference only")
+            unit="rad·s²", note="paper window unknown: reference only", info=True)
     assert m.passed, m.describe()
 
 
@@ -38,8 +38,8 @@ def test_proposed_less_sensitive_than_conventional(runs, measure):
     ra, a = _itae(runs, "aave")
     rc, c = _itae(runs, "nmpsc")
     measure("itae_pos_variation_pct", variation_pct(c), experiment=EXP, controller="nmpsc",
-            run=rc[0], unit="%")
+            run=rc[0], unit="%", info=True)
     measure("itae_pos_mean", float(c.mean()), experiment=EXP, controller="nmpsc", run=rc[0],
-            unit="rad·s²", note="paper window unknown: reference only")
+            unit="rad·s²", note="paper window unknown: reference only", info=True)
     assert variation_pct(a) < variation_pct(c)
     assert a.mean() < c.mean()

@@ -24,9 +24,9 @@ def test_itae_and_delay_fall_as_kp_rises(runs, measure, controller):
     delay = np.array([r.metrics["max_delay_s"] for r in rs])
     for r in rs:
         measure(f"itae_pos[kp={r.control.kp:g}]", r.metrics["itae_pos"], experiment=EXP,
-                controller=controller, run=r, unit="rad·s²")
+                controller=controller, run=r, unit="rad·s²", info=True)
         measure(f"max_delay_s[kp={r.control.kp:g}]", r.metrics["max_delay_s"], experiment=EXP,
-                controller=controller, run=r, unit="s")
+                controller=controller, run=r, unit="s", info=True)
     assert np.all(np.diff(kp) > 0)
     assert np.all(np.diff(itae) < 0), f"ITAE over Kp {kp}: {itae}"
     assert np.all(np.diff(delay) < 0), f"max delay over Kp {kp}: {delay}"

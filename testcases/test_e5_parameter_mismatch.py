@@ -29,24 +29,22 @@ def _unstable(runs, nominal, controller, measure):
     bad = []
     for r in (r for r in runs if r.controller == controller):
         measure(f"itae_pos[{r.point}]", r.metrics.get("itae_pos", float("nan")),
-                experiment=EXP, controller=controller, run=r, unit="rad·s²")
+                experiment=EXP, controller=controller, run=r, unit="rad·s²", info=True)
         if not r.complete or not r.metrics["itae_pos"] <= bound:
             bad.append(f"{r.point}: itae {r.metrics.get('itae_pos', float('nan')):.3f}"
                        f"{' ' + (r.trip or r.error) if not r.complete else ''}")
     return bound, bad
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured on the coarse grid: with the controller's Rs ×10 or ×50, Ls ×0.1 or ψm ×25 "
-    "the proposed controller never leaves the zero vector (ITAE 7.16 = the motor never "
-    "moves). With Ts·Rs/Ls > 2 (3.4 at Rs ×10 or Ls ×0.1) the explicit Heun prediction "
-    "(eq. 9) diverges over N2 = 100 steps and every active vector's cost is inf, so V0 "
-    "wins; at ψm ×25 the model's torque constant makes the predicted speed loop diverge "
-    "likewise. P cannot fall while ω = 0, so the horizon stays at 100. The paper reports "
-    "stability over the whole ranges."))
-def test_proposed_stable_over_the_papers_ranges(runs, nominal, measure):
+@pytest.mark.known_deviation(
+    "Fig. 10: the proposed controller is stable over the whole ranges. Here, with the "
+    "controller's Rs ×10 or ×50, Ls ×0.1 or ψm ×25 it never leaves the zero vector (ITAE "
+    "7.16 = the motor never moves): with Ts·Rs/Ls > 2 the explicit Heun prediction (eq. 9) "
+    "diverges over N2 = 100 steps, every active vector's cost is inf and V0 wins; P cannot "
+    "fall while ω = 0")
+def test_proposed_stable_over_the_papers_ranges(runs, nominal, measure, claim):
     bound, bad = _unstable(runs, nominal, "aave", measure)
-    assert not bad, f"not tracking (ITAE > {bound:.3f}): {bad}"
+    claim(not bad, f"not tracking (ITAE > {bound:.3f}): {'; '.join(bad)}")
 
 
 def test_proposed_stable_where_the_model_overestimates_ls_or_underestimates_rs(runs, nominal,

@@ -13,6 +13,8 @@ from hil.experiments import EXPERIMENTS
 EXP = "E6"
 #: the λω/λi pairs of the paper's Table 4 (its values: the experiment's paper table)
 POINTS = tuple(p.label for p in EXPERIMENTS[EXP].points())
+#: the one cell of Table 4 with a limit (thresholds.toml)
+JUDGED_POINT = "lambda_omega=1,lambda_i=1"
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +35,8 @@ def test_stiffness_at_equal_weights_at_least_the_papers(runs, measure):
     for point in POINTS:
         r, k = _k(runs, "aave", point)
         m = measure(f"servo_stiffness[{point}]", k, experiment=EXP, controller="aave", run=r,
-                    unit="N·m/rad")
-        if m.limit is not None:
+                    unit="N·m/rad", info=point != JUDGED_POINT)
+        if point == JUDGED_POINT:
             judged.append(m)
     assert len(judged) == 1 and judged[0].passed, [m.describe() for m in judged]
 
@@ -52,17 +54,17 @@ def test_proposed_stiffer_than_conventional(runs, measure):
     r, ka = _k(runs, "aave", "lambda_omega=1,lambda_i=1")
     rc, kc = _k(runs, "nmpsc", "lambda_omega=1,lambda_i=1")
     measure("servo_stiffness[lambda_omega=1,lambda_i=1]", kc, experiment=EXP,
-            controller="nmpsc", run=rc, unit="N·m/rad")
+            controller="nmpsc", run=rc, unit="N·m/rad", info=True)
     measure("stiffness_gain_pct", 100 * (ka / kc - 1), experiment=EXP, controller="aave",
-            run=r, unit="%")
+            run=r, unit="%", info=True)
     assert ka > kc
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Table 4: stiffness grows with λω/λi up to 5 (1/0.2 → 105.8). Measured: at λω = 1 the "
-    "stiffness is 233 (ratio 1), 6.8 (1.67), 6.5 (5): it falls, the opposite trend"))
-def test_stiffness_grows_with_the_weight_ratio(runs):
+@pytest.mark.known_deviation(
+    "Table 4: stiffness grows with λω/λi up to 5 (1/0.2 → 105.8); here it falls")
+def test_stiffness_grows_with_the_weight_ratio(runs, claim):
     k = [_k(runs, "aave", p)[1] for p in ("lambda_omega=1,lambda_i=1",
                                           "lambda_omega=1,lambda_i=0.6",
                                           "lambda_omega=1,lambda_i=0.2")]
-    assert np.all(np.diff(k) > 0), k
+    claim(bool(np.all(np.diff(k) > 0)), "stiffness at λω/λi = 1, 1.67, 5: "
+          + ", ".join(f"{x:.1f}" for x in k) + " N·m/rad")

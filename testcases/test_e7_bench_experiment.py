@@ -44,19 +44,21 @@ def test_all_metrics_recorded(runs, measure):
         assert r.complete, r.error or r.trip
         for metric in metrics:
             measure(metric, r.metrics[metric], experiment=EXP, controller=ctrl, run=r,
-                    unit=METRIC_UNITS[metric])
+                    unit=METRIC_UNITS[metric], info=True)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Table 5 claims −15.033 % position ITAE for the proposed controller; measured with "
-    "realistic sensing: literal AAVE 0.652 vs conventional NMPSC 0.642 (+1.6 %, worse): "
-    "eqs 15–22 only lower P, so it runs as MPSC (P = 1) for most of the run"))
-def test_proposed_beats_conventional_on_the_bench(runs, measure):
+@pytest.mark.known_deviation(
+    "Table 5: the proposed controller 15.033 % better in position ITAE on the bench; with "
+    "realistic sensing the literal law (eqs 15–22 only lower P) runs as MPSC (P = 1) for "
+    "most of the run")
+def test_proposed_beats_conventional_on_the_bench(runs, measure, claim):
     a, c = runs.get(controller="aave"), runs.get(controller="nmpsc")
     gain = 100 * (1 - a.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave", run=a,
-            unit="%", note="strict xfail: known deviation from the paper")
-    assert a.metrics["itae_pos"] < c.metrics["itae_pos"]
+            unit="%", note="known deviation from the paper", info=True)
+    claim(a.metrics["itae_pos"] < c.metrics["itae_pos"],
+          f"position ITAE literal AAVE {a.metrics['itae_pos']:.4f} vs conventional NMPSC "
+          f"{c.metrics['itae_pos']:.4f} rad·s² ({-gain:+.1f} %)")
 
 
 def test_rising_variant_recovers_the_claim(runs, measure):
@@ -64,6 +66,6 @@ def test_rising_variant_recovers_the_claim(runs, measure):
     v, c = runs.get(controller="aave-rising"), runs.get(controller="nmpsc")
     gain = 100 * (1 - v.metrics["itae_pos"] / c.metrics["itae_pos"])
     measure("itae_pos_improvement_pct", gain, experiment=EXP, controller="aave-rising", run=v,
-            unit="%")
+            unit="%", info=True)
     assert v.metrics["itae_pos"] < c.metrics["itae_pos"]
     assert 1 < v.metrics["mean_horizon"] < 4

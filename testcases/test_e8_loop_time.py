@@ -32,13 +32,13 @@ def test_proposed_mean_loop_time_recorded(runs, measure):
     """Paper: mean 64.415 µs (mean P ≈ 2.97); the literal law's mean P ≈ 1 gives ≈ 25 µs."""
     r = runs.get(point="aave N2=4")
     measure("loop_time_f2812_mean_us[aave N2=4]", r.metrics["loop_time_f2812_mean_us"],
-            experiment=EXP, controller="aave", run=r, unit="µs")
+            experiment=EXP, controller="aave", run=r, unit="µs", info=True)
     m = r.metrics
     if "loop_time_dut_max_us" in m:
         for name, key in (("loop_time_dut_p99_us", "loop_time_dut_p99_us"),
                           ("loop_time_dut_max_us_host", "loop_time_dut_max_us")):
             measure(name, m[key], experiment=EXP, controller="aave", run=r, unit="µs",
-                    note="host time of the simulated DSP: reference only")
+                    note="host time of the simulated DSP: reference only", info=True)
 
 
 @pytest.mark.hil_only

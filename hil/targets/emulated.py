@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, Actuation, Reference,
-                              SensorCur, SensorPos, TruthId, TruthIq, TruthOmega, TruthTheta,
-                              seq16)
+from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, SEQ_MODULO, Actuation,
+                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
+                              TruthTheta, seq16)
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.sample import Sample
@@ -47,6 +47,9 @@ class EmulatedOptions:
     retries: int = 2                      # lockstep: re-sends of a period before giving up
     max_silent_periods: int = 2000        # realtime: no actuation at all (not even a late
                                           # one) for this many periods = DUT dead
+    #: realtime: above this share of late periods a run is INCONCLUSIVE (bench file
+    #: [timing] late_fraction_max)
+    late_fraction_max: float = 0.01
     #: fault injection after the handshake: (tx FaultSpec, rx FaultSpec, seed), see
     #: drivers/faulty_link.py; None in normal runs
     faults: tuple | None = None
@@ -132,6 +135,7 @@ class EmulatedTarget:
                 session = dut
                 run.dut_ident = dut.ident.firmware
                 dut.reset()
+                run.shared_bus = dut.link.shared_bus     # (before any fault wrapper)
                 if options.faults is not None:
                     from drivers.faulty_link import FaultyLink
                     tx, rx, seed = options.faults
@@ -142,6 +146,8 @@ class EmulatedTarget:
                 loop = _lockstep if options.timing == "lockstep" else _realtime
                 t_wall = time.perf_counter()
                 done = loop(run)
+                if run.shared_bus and options.timing == "lockstep":
+                    _drain(run, done - 1)
                 if run.trip:   # tell the DUT, as the drive's fault line would
                     run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
                 run.link_stats = _link_stats(dut.link)
@@ -159,7 +165,8 @@ class EmulatedTarget:
         return result_of(plan, record_columns(run.rec, done), periods=done, trip=run.trip,
                          host_wall_s=time.perf_counter() - t_wall, target=self.name,
                          timing=options.timing, link=options.dut.link, dut=run.dut_ident,
-                         link_stats=run.link_stats, error=run.error, events=run.events)
+                         link_stats=run.link_stats, error=run.error, events=run.events,
+                         late_fraction_max=options.late_fraction_max)
 
 
 def _target_name(dut: DutOptions) -> str:
@@ -241,12 +248,53 @@ class _Run:
 
     load_t: np.ndarray | None = None      # the load schedule's breakpoints
     load_v: np.ndarray | None = None
+    #: a bus other sessions may share (CAN): ACTUATIONs that cannot be this DUT's are
+    #: counted as foreign_frames (point to point they stay stale: no one else is there)
+    shared_bus: bool = False
+    #: the answer taken for each seq: seq → (period, Actuation)
+    answers: dict = field(default_factory=dict)
 
     def flush(self, upto: int) -> None:
         if self.log is not None:
             from ..log_run import with_derived
             self.log.write_blocks(with_derived(record_columns(self.rec, upto, copy=False)),
                                   upto, self.plan.ts_s)
+
+
+def _foreign(run: _Run, k: int, msg: Actuation) -> bool:
+    """Is ``msg`` — an ACTUATION not taken as the answer of period k, the latest period
+    sent — another session's? Counted as a foreign frame if so (else the caller counts
+    it stale: this DUT's duplicate or late answer). Only on a shared bus: a seq this run
+    has not sent yet, or an answer for a period that differs from the one taken for it
+    (this DUT re-sends the stored answer, docs/protocol.md section 2)."""
+    if not run.shared_bus:
+        return False
+    link = run.dut.link
+    back = (seq16(k) - msg.seq) % SEQ_MODULO
+    if back > k:
+        link.foreign_frame(f"actuation seq {msg.seq} at period {k}: this run has not sent "
+                           "that seq (another session on the bus)")
+        return True
+    taken = run.answers.get(msg.seq)
+    if taken is not None and taken[0] == k - back and taken[1] != msg:
+        link.foreign_frame(f"actuation seq {msg.seq} (state {msg.state}, P {msg.horizon}) "
+                           f"differs from the answer taken for period {k - back} (state "
+                           f"{taken[1].state}, P {taken[1].horizon}): two talkers answer "
+                           "on the bus")
+        return True
+    return False
+
+
+def _drain(run: _Run, k: int) -> None:
+    """After a lockstep run on a shared bus: classify what is already in (own answers were
+    all taken, so anything left is a duplicate or another session's)."""
+    link = run.dut.link
+    for _ in range(10_000):
+        msg = link.recv(0.0)
+        if msg is None:
+            return
+        if isinstance(msg, Actuation) and not _foreign(run, k, msg):
+            link.stats.stale += 1
 
 
 def _guarded(loop):
@@ -282,7 +330,8 @@ def _lockstep(run: _Run) -> int:
                 if isinstance(msg, Actuation):
                     if msg.seq == seq16(k):
                         act = msg
-                    else:
+                        run.answers[msg.seq] = (k, msg)
+                    elif not _foreign(run, k, msg):
                         link.stats.stale += 1
                         link.event("stale", f"actuation seq {msg.seq} while waiting for "
                                             f"{seq16(k)} (duplicate or out of order)")
@@ -335,11 +384,13 @@ def _realtime(run: _Run) -> int:
             msg = link.recv(0.0)
             now = time.perf_counter_ns()
             if isinstance(msg, Actuation):
-                silent = 0                       # late or not, the DUT is alive
                 if msg.seq == seq16(k) and act is None:
+                    silent = 0                   # late or not, the DUT is alive
                     act = msg
+                    run.answers[msg.seq] = (k, msg)
                     rec[k, R_RESPONSE] = (now - sent_ns) / 1e3
-                else:
+                elif not _foreign(run, k, msg):
+                    silent = 0
                     link.stats.stale += 1
                 continue                         # drain everything already received
             if now >= deadline:

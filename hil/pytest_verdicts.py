@@ -1,0 +1,220 @@
+"""What pytest decided, made honest and written down (part of the ``hil`` plugin).
+
+Three jobs, each a hook:
+
+* **Known deviations** (``@pytest.mark.known_deviation("the paper's claim")``): a
+  paper claim this bench measurably does not reproduce. The test states the claim with
+  the ``claim(holds, measured)`` fixture; a claim not met (:class:`ClaimNotMet`, raised
+  only there, after the measurement ran) becomes XFAIL whose reason is the claim *and
+  this run's numbers*; a pass becomes a FAIL ("the deviation is gone: remove the
+  marker"); anything else — a setup error, an incomplete run, a missing threshold, a
+  crash — stays what it is. So an expected failure is never a setup problem in
+  disguise.
+* **INCONCLUSIVE**: a test that used a run whose bench broke its own contract
+  (:mod:`hil.bench_contract`) is neither passed nor failed: its report gets the
+  category ``inconclusive`` (pytest's summary line counts it, the session exits
+  non-zero) and the reasons.
+* **The session log**: every report pytest counts goes, the moment it is decided, to
+  ``session.mcap`` (:mod:`runrecord.session_log`) with its category, reason and
+  duration, so that the report's per-test table equals pytest's summary by
+  construction. Written by the process that prints the summary (the xdist controller,
+  or the only process).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+INCONCLUSIVE = "inconclusive"
+MAX_REASON = 600
+
+
+class ClaimNotMet(AssertionError):
+    """A paper claim this run's numbers do not meet (the message holds the numbers)."""
+
+
+def check_claim(holds: bool, measured: str) -> None:
+    """The ``claim`` fixture: assert a paper claim; ``measured`` says this run's numbers."""
+    if not holds:
+        raise ClaimNotMet(measured)
+
+
+def _hil_session(config):
+    from .pytest_plugin import session_key
+    return config.stash.get(session_key, None)
+
+
+def _experiment_of(item) -> str:
+    marker = item.get_closest_marker("experiment")
+    if marker and marker.args:
+        return str(marker.args[0])
+    module = getattr(item, "module", None)
+    return str(getattr(module, "EXP", "") or "")
+
+
+def _short(text: str) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= MAX_REASON else text[:MAX_REASON - 1] + "…"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    hs = _hil_session(item.config)
+    rep.hil_test = "hil_session" in getattr(item, "fixturenames", ())
+    rep.hil_experiment = _experiment_of(item)
+    if hs is None or rep.when != "call":
+        return
+    rep.hil_thresholds_used = sorted(hs.thresholds_used.get(item.nodeid, ()))
+    reasons = hs.inconclusive_reasons(item.nodeid)
+    if reasons and not (rep.skipped and not hasattr(rep, "wasxfail")):
+        rep.outcome = "failed"
+        rep.hil_inconclusive = _short("; ".join(reasons))
+        rep.longrepr = f"INCONCLUSIVE: the bench broke its own contract: {rep.hil_inconclusive}"
+        if hasattr(rep, "wasxfail"):
+            del rep.wasxfail
+        return
+    marker = item.get_closest_marker("known_deviation")
+    if marker is None:
+        return
+    claim = marker.args[0] if marker.args else marker.kwargs.get("claim", "")
+    if rep.passed:
+        rep.outcome = "failed"
+        rep.longrepr = (f"[known deviation did not occur] {claim} — this run meets the claim; "
+                        "remove @pytest.mark.known_deviation from the test (strict)")
+    elif rep.failed and call.excinfo is not None and call.excinfo.errisinstance(ClaimNotMet):
+        measured = _short(str(call.excinfo.value))
+        rep.outcome = "skipped"
+        rep.wasxfail = _short(f"known deviation: {claim} — this run: {measured}")
+
+
+def pytest_report_teststatus(report, config):
+    if getattr(report, "hil_inconclusive", None):
+        return INCONCLUSIVE, "I", ("INCONCLUSIVE", {"yellow": True})
+    return None
+
+
+def reason_of(report) -> str:
+    """Why a report ended as it did, in one line (the skip reason, the xfail reason with
+    its numbers, the inconclusive reasons, the failure's message)."""
+    if getattr(report, "hil_inconclusive", None):
+        return report.hil_inconclusive
+    if hasattr(report, "wasxfail"):
+        return _short(report.wasxfail)
+    longrepr = report.longrepr
+    if report.skipped and isinstance(longrepr, tuple) and len(longrepr) == 3:
+        return _short(longrepr[2])
+    crash = getattr(longrepr, "reprcrash", None)
+    if crash is not None and getattr(crash, "message", None):
+        return _short(crash.message)
+    if longrepr is not None:
+        lines = [ln for ln in str(longrepr).splitlines() if ln.strip()]
+        return _short(lines[-1]) if lines else ""
+    return ""
+
+
+def pytest_runtest_logreport(report):
+    _book(report)
+
+
+def pytest_collectreport(report):
+    if report.failed or report.skipped:
+        _book(report, collect=True)
+
+
+def pytest_deselected(items):
+    if items:
+        hs = _hil_session(items[0].config)
+        if hs is not None:
+            hs.book.deselected += len(items)
+            hs.book.partial_experiments.update(_experiment_of(i) for i in items)
+
+
+def _book(report, collect: bool = False) -> None:
+    config = _current_config()
+    if config is None or hasattr(config, "workerinput"):
+        return                        # an xdist worker: the controller books its reports
+    hs = _hil_session(config)
+    if hs is None:
+        return
+    if collect:
+        category = "error" if report.failed else "skipped"
+        hs.book.add(report.nodeid, "collect", category, reason_of(report), 0.0, "",
+                    hil=False)
+        return
+    category, _, _ = config.hook.pytest_report_teststatus(report=report, config=config)
+    hs.book.note_report(report)
+    if category:
+        hs.book.add(report.nodeid, report.when, category, reason_of(report),
+                    float(report.duration or 0.0), getattr(report, "hil_experiment", ""),
+                    hil=bool(getattr(report, "hil_test", False)))
+
+
+_config_ref: list = []
+
+
+def _current_config():
+    return _config_ref[0] if _config_ref else None
+
+
+def pytest_configure(config):
+    _config_ref[:] = [config]
+
+
+def pytest_unconfigure(config):
+    _config_ref[:] = []
+
+
+class OutcomeBook:
+    """The counted reports of this session, written to its session log as they come.
+
+    The log is opened with the first report of a bench test (a pytest run of the unit
+    tests leaves no session folder behind); reports before it are kept and written then.
+    """
+
+    def __init__(self, session_dir, meta):
+        self.session_dir = session_dir
+        self._meta = meta                 # () → the session log's metadata
+        self.entries: list[dict] = []
+        self.log = None
+        self.deselected = 0
+        self.partial_experiments: set[str] = set()
+        self.thresholds_used: set[str] = set()
+        self.categories_by_experiment: dict[str, set] = {}
+
+    def note_report(self, report) -> None:
+        self.thresholds_used.update(getattr(report, "hil_thresholds_used", None) or ())
+
+    def add(self, nodeid, when, category, reason, duration_s, experiment, hil) -> None:
+        entry = {"nodeid": nodeid, "when": when, "category": category, "reason": reason,
+                 "duration_s": duration_s, "experiment": experiment}
+        self.entries.append(entry)
+        if experiment:
+            self.categories_by_experiment.setdefault(experiment, set()).add(category)
+        if self.log is None and hil:
+            self._open()
+        elif self.log is not None:
+            self.log.outcome(**entry)
+
+    def _open(self) -> None:
+        from runrecord.session_log import SESSION_LOG_NAME, SessionLog
+        self.log = SessionLog(self.session_dir / SESSION_LOG_NAME, self._meta())
+        for entry in self.entries:
+            self.log.outcome(**entry)
+
+    def counts(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for e in self.entries:
+            out[e["category"]] = out.get(e["category"], 0) + 1
+        if self.deselected:
+            out["deselected"] = self.deselected
+        return out
+
+    def finish(self, summary: dict) -> None:
+        if self.log is None and self.session_dir.is_dir() and \
+                any(self.session_dir.glob("*.mcap")):
+            self._open()                  # run logs exist: say what became of the tests
+        if self.log is not None:
+            self.log.finish({**summary, "counts": self.counts(),
+                             "deselected": self.deselected})
