@@ -15,6 +15,7 @@ import re
 import shutil
 import subprocess
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -40,16 +41,18 @@ SESSION = "test-session-1"
 
 
 def log_result(path: Path, r: RunResult, exp, measurements=(), events=(),
-               test: str = "tests/test_report.py::fixture", strip=()) -> Path:
+               test: str = "tests/test_report.py::fixture", strip=(),
+               meta: dict | None = None) -> Path:
     """Write one run the way the pytest plugin does: meta (with the presentation hints
-    of :func:`hil.log_run.run_meta`, less the keys in ``strip``), blocks, events,
+    of :func:`hil.log_run.run_meta`, less the keys in ``strip``, plus ``meta``: the
+    plugin's ``extra`` such as bench file, thresholds, operator), blocks, events,
     measurements, link stats and the result record."""
     point = next(p for p in exp.points() if p.label == r.point)
     meta = run_meta(exp, case=r.case, point=r.point, controller=r.controller,
                     target=r.target, timing=r.timing, link=r.link, dut=r.dut,
                     plant=r.plant, control=r.control,
                     extra={"point_settings": point.settings_dict, "bench_file": None,
-                           "test": test, "session": SESSION})
+                           "test": test, "session": SESSION, **(meta or {})})
     for key in strip:                   # what an older bench did not write
         meta.pop(key)
     data = dict(r.data)
@@ -413,3 +416,148 @@ def test_reports_modules_use_only_public_names_of_each_other(path):
     for line, module, level, names in _imports(path):
         private = [n for n in names if n.startswith("_")]
         assert not (level and private), f"{path.name}:{line} imports {private}"
+
+
+# ------------------------------------------------------------------ sign-off block
+
+BENCH_SHA = "3f2a9c1e7b4d" + "0" * 51 + "1"
+BENCH_SHA_2 = "9e8d7c6b5a41" + "f" * 52
+THR_SHA = "a1b2c3d4e5f6" + "7" * 52
+SIGNED = {"dut": "SIMD 1.0", "bench_file": "benches/lab-3.toml", "bench_sha256": BENCH_SHA,
+          "thresholds_file": "testcases/thresholds.toml", "thresholds_sha256": THR_SHA,
+          "operator": "A. Engineer", "station": "bench 3, drives lab"}
+
+
+def _signoff_block(page: str) -> str:
+    block = page.split('<div class="signoff"', 1)[1].split("</header>", 1)[0]
+    return block.split('<dl class="kv"><dt>generated', 1)[0]
+
+
+def _short_e1(tmp: Path, name: str, ctrl: str = "aave", meta: dict | None = None,
+              measurements=()) -> Path:
+    e1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.02)
+    r = run_once(e1, e1.cases[0], e1.points()[0], ctrl)
+    return log_result(tmp / f"{name}.mcap", r, e1, measurements, meta=meta)
+
+
+@pytest.fixture(scope="module")
+def signed_pages(tmp_path_factory):
+    """Three pages: runs whose logs name everything; runs of two sessions that disagree
+    (two bench files, an operator in one only, a DUT build in one only); the logs of
+    the ``logs`` fixture name none of it (model target, no bench file)."""
+    root = tmp_path_factory.mktemp("signed")
+    (root / "one").mkdir()
+    for ctrl in ("aave", "nmpsc"):
+        _short_e1(root / "one", f"E1-{ctrl}", ctrl, dict(SIGNED))
+    (root / "merged").mkdir()
+    _short_e1(root / "merged", "a", "aave", dict(SIGNED))
+    _short_e1(root / "merged", "b", "nmpsc",
+              {**SIGNED, "bench_file": "benches/lab-4.toml", "bench_sha256": BENCH_SHA_2,
+               "operator": None, "dut": "SIMD 1.1", "dut_build": "0123456789abcdef0123"})
+    return {k: build_report([root / k], root / f"{k}.html").read_text(encoding="utf-8")
+            for k in ("one", "merged")}
+
+
+def test_signoff_block_names_what_is_signed(signed_pages):
+    page = signed_pages["one"]
+    block = _signoff_block(page)
+    assert page.index('class="signoff"') < page.index("<dt>generated</dt>")
+    assert "<h2>Sign-off</h2>" in block and "Overall: " in block
+    assert "<dt>DUT firmware</dt><dd>SIMD 1.0</dd>" in block
+    assert "<dt>DUT build</dt><dd>not reported by the DUT</dd>" in block
+    # the hashes shortened to 12 hex, the whole in the title (and in the page, printed)
+    for path, sha in (("benches/lab-3.toml", BENCH_SHA), ("testcases/thresholds.toml", THR_SHA)):
+        assert (f'{path}, SHA-256 <code class="digest" title="{sha}">{sha[:12]}'
+                f'<span class="digest-rest">{sha[12:]}</span>') in block
+    assert "<dt>operator</dt><dd>A. Engineer</dd>" in block
+    assert "<dt>station</dt><dd>bench 3, drives lab</dd>" in block
+    assert block.count("Signed (name, date):") == 2
+    assert block.count('<span class="sign-line"></span>') == 2
+    # the provenance lines below no longer repeat what the block names
+    rest = page.split("<dt>generated</dt>", 1)[1].split("</header>", 1)[0]
+    assert "<dt>bench file</dt>" not in rest and "<dt>DUT firmware</dt>" not in rest
+
+
+def test_signoff_block_lists_every_value_merged_runs_give(signed_pages):
+    block = _signoff_block(signed_pages["merged"])
+    assert "<dt>DUT firmware</dt><dd>SIMD 1.0<br>SIMD 1.1</dd>" in block
+    # with two firmwares, each build line says whose it is
+    assert "SIMD 1.0: not reported by the DUT" in block
+    assert ('SIMD 1.1: <code class="digest" title="0123456789abcdef0123">0123456789ab'
+            in block)
+    assert "benches/lab-3.toml, SHA-256 <code" in block and BENCH_SHA[:12] in block
+    assert "benches/lab-4.toml, SHA-256 <code" in block and BENCH_SHA_2[:12] in block
+    assert ("<dt>operator</dt><dd>A. Engineer<br>—, not given (bench file [station] or "
+            "--operator/--station) in 1 run log(s)</dd>") in block
+
+
+def test_signoff_block_says_what_the_logs_do_not_give(logs):
+    block = _signoff_block(logs["html"])
+    assert "<dt>DUT firmware</dt><dd>SIMD 1.0<br>none (model target)</dd>" in block
+    assert "— (no DUT: model target)" in block and "not reported by the DUT" in block
+    assert "<dt>bench file</dt><dd>none (no bench file given)</dd>" in block
+    assert "<dt>thresholds file</dt><dd>none (no thresholds file" in block
+    for key in ("operator", "station"):
+        assert (f'<dt>{key}</dt><dd class="missing">—, not given (bench file [station] or '
+                f"--operator/--station)</dd>") in block
+    assert "Overall: <span class=\"fail\">FAIL</span>" in block
+    assert block.count("Signed (name, date):") == 2
+
+
+def test_digest_shortens_hex_only():
+    from reports.report_page import Digest
+    assert Digest(BENCH_SHA).short == BENCH_SHA[:12] and Digest(BENCH_SHA).rest == BENCH_SHA[12:]
+    assert Digest("v1.2-dirty").short == "v1.2-dirty" and Digest("v1.2-dirty").rest == ""
+    assert Digest("abc123").short == "abc123"
+
+
+# ------------------------------------------------------------------ deviation from the paper
+
+def _row(value, paper, limit=None, name="max_speed_rpm"):
+    from reports.verdict import MeasurementRow
+    m = Measurement(name, value, "rpm", limit, paper=paper, experiment="E7",
+                    controller="aave")
+    return MeasurementRow.of(m.to_dict(), SimpleNamespace(meta={"experiment": "E7"}))
+
+
+def test_measurement_rows_carry_the_deviation_from_the_paper():
+    from reports.verdict import FAR_FROM_PAPER_PCT
+    assert FAR_FROM_PAPER_PCT == 50.0
+    r = _row(584.0, 118.0)                        # E7's max speed: INFO, far above
+    assert r.deviation_pct == pytest.approx((584 - 118) / 118 * 100)
+    assert r.far_from_paper == "≫ paper"
+    assert _row(30.0, 100.0).far_from_paper == "≪ paper"
+    assert _row(-150.0, -100.0).deviation_pct == pytest.approx(-50.0)    # |paper|
+    assert _row(-150.0, -100.0).far_from_paper == "≪ paper"              # at the limit
+    assert _row(149.0, 100.0).far_from_paper == ""
+    assert _row(1.0, 0.0).deviation_pct is None and _row(1.0, None).deviation_pct is None
+    judged = _row(584.0, 118.0, Limit(high=1000.0))                     # PASS
+    assert judged.outcome == "PASS" and judged.deviation_pct > 300
+    assert judged.far_from_paper == ""
+
+
+def test_far_from_paper_rows_are_marked_in_the_tables(tmp_path):
+    ms = [Measurement("max_speed_rpm", 584.0, "rpm", None, paper=118.0, experiment="E1",
+                      controller="aave"),
+          Measurement("itae_pos", 1.6, "rad·s²", Limit(high=2.0), paper=0.7771,
+                      experiment="E1", controller="aave"),
+          Measurement("itae_speed", 7.0, "rad/s·s", None, paper=7.931, experiment="E1",
+                      controller="aave")]
+    _short_e1(tmp_path, "E1-aave", measurements=ms)
+    page = build_report([tmp_path], tmp_path / "r.html").read_text(encoding="utf-8")
+    summary = page.split('<table class="summary">', 1)[1].split("</table>", 1)[0]
+    assert "<th>paper</th><th>vs paper</th>" in summary
+    rows = {name: tr for tr in summary.split("<tr")[2:]
+            for name in ("max_speed_rpm", "itae_pos", "itae_speed")
+            if f'<td class="name">{name}</td>' in tr}
+    assert 'class="row-info far-from-paper"' in rows["max_speed_rpm"]
+    assert '+394.9 % <span class="far-mark"' in rows["max_speed_rpm"]
+    assert "≫ paper</span>" in rows["max_speed_rpm"]
+    # a judged row shows its deviation but is not marked; a near INFO row neither
+    assert '<td class="num deviation">+105.9 %</td>' in rows["itae_pos"]
+    assert "far-from-paper" not in rows["itae_pos"] and "≫" not in rows["itae_pos"]
+    assert '<td class="num deviation">-11.7 %</td>' in rows["itae_speed"]
+    assert "far-from-paper" not in rows["itae_speed"]
+    # the experiment's own measurement table marks it too
+    e1 = page.split('id="E1"', 1)[1].split("<section", 1)[0]
+    assert e1.count("far-from-paper") == 1
