@@ -42,6 +42,13 @@ class LinkStats:
     timeouts: int = 0
     late: int = 0
     stale: int = 0
+    #: frames of another session on a shared bus (CAN): never used as the DUT's answer
+    #: (an ACTUATION with a seq this run never sent, a second, different answer for a
+    #: period, an IDENT beyond the HELLOs sent); each is also an event "foreign_frame"
+    foreign_frames: int = 0
+    #: own frames heard back (udp_multicast loops a sender's frames to it): dropped, not
+    #: an error
+    echoes: int = 0
     #: events the event list had to drop (it keeps the latest ``max_events``);
     #: ``Link.event_counts`` has every event by kind, kept or not
     events_dropped: int = 0
@@ -62,6 +69,9 @@ class Link(ABC):
 
     #: human-readable description, e.g. "serial:/dev/pts/4"
     name: str = "link"
+    #: True for a medium other sessions may share (CAN); a point-to-point link (a pty, a
+    #: UART) cannot carry another session's frames
+    shared_bus: bool = False
 
     def __init__(self, role: str = "bench", max_events: int = 1000):
         if role not in ROLES:
@@ -122,7 +132,7 @@ class Link(ABC):
                 continue
             if msg is None:
                 break
-            if msg.ID not in self._accepts:
+            if msg.ID not in self._accepts:     # (own echoes never get here: see CanLink)
                 self._count("wrong_direction", "wrong_direction",
                             f"{type(msg).__name__} is not addressed to the {self.role}")
                 continue
@@ -138,6 +148,10 @@ class Link(ABC):
         if len(self.events) == self.events.maxlen:
             self.stats.events_dropped += 1
         self.events.append(LinkEvent(time.time(), kind, detail))
+
+    def foreign_frame(self, detail: str) -> None:
+        """Count a frame of another session (and keep it as a "foreign_frame" event)."""
+        self._count("foreign_frames", "foreign_frame", detail)
 
     def _count(self, counter: str, kind: str, detail: str) -> None:
         setattr(self.stats, counter, getattr(self.stats, counter) + 1)

@@ -61,7 +61,8 @@ class Transport:
     example: str
     parse: Callable[[str, str, int | None], LinkSpec]  # (whole text, rest, rate)
     open: Callable[[LinkSpec, str], Link]              # (spec, role)
-    #: a link to a DUT process started on this machine: (interface, channel) → ChildLink
+    #: a link to a DUT process started on this machine: (interface, channel) → ChildLink;
+    #: CAN on udp_multicast: "auto" (or the old default group) is the session's own group
     child: Callable[[str, str], ChildLink]
     #: a bench file's [link] table (url, baudrate, interface, channel, bitrate) → spec
     from_table: Callable[[dict], LinkSpec]
@@ -96,7 +97,10 @@ def _open_can(spec: LinkSpec, role: str) -> Link:
 
 
 def _can_child(interface: str, channel: str) -> ChildLink:
-    spec = LinkSpec("can", channel, interface=interface)
+    # udp_multicast: the session's own group unless one was given by hand; the DUT
+    # process joins it through its spec (drivers/can_channels.py)
+    from .can_channels import child_channel
+    spec = LinkSpec("can", child_channel(interface, channel), interface=interface)
     return ChildLink(_open_can(spec, "bench"), str(spec))
 
 
@@ -147,5 +151,7 @@ def open_link(spec: LinkSpec | str, role: str = "bench") -> Link:
 
 
 def open_child_link(kind: str, interface: str = "", channel: str = "") -> ChildLink:
-    """A link to a DUT process this bench will start: a fresh pty, or a CAN bus."""
+    """A link to a DUT process this bench will start: a fresh pty, or a CAN bus (on
+    udp_multicast a group no other live session on this host uses, unless ``channel``
+    names one by hand; :mod:`drivers.can_channels`)."""
     return transport(kind).child(interface, channel)

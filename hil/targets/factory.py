@@ -2,9 +2,10 @@
 
 Every pre-run check happens here, once: which options apply to which target, that a
 board run has a bench file that names a board, that a real-time setup fits its link's
-budget, that a SIL build exists (it is built here), and that an xdist worker gets a CAN
-group of its own. The CLI and the pytest plugin only translate their options into a
-:class:`TargetRequest`; the error texts name the option as both spell it (``--link``).
+budget, that a SIL build exists (it is built here), and that a session (each process,
+each xdist worker) gets a CAN group of its own (drivers/can_channels.py). The CLI and
+the pytest plugin only translate their options into a :class:`TargetRequest`; the error
+texts name the option as both spell it (``--link``).
 """
 
 from __future__ import annotations
@@ -28,8 +29,8 @@ class TargetRequest:
     timing: str | None = None             # "lockstep" | "realtime": overrides the bench file
     dut_cmd: str | None = None            # run this program as the DUT
     sil_numeric: str = "float"
-    #: pytest-xdist worker index: its own CAN multicast group, so runs never hear
-    #: each other (None: not distributed)
+    #: pytest-xdist worker index (None: not distributed); every process has a CAN
+    #: multicast group of its own anyway, this keeps callers in one process apart too
     worker_index: int | None = None
 
 
@@ -74,9 +75,13 @@ def check_request(req: TargetRequest) -> CheckedRequest:
     bench = bench or BenchConfig(path="<defaults>")
     changes = {key: value for key, value in (("link_type", req.link), ("timing", req.timing),
                                              ("dut_command", req.dut_cmd)) if value}
-    if req.worker_index is not None and (req.link or bench.link_type) == "can" \
-            and bench.target != "hil":
-        changes["can_channel"] = f"239.74.163.{10 + req.worker_index}"
+    if (req.link or bench.link_type) == "can" and bench.target != "hil" \
+            and bench.can_interface == "udp_multicast":
+        # a spawned DUT on udp_multicast: a group no other live session (process, xdist
+        # worker) on this host uses, claimed until this process ends (a board's bus,
+        # target hil, is the bench file's, as given)
+        from drivers.can_channels import session_group
+        changes["can_channel"] = session_group(req.worker_index)
     bench = replace(bench, **changes)
     if bench.timing == "realtime":
         _check_budget(bench)
