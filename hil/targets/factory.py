@@ -115,7 +115,8 @@ def emulated_options(bench):
                      startup_timeout_s=bench.startup_timeout_s,
                      expect_name=bench.expect_name, link_spec=bench.link_spec())
     return EmulatedOptions(dut=dut, timing=bench.timing,
-                           response_timeout_s=bench.response_timeout_s, retries=bench.retries)
+                           response_timeout_s=bench.response_timeout_s, retries=bench.retries,
+                           late_fraction_max=bench.late_fraction_max)
 
 
 def _check_budget(bench) -> None:
