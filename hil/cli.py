@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the C firmware's host build: hil sil build [--numeric float|fixed|both]")
     sub.add_parser("report", add_help=False,
                    help="HTML acceptance report from MCAP run logs (see hil report --help)")
+    sub.add_parser("judge", add_help=False,
+                   help="re-judge logged measurements against new thresholds, offline "
+                        "(see hil judge --help)")
     dsp = sub.add_parser("dsp-sim", add_help=False,
                          help="the simulated DSP build as a process (see hil dsp-sim --help)")
     dsp.add_argument("rest", nargs=argparse.REMAINDER)
@@ -166,6 +169,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["report"]:       # reports/cli.py: `hil report RUNS... -o report.html`
         from reports.cli import main as report_main
         return report_main(argv[1:], prog="hil report")
+    if argv[:1] == ["judge"]:        # hil/judge.py: `hil judge RUNS --thresholds new.toml`
+        from .judge import main as judge_main
+        return judge_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -71,8 +71,11 @@ class HilSettings:
         """The request as given (the made target describes itself once it exists)."""
         if self.target == "model":
             return "target model (in-process)"
-        return (f"target {self.target}, link {self.link or 'serial'}, timing "
-                f"{self.timing or 'lockstep'}" + (f", bench {self.bench}" if self.bench else ""))
+        bench = getattr(self.request, "bench", None)     # the checked, effective settings
+        link = getattr(bench, "link_type", None) or self.link or "serial"
+        timing = getattr(bench, "timing", None) or self.timing or "lockstep"
+        return (f"target {self.target}, link {link}, timing {timing}"
+                + (f", bench {self.bench}" if self.bench else ""))
 
 
 def pytest_addoption(parser):

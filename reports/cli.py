@@ -1,14 +1,18 @@
-"""``python -m reports RUNS... -o report.html``: the HTML acceptance report from MCAP logs.
+"""``python -m reports [RUNS...] [-o report.html]``: the HTML acceptance report from MCAP logs.
 
-RUNS are MCAP files or folders (searched recursively for ``*.mcap``); logs of several
-sessions, machines or pytest-xdist workers are merged into one report (the page does
-not depend on the order the paths are given in).
+Without RUNS the report is of the latest session (``runs/latest``, see
+:mod:`reports.latest`) and goes into its folder. RUNS are MCAP files or folders
+(searched recursively for ``*.mcap``). Logs of more than one session folder are merged
+into one report only when asked (``--merge``): a merged page mixes targets and days,
+which is what a comparison is for, not an acceptance verdict.
 
 ``python -m reports --compare A B -o cmp.html`` compares two sets of logs side by side
 (A and B one path each); ``--a PATH... --b PATH...`` give several paths per side.
 
-Exit status: 0 when the page was written, 2 for a usage error (a missing path, nothing
-to report on, a side of a comparison without MCAP files).
+Exit status: 0 when the page was written and says PASS; 1 when it says FAIL,
+INCONCLUSIVE or NO VERDICT (the page is written all the same); 2 for a usage error
+(a missing path, nothing to report on, several sessions without --merge, a side of a
+comparison without MCAP files).
 """
 
 from __future__ import annotations
@@ -18,10 +22,13 @@ import sys
 from pathlib import Path
 
 from .compare import DEFAULT_COMPARE_TITLE, build_comparison
+from .latest import latest_session
 from .loading import collect_mcap
-from .report_page import DEFAULT_TITLE, build_report
+from .report_page import DEFAULT_TITLE, write_report
+from .verdict import PASS
 
-EXIT_OK, EXIT_USAGE = 0, 2
+EXIT_OK, EXIT_VERDICT, EXIT_USAGE = 0, 1, 2
+DEFAULT_RUNS_DIR = "runs"
 
 
 def build_parser(prog: str = "python -m reports") -> argparse.ArgumentParser:
@@ -31,10 +38,16 @@ def build_parser(prog: str = "python -m reports") -> argparse.ArgumentParser:
         epilog=f"examples: {prog} runs/ -o report.html; {prog} runs/host1 runs/host2 "
                f"(merged); {prog} --compare runs/v1 runs/v2 -o cmp.html; "
                f"{prog} --compare --a runs/v1a runs/v1b --b runs/v2 -o cmp.html")
-    p.add_argument("runs", nargs="*", help="MCAP files or folders holding them")
+    p.add_argument("runs", nargs="*", help="MCAP files or folders holding them (default: "
+                                           "the latest session under --runs-dir)")
     p.add_argument("-o", "--output", default=None,
-                   help="HTML file to write (default: report.html, comparison.html with "
+                   help="HTML file to write (default: report.html in the session's folder "
+                        "for one session, else ./report.html; comparison.html with "
                         "--compare)")
+    p.add_argument("--runs-dir", default=DEFAULT_RUNS_DIR,
+                   help="where the sessions are when no RUNS are given (default: runs)")
+    p.add_argument("--merge", action="store_true",
+                   help="merge the logs of several session folders into one report")
     p.add_argument("--title", default=None, help="page title")
     g = p.add_argument_group("comparison")
     g.add_argument("--compare", nargs="*", metavar="A B", default=None,
@@ -89,22 +102,57 @@ def _compare(args) -> int:
     return EXIT_OK
 
 
+class UsageError(Exception):
+    """A CLI input that names no report to make; the message says which and why."""
+
+
+def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str], Path | None]:
+    """The paths to report on and the one session folder they are in (None: several).
+
+    No RUNS: the latest session under ``runs_dir``. Logs of several session folders
+    need ``merge``. Shared by ``hil report`` and ``hil judge``.
+    """
+    if not runs:
+        latest = latest_session(runs_dir)
+        if latest is None:
+            raise UsageError(f"no RUNS given and no session with run logs in --runs-dir "
+                             f"{runs_dir}; run `pytest testcases` first, or give RUNS")
+        runs = [str(latest)]
+    missing = _missing(runs)
+    if missing:
+        raise UsageError(f"no such file or folder: {', '.join(missing)}")
+    files = collect_mcap(runs)
+    if not files:
+        raise UsageError(f"no MCAP files in {' '.join(runs)}")
+    folders = sorted({str(Path(f).resolve().parent) for f in files})
+    if len(folders) > 1 and not merge:
+        shown = ", ".join(folders[:4]) + (f" … ({len(folders)} in all)" if len(folders) > 4
+                                          else "")
+        raise UsageError(f"the run logs come from {len(folders)} session folders ({shown}): "
+                         "give one session folder (e.g. runs/latest), or --merge to merge "
+                         "them into one report")
+    return runs, Path(folders[0]) if len(folders) == 1 else None
+
+
+def verdict_exit(verdict: str) -> int:
+    """0 for PASS, 1 for FAIL, INCONCLUSIVE and NO VERDICT: only a PASS passes a script."""
+    return EXIT_OK if verdict == PASS else EXIT_VERDICT
+
+
 def main(argv: list[str] | None = None, prog: str = "python -m reports") -> int:
     args = build_parser(prog).parse_args(argv)
     if args.compare is not None or args.side_a or args.side_b:
         return _compare(args)
-    if not args.runs:
-        return _usage_error("no RUNS given (MCAP files or folders); see --help")
-    missing = _missing(args.runs)
-    if missing:
-        return _usage_error(f"no such file or folder: {', '.join(missing)}")
-    files = collect_mcap(args.runs)
-    if not files:
-        return _usage_error(f"no MCAP files in {' '.join(args.runs)}")
-    out = build_report(files, args.output or "report.html", title=args.title or DEFAULT_TITLE)
-    size = out.stat().st_size
-    print(f"report: {out} ({len(files)} file(s), {size / 1e6:.2f} MB)")
-    return EXIT_OK
+    try:
+        runs, session = resolve_runs(args.runs, args.runs_dir, args.merge)
+    except UsageError as err:
+        return _usage_error(str(err))
+    out = args.output or (session / "report.html" if session else "report.html")
+    written = write_report(runs, out, title=args.title or DEFAULT_TITLE)
+    size = written.path.stat().st_size
+    print(f"report: {written.path} ({written.runs} run log(s), {written.sessions} session "
+          f"log(s), {size / 1e6:.2f} MB): {written.verdict}")
+    return verdict_exit(written.verdict)
 
 
 if __name__ == "__main__":

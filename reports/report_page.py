@@ -227,12 +227,18 @@ def all_measurements(runs: list, hints: Hints) -> list[tuple[dict, object]]:
     return out
 
 
-def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=()) -> dict:
+def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
+            rejudged: bool = False) -> dict:
+    """``rejudged``: the measurements were re-evaluated against other limits, so the
+    verdict is theirs alone; pytest's outcomes (decided against the old limits) are
+    shown but do not count."""
     meas = all_measurements(runs, hints)
     incomplete = [r for r in runs if not r.complete]
     rows = [MeasurementRow.of(m, r) for m, r in meas]
     tests = tests_section(list(sessions), rows)
-    return {"verdict": verdict([m for m, _ in meas], runs, bad, tests),
+    tests.rejudged = rejudged
+    return {"verdict": verdict([m for m, _ in meas], runs, bad,
+                               None if rejudged else tests),
             "incomplete": [{"exp": model.exp_id(r), "what": f"{model.run_label(r)} "
                             f"{model.case(r)}", "reason": r.incomplete_reason or "",
                             "link": file_link(r.path, base)} for r in incomplete],
@@ -436,7 +442,8 @@ def render_report(runs: list, bad: list, files: list, title: str = DEFAULT_TITLE
     return _page(runs, bad, files, title, base, sessions, banner)[0]
 
 
-def _page(runs, bad, files, title, base, sessions, banner) -> tuple[str, Verdict]:
+def _page(runs, bad, files, title, base, sessions, banner,
+          rejudged: bool = False) -> tuple[str, Verdict]:
     """The page and its verdict. ``sessions``: session logs (pytest's outcomes);
     ``banner``: (label, text) lines shown above everything (a re-judgement says so)."""
     base = Path(base)
@@ -456,7 +463,7 @@ def _page(runs, bad, files, title, base, sessions, banner) -> tuple[str, Verdict
                                      s=section(e, by_exp[e], base, hints)))
         except Exception as err:  # noqa: BLE001 — one odd log must not lose the page
             sections.append(section_error(e, err))
-    summ = summary(runs, bad, base, hints, sessions)
+    summ = summary(runs, bad, base, hints, sessions, rejudged)
     page = render("report.html.j2", title=title, css=stylesheet("report.css"),
                   header=header(runs, bad, files, base), banner=list(banner),
                   nav=[("summary", "Summary")]
@@ -494,7 +501,8 @@ def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
         for r in runs:
             r.measurements = [rejudge(m) for m in r.measurements]
     out.parent.mkdir(parents=True, exist_ok=True)
-    page, v = _page(runs, bad, files, title, out.parent, sessions, banner)
+    page, v = _page(runs, bad, files, title, out.parent, sessions, banner,
+                    rejudged=rejudge is not None)
     out.write_text(page, encoding="utf-8")
     return WrittenReport(out, v.key, len(runs), len(sessions))
 

@@ -50,6 +50,8 @@ class TestsSection:
     inconclusive: list = field(default_factory=list)    # TestRow (inconclusive)
     unused_thresholds: list = field(default_factory=list)  # (session, key)
     totals: dict = field(default_factory=dict)
+    #: a re-judgement: these outcomes were decided against the old limits (shown only)
+    rejudged: bool = False
 
 
 def summary_line(counts: dict) -> str:

@@ -148,8 +148,10 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None) -> Verdict:
         n[o] += 1
         if o == FAIL and is_expected_fail(m):
             expected += 1
-    incomplete = [r for r in runs if not r.complete]
     inconclusive_runs = [r for r in runs if inconclusive_reasons(r)]
+    # a run the bench cannot stand behind may end early because of that (late periods
+    # hold a state until the motor trips): it is INCONCLUSIVE, not a FAIL
+    incomplete = [r for r in runs if not r.complete and not inconclusive_reasons(r)]
     totals = tests.totals if tests is not None else {}
     failing = sum(totals.get(c, 0) for c in FAILING)
     inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)

@@ -66,7 +66,7 @@ def test_measurements_reach_mcap_junit_and_report(pytester, tmp_path):
                                 "-o", f"hil_thresholds={_thresholds()}")
     result.assert_outcomes(passed=1)
     result.stdout.fnmatch_lines(["*[[]hil[]] E1 Sine tracking*", f"*HTML report: {report}*"])
-    logs = list(runs.rglob("*.mcap"))
+    logs = run_logs(runs)
     assert len(logs) == 1
     rec = read_run(logs[0])
     assert rec.complete and rec.meta["experiment"] == "E1"
@@ -90,6 +90,11 @@ def test_hil_with_absent_board_is_one_error_for_the_session(pytester, tmp_path):
     out = result.stdout.str()
     assert out.count("cannot open serial port '/dev/ttyUSB_absent'") == 1, out
     assert "no test can run on target hil" in out and "Traceback" not in out
+
+
+def run_logs(runs):
+    """The run logs under ``runs`` (not the session logs of pytest's outcomes)."""
+    return sorted(p for p in runs.rglob("*.mcap") if p.name != "session.mcap")
 
 
 def _thresholds():
@@ -162,7 +167,7 @@ def test_a_runs_dir_below_a_file_is_one_usage_error(pytester, tmp_path):
 def test_asserting_on_a_measurement_without_a_limit_is_an_error_not_a_pass(pytester, tmp_path):
     source = SHORT_TEST.replace(
         "    assert m.limit is not None", "    info = measure('itae_speed', 1.0, "
-        "experiment='E1', controller='aave', run=r)\n    assert info.outcome == 'INFO'\n"
+        "experiment='E1', controller='aave', run=r, info=True)\n    assert info.outcome == 'INFO'\n"
         "    info.passed\n    assert m.limit is not None")
     assert source != SHORT_TEST
     pytester.makepyfile(source)
@@ -228,8 +233,13 @@ def test_a_session_killed_with_sigkill_keeps_every_finished_file_complete(pytest
     finally:
         if proc.poll() is None:
             proc.kill()
-    by_experiment = {read_run(p).meta["experiment"]: read_run(p) for p in runs.rglob("*.mcap")}
+    by_experiment = {read_run(p).meta["experiment"]: read_run(p) for p in run_logs(runs)}
     done = by_experiment["E1"]
     assert done.complete and not done.truncated
     assert [m["name"] for m in done.measurements] == ["itae_pos"]
     assert not by_experiment["E2"].complete       # the run in progress may be lost
+    from runrecord.session_log import read_session
+    session = read_session(next(runs.rglob("session.mcap")))
+    assert session.truncated                      # killed: no summary record
+    assert [(o["nodeid"], o["category"]) for o in session.outcomes] == [
+        ("test_a.py::test_a", "passed")]          # decided before the kill: kept

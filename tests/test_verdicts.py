@@ -1,0 +1,294 @@
+"""Verdicts you can sign: known deviations, strict measurements, unused limits,
+INCONCLUSIVE, the session log and the report's per-test table against pytest's own
+summary line. Real pytest sessions in subprocesses (pytester), real runs on the model
+and emulated targets.
+"""
+
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from runrecord.session_log import read_session
+
+ROOT = Path(__file__).resolve().parent.parent
+THRESHOLDS = ROOT / "testcases" / "thresholds.toml"
+#: a limit a 0.05 s E1 meets (its ITAE is ≈ 1e-3 rad·s²)
+WIDE_ITAE = '[E1.itae_pos.aave]\nmax = 10\nunit = "rad·s²"\nwhy = "a wide test limit"\n'
+
+#: a module of every outcome pytest knows, on a 0.05 s E1 (model target)
+MIXED = textwrap.dedent("""
+    import dataclasses
+    import pytest
+    from hil.experiments import EXPERIMENTS
+
+    EXP = "E1"
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    @pytest.fixture(scope="module")
+    def runs(hil_session):
+        return hil_session.run(E1, ("aave",))
+
+    @pytest.fixture
+    def broken_bench():
+        raise RuntimeError("the bench cable is unplugged")
+
+    def test_passes(runs, measure):
+        r = runs.get(controller="aave")
+        m = measure("mean_horizon", r.metrics["mean_horizon"], experiment=EXP,
+                    controller="aave", run=r, unit="", info=True)
+        assert m.outcome == "INFO"
+
+    def test_fails(runs):
+        assert runs.get(controller="aave").metrics["itae_pos"] > 1e9, "far too good"
+
+    @pytest.mark.skip(reason="no torque sensor on this bench")
+    def test_skipped(runs):
+        pass
+
+    @pytest.mark.known_deviation("Table 2: ITAE within ±10 % of 0.7771 over 1.5 s")
+    def test_known_deviation(runs, measure, claim):
+        r = runs.get(controller="aave")
+        m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP, controller="aave",
+                    run=r)
+        claim(m.passed, m.describe())
+
+    @pytest.mark.known_deviation("a claim this run meets")
+    def test_deviation_gone(runs, claim):
+        claim(runs.get(controller="aave").complete, "complete")
+
+    @pytest.mark.known_deviation("a setup error is never an expected failure")
+    def test_deviation_with_setup_error(broken_bench, claim):
+        claim(False, "never reached")
+
+    @pytest.mark.known_deviation("a plain assert is not the claim")
+    def test_deviation_with_plain_assert(runs, claim):
+        assert runs.get(controller="aave").trip == "tripped", "not the claim"
+
+    def test_errors_in_setup(broken_bench):
+        pass
+""")
+
+
+def _summary_counts(stdout: str) -> dict[str, int]:
+    """pytest's final summary line ("== 1 failed, 2 passed in 3.1s ==") as counts."""
+    line = [ln for ln in stdout.splitlines() if re.search(r" in [\d.]+s", ln)][-1]
+    out = {}
+    for n, word in re.findall(r"(\d+) (\w+)", line.split(" in ")[0]):
+        out[{"errors": "error", "warnings": "warnings", "warning": "warnings"}.get(
+            word, word)] = int(n)
+    out.pop("warnings", None)
+    return out
+
+
+def _run(pytester, tmp_path, *args, thresholds=THRESHOLDS):
+    runs = tmp_path / "runs"
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-rA", "--runs-dir",
+                                           str(runs), "--thresholds", str(thresholds), *args)
+    return result, runs
+
+
+def test_report_and_session_log_count_what_pytest_counts(pytester, tmp_path):
+    pytester.makepyfile(test_mixed=MIXED)
+    result, runs = _run(pytester, tmp_path, "--target", "model")
+    pytest_counts = _summary_counts(result.stdout.str())
+    assert pytest_counts == {"failed": 3, "passed": 1, "skipped": 1, "xfailed": 1,
+                             "error": 2}, result.stdout.str()
+    session = read_session(next(runs.rglob("session.mcap")))
+    assert not session.truncated and session.counts() == pytest_counts
+    page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
+    shown = re.search(r'class="pytest-summary">([^<]*)<', page).group(1)
+    assert shown == ", ".join(f"{n} {w}" for w, n in (
+        ("failed", 3), ("passed", 1), ("skipped", 1), ("xfailed", 1), ("errors", 2)))
+    for cat, n in pytest_counts.items():
+        assert f'data-category="{cat}">{n}<' in page
+    assert "no torque sensor on this bench" in page           # the skip, with its reason
+    assert 'id="known-deviations"' in page
+    assert result.ret == pytest.ExitCode.TESTS_FAILED
+
+
+def test_known_deviation_xfails_only_on_the_claim_with_this_runs_numbers(pytester, tmp_path):
+    pytester.makepyfile(test_mixed=MIXED)
+    result, runs = _run(pytester, tmp_path, "--target", "model")
+    out = result.stdout.str()
+    outcomes = {o["nodeid"].split("::")[1]: (o["category"], o["reason"])
+                for o in read_session(next(runs.rglob("session.mcap"))).outcomes
+                if o["when"] in ("call", "setup") and o["category"] != "passed"
+                or o["nodeid"].endswith("test_passes")}
+    category, reason = outcomes["test_known_deviation"]
+    assert category == "xfailed"
+    # the reason is the claim and this run's measured value, not text from the source
+    value = re.search(r"itae_pos\[aave\] = ([\d.e-]+)", reason).group(1)
+    assert "Table 2" in reason and float(value) < 0.1, reason
+    assert outcomes["test_deviation_gone"][0] == "failed"
+    assert "known deviation did not occur" in out
+    assert outcomes["test_deviation_with_setup_error"] == (
+        "error", "RuntimeError: the bench cable is unplugged")
+    assert outcomes["test_deviation_with_plain_assert"][0] == "failed"
+
+
+def test_a_measurement_without_its_thresholds_entry_names_key_and_file(pytester, tmp_path):
+    pytester.makepyfile(test_missing=MIXED.replace(
+        'unit="", info=True)', 'unit="")'))
+    result, _ = _run(pytester, tmp_path, "--target", "model", "-k", "test_passes")
+    result.assert_outcomes(failed=1, deselected=7)
+    result.stdout.fnmatch_lines([f"*no limit for [[]E1.\"mean_horizon\".aave[]] in "
+                                 f"{THRESHOLDS}*"])
+
+
+def test_a_thresholds_entry_no_test_uses_fails_the_session(pytester, tmp_path):
+    pytester.makepyfile(test_one="""
+        import dataclasses
+        from hil.experiments import EXPERIMENTS
+        EXP = "E1"
+        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+        def test_itae(hil_session, measure):
+            r = hil_session.run(E1, ("aave",)).get(controller="aave")
+            m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
+                        controller="aave", run=r)
+            assert m.passed, m.describe()
+    """)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE + '[E1.itae_ps.nmpsc]\nmax = 1\nunit = "rad·s²"\nwhy = "typo"\n')
+    result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    result.assert_outcomes(passed=1)
+    assert result.ret == pytest.ExitCode.TESTS_FAILED
+    result.stdout.fnmatch_lines(["*thresholds entries no test used*",
+                                 "*[[]E1.\"itae_ps\".nmpsc[]]*"])
+    assert "itae_ps" in (runs / "latest" / "report.html").read_text()
+    # picked by -k, the selection is partial: nothing is claimed unused
+    result, _ = _run(pytester, tmp_path, "--target", "model", "-k", "itae",
+                     thresholds=limits)
+    assert result.ret == pytest.ExitCode.OK
+
+
+REALTIME_BENCH = """
+[target]
+kind = "emulated"
+[timing]
+mode = "realtime"
+late_fraction_max = {limit}
+"""
+
+
+@pytest.mark.parametrize("limit, inconclusive", [(0.0, True), (1.0, False)])
+def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tmp_path,
+                                                                    limit, inconclusive):
+    """The simulated DSP over a pty is late in most 100 µs periods on a shared host
+    (docs/performance): above [timing] late_fraction_max the test is INCONCLUSIVE in
+    pytest's summary and the report, the session exits non-zero; with the limit at 100 %
+    the same run is judged."""
+    pytester.makepyfile(test_rt="""
+        import dataclasses
+        from hil.experiments import EXPERIMENTS
+        EXP = "E1"
+        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.2)
+
+        def test_itae(hil_session, measure):
+            r = hil_session.run(E1, ("aave",)).get(controller="aave")
+            m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
+                        controller="aave", run=r)
+            assert m.passed or not m.passed      # judged either way: PASS or FAIL
+    """)
+    bench = tmp_path / "rt.toml"
+    bench.write_text(REALTIME_BENCH.format(limit=limit))
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    result, runs = _run(pytester, tmp_path, "--bench", str(bench), thresholds=limits)
+    counts = _summary_counts(result.stdout.str())
+    page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
+    session = read_session(next(runs.rglob("session.mcap")))
+    if inconclusive:
+        assert counts == {"inconclusive": 1}, result.stdout.str()
+        assert result.ret == pytest.ExitCode.TESTS_FAILED
+        result.stdout.fnmatch_lines(["*INCONCLUSIVE *test_rt.py::test_itae - *"
+                                     "periods late*late_fraction_max*"])
+        assert session.counts() == {"inconclusive": 1}
+        assert 'class="verdict inconclusive">Overall: INCONCLUSIVE' in page
+    else:
+        assert counts == {"passed": 1}, result.stdout.str()
+        assert "Overall: INCONCLUSIVE" not in page
+
+
+def test_every_session_keeps_its_report_and_latest_points_to_the_newest(pytester, tmp_path):
+    pytester.makepyfile(test_one="""
+        import dataclasses
+        from hil.experiments import EXPERIMENTS
+        EXP = "E1"
+        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+        def test_run(hil_session):
+            assert hil_session.run(E1, ("aave",)).get(controller="aave").complete
+    """)
+    _run(pytester, tmp_path, "--target", "model")
+    _, runs = _run(pytester, tmp_path, "--target", "model")
+    sessions = sorted(p for p in runs.iterdir() if p.is_dir() and not p.is_symlink())
+    assert len(sessions) == 2 and all((s / "report.html").is_file() for s in sessions)
+    assert (runs / "latest").resolve() == sessions[-1].resolve()
+    assert f"{sessions[-1].name}/report.html" in (runs / "report.html").read_text()
+
+
+def test_hil_report_defaults_to_latest_merges_only_when_asked_and_exits_on_verdict(
+        pytester, tmp_path):
+    import subprocess
+    import sys
+    pytester.makepyfile(test_mixed=MIXED)
+    _, runs = _run(pytester, tmp_path, "--target", "model")
+    _, runs = _run(pytester, tmp_path, "--target", "model", "-k", "test_passes")
+
+    def hil(*args):
+        return subprocess.run([sys.executable, "-m", "hil.cli", *args], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+    latest = hil("report")                   # the latest session: one passed test, no limit
+    assert latest.returncode == 1 and "NO VERDICT" in latest.stdout, latest
+    mixed = hil("report", "runs")
+    assert mixed.returncode == 2 and "2 session folders" in mixed.stderr and \
+        "--merge" in mixed.stderr
+    merged = hil("report", "runs", "--merge", "-o", "merged.html")
+    assert merged.returncode == 1 and "FAIL" in merged.stdout
+    assert (tmp_path / "merged.html").is_file()
+
+
+def test_hil_judge_rejudges_from_the_logs_and_says_so(pytester, tmp_path):
+    import hashlib
+    import subprocess
+    import sys
+    pytester.makepyfile(test_one="""
+        import dataclasses
+        from hil.experiments import EXPERIMENTS
+        EXP = "E1"
+        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+        def test_itae(hil_session, measure):
+            r = hil_session.run(E1, ("aave",)).get(controller="aave")
+            m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
+                        controller="aave", run=r)
+            assert m.passed, m.describe()
+    """)
+    old = tmp_path / "old.toml"
+    old.write_text(WIDE_ITAE)
+    _run(pytester, tmp_path, "--target", "model", thresholds=old)
+    new = tmp_path / "new.toml"
+    new.write_text(WIDE_ITAE.replace("max = 10", "max = 1e-9"))
+
+    def judge(limits):
+        return subprocess.run([sys.executable, "-m", "hil.cli", "judge", "--thresholds",
+                               str(limits)], cwd=tmp_path, capture_output=True, text=True,
+                              timeout=300)
+    same = judge(old)
+    assert same.returncode == 0 and same.stdout.strip().endswith("PASS"), same
+    tighter = judge(new)
+    assert tighter.returncode == 1 and tighter.stdout.strip().endswith("FAIL"), tighter
+    digest = hashlib.sha256(new.read_bytes()).hexdigest()
+    page = (tmp_path / "runs" / "latest" / f"rejudged-{digest[:12]}.html").read_text()
+    assert "RE-JUDGEMENT" in page and digest in page
+    assert hashlib.sha256(old.read_bytes()).hexdigest() in page
+    dropped = tmp_path / "dropped.toml"
+    dropped.write_text('[E1.itae_pos.nmpsc]\nmax = 1\nunit = "rad·s²"\nwhy = "other"\n')
+    lost = judge(dropped)
+    assert lost.returncode == 1 and "now INFO" in lost.stderr
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[E1\n")
+    assert judge(broken).returncode == 2
