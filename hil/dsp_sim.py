@@ -25,7 +25,7 @@ from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, Actuati
                               Ident, Reference, SensorCur, SensorPos, TruthId, TruthIq,
                               TruthOmega, TruthTheta)
 from drivers.registry import open_link
-from plant_rt.errors import HilError
+from plant_rt.errors import ConfigError, HilError
 from plant_rt.sample import SampleBuffer
 
 from .controllers import layout as CL
@@ -163,6 +163,16 @@ def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
             link.send(reply)
 
 
+def controller_from_json(text: str) -> ControllerParams:
+    """``--controller-json``: validated settings, or ConfigError for anything else (bad
+    JSON, JSON nested too deeply, an integer of more than 4300 digits, a bad setting)."""
+    try:
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as err:     # JSONDecodeError is a ValueError
+        raise ConfigError(f"--controller-json is not valid JSON: {err}") from None
+    return ControllerParams.from_dict(doc)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="hil dsp-sim", description=__doc__.split("\n\n")[0])
     ap.add_argument("--link", required=True, help="serial:/dev/pts/N or can:INTERFACE:CHANNEL")
@@ -173,7 +183,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="dsp-sim: %(message)s")
     try:
-        control = ControllerParams.from_dict(json.loads(args.controller_json))
+        control = controller_from_json(args.controller_json)
         # compile (or load from cache) before the first frame arrives
         warm = SimulatedDsp(control)
         warm.handle(Reference(0.0))
@@ -181,9 +191,6 @@ def main(argv=None) -> int:
         warm.handle(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
         dsp = SimulatedDsp(control)
         link = open_link(args.link, role="dut")
-    except json.JSONDecodeError as err:
-        print(f"dsp-sim: error: --controller-json is not valid JSON: {err}", file=sys.stderr)
-        return 2
     except HilError as err:
         print(f"dsp-sim: error: {err}", file=sys.stderr)
         return 2

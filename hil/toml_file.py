@@ -24,5 +24,7 @@ def read_toml(path: str | Path, what: str, missing_hint: str = "") -> dict:
         raise ConfigError(f"{what} {p} is nested too deeply to be a {what}") from None
     except tomllib.TOMLDecodeError as err:
         raise ConfigError(f"{what} {p} is not valid TOML: {err}") from err
+    except ValueError as err:        # e.g. an integer of more than 4300 digits
+        raise ConfigError(f"{what} {p} is not valid TOML: {err}") from None
     except OSError as err:
         raise ConfigError(f"cannot read {what} {p}: {err}") from err

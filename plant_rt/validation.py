@@ -31,7 +31,23 @@ def _plain(value) -> str:
     """A number as a user would type it: ``-5`` for -5.0, ``nan``, ``0.0001``."""
     if isinstance(value, float) and math.isfinite(value) and value.is_integer():
         return str(int(value))
+    return _repr(value)
+
+
+def _repr(value) -> str:
+    """repr, except for integers too long to print (or to read in a message)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f"<{value.bit_length()}-bit integer>"
     return repr(value)
+
+
+def _too_large(value) -> bool:
+    """An integer beyond float range: no setting can use it (numpy, struct, math fail)."""
+    try:
+        float(value)
+    except OverflowError:
+        return True
+    return False
 
 
 def check_range(owner: str, field: str, value, *, unit: str = "", gt=None, ge=None,
@@ -46,18 +62,18 @@ def check_range(owner: str, field: str, value, *, unit: str = "", gt=None, ge=No
     u = f" {unit}" if unit else ""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         problem = f"must be a number{' (integer)' if integer else ''}"
-        _raise(owner, field, repr(value), problem, problem, where, value)
+        _raise(owner, field, _repr(value), problem, problem, where, value)
     if integer and (isinstance(value, float) and not value.is_integer()):
-        _raise(owner, field, f"{value!r}{u}", "must be a whole number",
+        _raise(owner, field, f"{_repr(value)}{u}", "must be a whole number",
                "must be a whole number", where, value)
-    if not math.isfinite(value):
-        _raise(owner, field, f"{value!r}{u}", "must be finite", "must be finite", where,
+    if _too_large(value) or not math.isfinite(value):
+        _raise(owner, field, f"{_repr(value)}{u}", "must be finite", "must be finite", where,
                value)
     ok = ((gt is None or value > gt) and (ge is None or value >= ge)
           and (lt is None or value < lt) and (le is None or value <= le))
     if not ok:
         bounds = range_text(gt=gt, ge=ge, lt=lt, le=le) + u
-        _raise(owner, field, f"{value!r}{u}", f"is out of range: must be {bounds}",
+        _raise(owner, field, f"{_repr(value)}{u}", f"is out of range: must be {bounds}",
                f"must be {bounds}", where, value)
 
 
@@ -65,7 +81,7 @@ def check_choice(owner: str, field: str, value, allowed, *, where: str | None = 
     """Raise :class:`ConfigError` unless ``value`` is one of ``allowed``."""
     if value not in allowed:
         choose = f"choose one of {', '.join(repr(a) for a in allowed)}"
-        _raise(owner, field, repr(value), f"is not allowed: {choose}", choose, where, value)
+        _raise(owner, field, _repr(value), f"is not allowed: {choose}", choose, where, value)
 
 
 def _raise(owner, field, shown, problem, problem_at, where, value):

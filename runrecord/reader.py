@@ -67,6 +67,7 @@ def read_run(path: str | Path) -> RunRecord:
     blocks: dict[str, list] = {}
     seen_footer = False
     profile_ok = False
+    covered = 0                     # periods [0, covered) have a block so far
     with fh:
         try:
             reader = StreamReader(_BoundedReader(fh), record_size_limit=64 * 2**20)
@@ -77,8 +78,12 @@ def read_run(path: str | Path) -> RunRecord:
                     topic = channels.get(record.channel_id)
                     payload = json.loads(record.data)
                     if topic in BLOCK_CHANNELS:
-                        if _valid_block(topic, payload):
+                        # the writer writes periods in order, so a block starts at most
+                        # where the blocks so far end; one that starts beyond would make
+                        # the arrays as long as its k0 says, not as the file holds
+                        if _valid_block(topic, payload) and payload["k0"] <= covered:
                             blocks.setdefault(topic, []).append(payload)
+                            covered = max(covered, payload["k0"] + _block_len(topic, payload))
                         else:
                             rec.malformed += 1
                     elif not isinstance(payload, dict):
@@ -144,6 +149,10 @@ def _valid_block(topic: str, m) -> bool:
                 or not all(v is None or _number(v) for v in values):
             return False
     return True
+
+
+def _block_len(topic: str, m: dict) -> int:
+    return max(len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m)
 
 
 def _loads_or_text(value: str):

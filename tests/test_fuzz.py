@@ -19,6 +19,9 @@ beyond float range escaping the loaders as UnicodeDecodeError / RecursionError /
 OverflowError; read_run preallocating a corrupted length prefix (3.75 GiB for a 25 kB
 file) and letting TypeError/ValueError escape for valid MCAP files with foreign JSON on
 our topics. Still open (strict xfail): ``test_bug_load_thresholds_on_a_directory``.
+``benchmarks/fuzz.py`` (the long run, 10⁵ inputs) found four more, also in ``FOUND`` and
+kept below as ``test_found_*``: 4300-digit TOML integers, integers beyond float range in
+settings, MCAP blocks that start beyond the data, bad ``--controller-json``.
 """
 
 from __future__ import annotations
@@ -527,6 +530,23 @@ FOUND = {
                      "(_assemble indexed m['k0'] outside the try), or a block without "
                      "fields (max() of nothing); {'k0': 10**12, …} asked np.full for 10**12 "
                      "floats",
+    # found by benchmarks/fuzz.py (10⁵ inputs), fixed with it
+    "long_integer": "load_bench/load_thresholds let ValueError escape for an integer of more "
+                    "than 4300 digits (tomllib: 'Exceeds the limit (4300 digits) for integer "
+                    "string conversion'); read_toml caught only TOMLDecodeError",
+    "int_beyond_float": "check_range raised OverflowError (math.isfinite of an int beyond "
+                        "float range) for `hil run E1 --n2 1000…0` (401 digits) and for "
+                        "such an integer in --controller-json: a traceback instead of "
+                        "'--n2 <1329-bit integer>: must be finite'",
+    "block_beyond_data": "read_run allocated arrays as long as a block's k0 said: a 1 kB "
+                         "valid MCAP file whose only /plant_state block had k0 = 99999999 "
+                         "made _assemble fill 10**8-period arrays for every field (GBs, "
+                         "still running after 5 s); a block may now start only where the "
+                         "blocks before it end (else malformed, skipped)",
+    "controller_json": "hil dsp-sim --controller-json let RecursionError ('[' * 100000) and "
+                       "ValueError (a 5000-digit integer) escape: only JSONDecodeError was "
+                       "caught (found writing the fuzz target; hil.dsp_sim."
+                       "controller_from_json now turns both into ConfigError)",
 }
 
 
@@ -814,3 +834,82 @@ def test_fuzz_summary(record_property):
     record_property("fuzz_total_inputs", total)
     print("\nfuzz inputs per target: " + ", ".join(f"{k} {v}" for k, v in sorted(TRIED.items()))
           + f"; total {total}")
+
+
+# --- bugs found by benchmarks/fuzz.py: minimal inputs, kept as regressions
+
+@pytest.mark.parametrize("loader", [load_bench, load_thresholds], ids=["bench", "thresholds"])
+def test_found_long_integer_in_toml_is_a_config_error(tmp_path, loader):
+    """FOUND["long_integer"]."""
+    path = tmp_path / "long.toml"
+    path.write_bytes(b"[timing]\nfs_hz = 1" + b"0" * 5000 + b"\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        loader(path)
+
+
+def test_found_integer_beyond_float_range_is_a_config_error():
+    """FOUND["int_beyond_float"]: the check, not the float conversion, says no."""
+    from hil.controllers.params import ControllerParams
+    from plant_rt import MotorParams
+    for make in (lambda: ControllerParams(kp=10**400), lambda: ControllerParams(k2=-10**400),
+                 lambda: ControllerParams(n2=10**400), lambda: MotorParams(rs_ohm=10**400)):
+        with pytest.raises(ConfigError, match="must be finite"):
+            make()
+    with pytest.raises(ConfigError, match=r"^--n2 <1329-bit integer>: must be finite$"):
+        ControllerParams.check_setting("n2", 10**400, where="--n2")
+
+
+def test_found_cli_integer_beyond_float_range_exits_2_with_one_line():
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "run", "E1", "--n2",
+                           "1" + "0" * 400], capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == "hil: error: --n2 <1329-bit integer>: must be finite"
+
+
+def test_found_read_run_block_beyond_the_data(tmp_path):
+    """FOUND["block_beyond_data"]: read at once, malformed, arrays as long as the data."""
+    path = tmp_path / "far.mcap"
+    path.write_bytes(_foreign_mcap([("/plant_state", {"k0": 99_999_999, "t0_s": 0.0,
+                                                      "ts_s": 1e-4, "theta_rad": [0.0]})],
+                                   True, []))
+    with bounded(2.0):
+        rec = read_run(path)
+    assert rec.malformed == 1 and not rec.complete
+    assert all(v.size == 0 for v in rec.data.values())
+
+
+def test_blocks_written_in_order_still_read_with_a_topic_that_starts_late(tmp_path):
+    """The rule behind the fix keeps what the writer does: a topic whose columns appear
+    only in the final write (k0 > 0) starts where the other topics' blocks end."""
+    block = lambda k0, name: {"k0": k0, "t0_s": k0 * 1e-4, "ts_s": 1e-4,  # noqa: E731
+                              name: [float(k0 + i) for i in range(100)]}
+    path = tmp_path / "late.mcap"
+    path.write_bytes(_foreign_mcap([("/plant_state", block(0, "theta_rad")),
+                                    ("/plant_state", block(100, "theta_rad")),
+                                    ("/horizon", block(200, "horizon")),
+                                    ("/plant_state", block(200, "theta_rad"))], True, []))
+    rec = read_run(path)
+    assert rec.malformed == 0
+    assert rec.data["theta_rad"].size == 300 and rec.data["theta_rad"][299] == 299.0
+    assert rec.data["horizon"][250] == 250.0
+
+
+@pytest.mark.parametrize("text", ["[" * 100_000, '{"n2": 1' + "0" * 5000 + "}", "{",
+                                  '{"n2": 0}'], ids=["deep", "long-int", "bad", "range"])
+def test_found_controller_json_is_one_config_error(text):
+    """FOUND["controller_json"]: hil dsp-sim's --controller-json parser."""
+    from hil.dsp_sim import controller_from_json
+    with pytest.raises(ConfigError):
+        controller_from_json(text)
+
+
+def test_found_dsp_sim_bad_controller_json_exits_2():
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-m", "hil.cli", "dsp-sim", "--link",
+                           "serial:/dev/null", "--controller-json", "[" * 100_000],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-500:]
+    assert "--controller-json is not valid JSON" in proc.stderr
