@@ -106,8 +106,8 @@ def parse_junit(path: Path) -> list[dict]:
 
 
 def run_soak(minutes: float, chunk_s: float, json_path: Path) -> dict:
-    cmd = [sys.executable, "benchmarks/soak.py", "--minutes", str(minutes), "--chunk-s",
-           str(chunk_s), "--json", str(json_path)]
+    cmd = [sys.executable, "benchmarks/soak.py", "--timing", "realtime", "--minutes",
+           str(minutes), "--chunk-s", str(chunk_s), "--json", str(json_path)]
     print("$", " ".join(cmd[1:]), flush=True)
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
