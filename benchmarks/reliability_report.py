@@ -18,6 +18,8 @@ It runs, and takes every number from:
 2. ``benchmarks/soak.py --minutes N --json …``: a real-time soak;
 
 and writes the page with the date, the git revision and the machine (nproc, CPU, load).
+If the page has the line ``MARKER``, what is above it is kept and the generated part goes
+below it (docs/reliability.md keeps the fuzz benchmark's and the soak's figures there).
 Exit status 0 when the page was written (whatever the figures say), 1 if a step crashed.
 """
 
@@ -36,6 +38,9 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
+#: a page with this line keeps what is above it (the fuzz benchmark's and the lockstep
+#: soak's figures, written by hand from their own commands); this script writes below it
+MARKER = "<!-- everything below is written by benchmarks/reliability_report.py -->"
 TESTS = ["tests/test_fuzz.py", "tests/test_fault_injection.py", "tests/test_process_faults.py"]
 
 
@@ -325,6 +330,14 @@ def page(tests: dict, soak: dict, meta: dict, soak_minutes: float) -> str:
     return "\n".join(L)
 
 
+def below_marker(text: str) -> str:
+    """The generated page as one section of a longer page: its title becomes a level-2
+    heading, its sections level 3."""
+    lines = ["#" + ln if ln.startswith("## ") else ln for ln in text.splitlines()]
+    lines[0] = "## Test-suite figures (generated)"
+    return "\n".join(lines)
+
+
 def _found_texts() -> dict:
     sys.path.insert(0, str(REPO / "tests"))
     sys.path.insert(0, str(REPO))
@@ -349,7 +362,11 @@ def main(argv=None) -> int:
         tests = run_tests(Path(tmp) / "junit.xml")
         soak = run_soak(a.soak_minutes, a.soak_chunk_s, Path(tmp) / "soak.json")
     text = page(tests, soak, meta, a.soak_minutes)
-    Path(a.output).write_text(text + "\n")
+    out = Path(a.output)
+    head = out.read_text().split(MARKER)[0] if out.exists() else ""
+    if MARKER in (out.read_text() if out.exists() else ""):
+        text = head + MARKER + "\n\n" + below_marker(text)
+    out.write_text(text + "\n")
     print(f"wrote {a.output}")
     return 0
 
