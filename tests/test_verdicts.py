@@ -223,9 +223,13 @@ def test_every_session_keeps_its_report_and_latest_points_to_the_newest(pytester
             assert hil_session.run(E1, ("aave",)).get(controller="aave").complete
     """)
     _run(pytester, tmp_path, "--target", "model")
-    _, runs = _run(pytester, tmp_path, "--target", "model")
+    _, runs = _run(pytester, tmp_path, "--target", "model", "--operator", "A. Tester",
+                   "--station", "bench <3>")
     sessions = sorted(p for p in runs.iterdir() if p.is_dir() and not p.is_symlink())
     assert len(sessions) == 2 and all((s / "report.html").is_file() for s in sessions)
+    signed = (sessions[-1] / "report.html").read_text(encoding="utf-8")
+    assert "A. Tester" in signed and "bench &lt;3&gt;" in signed      # the sign-off block
+    assert "A. Tester" not in (sessions[0] / "report.html").read_text(encoding="utf-8")
     assert (runs / "latest").resolve() == sessions[-1].resolve()
     assert f"{sessions[-1].name}/report.html" in (runs / "report.html").read_text()
 
