@@ -11,6 +11,7 @@ from pathlib import Path
 
 from drivers.registry import KINDS, LinkSpec, transport
 from plant_rt.errors import ConfigError
+from plant_rt.params import PlantConfig
 
 from .targets.base import TIMINGS
 from .targets.kinds import BENCH_TARGET_KINDS
@@ -123,6 +124,13 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         if not lo <= value <= hi:
             raise ConfigError(f"{where}: [{table}] {key} = {value!r} is out of range: "
                               f"must be {lo} … {hi}")
+    paper_fs_hz = 1.0 / PlantConfig.ts_s
+    if abs(cfg.fs_hz - paper_fs_hz) > 1e-6 * paper_fs_hz:
+        raise ConfigError(f"{where}: [timing] fs_hz = {cfg.fs_hz:g}: every experiment runs at "
+                          f"the paper's control rate, {paper_fs_hz:g} Hz (Ts = "
+                          f"{PlantConfig.ts_s * 1e6:g} µs), and the bench paces and labels "
+                          f"runs by it; fs_hz only states it for the link budget — set "
+                          f"{paper_fs_hz:g} or leave it out")
     if cfg.can_bitrate is not None and not 10_000 <= cfg.can_bitrate <= 8_000_000:
         raise ConfigError(f"{where}: [link] bitrate = {cfg.can_bitrate} is out of range: "
                           "must be 10000 … 8000000")

@@ -502,14 +502,16 @@ def measure(request, hil_session):
     error). The paper's value comes from the experiment's paper table
     (:func:`hil.experiments.paper_value`, the one source). The measurement is written
     to ``run``'s MCAP log and to the JUnit XML properties; a run the bench cannot stand
-    behind makes it INCONCLUSIVE. The test asserts on ``.passed``.
+    behind makes it INCONCLUSIVE. ``attachment`` (plain JSON, e.g. a signal and its
+    band) goes with it into the log, for the report to draw. The test asserts on
+    ``.passed``.
     """
     from runrecord.measurements import Measurement
 
     from .experiments import paper_value
 
     def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
-                 info=False):
+                 info=False, attachment=None):
         path = hil_session.settings.thresholds
         if path is None:
             raise ConfigError(
@@ -536,7 +538,8 @@ def measure(request, hil_session):
                         why=thr.why if thr else "", note=note,
                         expected_fail=request.node.get_closest_marker("known_deviation")
                         is not None,
-                        inconclusive="; ".join(getattr(run, "inconclusive", ()) or ()))
+                        inconclusive="; ".join(getattr(run, "inconclusive", ()) or ()),
+                        attachment=attachment)
         log = hil_session.log_of(run) if run is not None else None
         if log is not None:
             log.measurement(m)

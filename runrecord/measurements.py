@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 from plant_rt.errors import ConfigError, HilError
 
@@ -75,6 +75,10 @@ class Measurement:
     expected_fail: bool = False
     #: why the run it was taken from is INCONCLUSIVE ("" when the bench kept its contract)
     inconclusive: str = ""
+    #: what the report draws beside it when it fails (e.g. a signal and its tolerance
+    #: band: {"kind": "band", "time_s": [...], "signal": [...], "low": [...], ...});
+    #: plain JSON, decimated by whoever attaches it
+    attachment: dict | None = field(default=None, compare=False)
 
     @property
     def outcome(self) -> str:
@@ -125,4 +129,6 @@ class Measurement:
                    experiment=d.get("experiment", ""), controller=d.get("controller", ""),
                    why=d.get("why", ""), note=d.get("note", ""),
                    expected_fail=bool(d.get("expected_fail", False)),
-                   inconclusive=str(d.get("inconclusive") or ""))
+                   inconclusive=str(d.get("inconclusive") or ""),
+                   attachment=d.get("attachment") if isinstance(d.get("attachment"), dict)
+                   else None)

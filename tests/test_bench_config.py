@@ -33,6 +33,11 @@ def test_example_bench_file_loads_with_defaults():
     ({"link": {"baudrate": "fast"}}, "[link] baudrate = 'fast' must be a int"),
     ({"timing": {"fs_hz": 0}}, "[timing] fs_hz = 0.0 is out of range: must be 1 … 100000"),
     ({"timing": {"mode": "asap"}}, "[timing] mode = 'asap' is not allowed"),
+    ({"timing": {"fs_hz": 5000}}, "[timing] fs_hz = 5000: every experiment runs at the "
+                                  "paper's control rate, 10000 Hz"),
+    ({"timing": {"late_fraction_max": 1.5}}, "[timing] late_fraction_max = 1.5 is out of "
+                                             "range: must be 0.0 … 1.0"),
+    ({"station": {"operator": 7}}, "[station] operator = 7 must be a str"),
     ({"timing": {"retries": True}}, "[timing] retries = True must be a int"),
     ({"target": {"kind": "hil"}}, "[link] url is required for target 'hil'"),
     ({"target": {"kind": "sil"}}, "target 'sil' needs [dut] command"),
