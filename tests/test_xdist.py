@@ -24,8 +24,8 @@ MODULE = textwrap.dedent("""
     def test_{eid}(hil_session, measure):
         runs = hil_session.run(EXP, ("aave",))
         assert all(r.complete for r in runs), [r.error for r in runs]
-        measure("itae_pos", runs[0].metrics["itae_pos"], experiment="{eid}",
-                controller="aave", run=runs[0], unit="rad·s²")
+        measure("mean_horizon", runs[0].metrics["mean_horizon"], experiment="{eid}",
+                controller="aave", run=runs[0], unit="", info=True)
 """)
 
 
@@ -38,9 +38,9 @@ def _write_modules(pytester):
 
 
 def _logs(runs_dir: Path):
-    sessions = [d for d in runs_dir.iterdir() if d.is_dir()]
+    sessions = [d for d in runs_dir.iterdir() if d.is_dir() and not d.is_symlink()]
     assert len(sessions) == 1, sessions          # one shared folder for all workers
-    return sorted(sessions[0].glob("*.mcap"))
+    return sorted(p for p in sessions[0].glob("*.mcap") if p.name != "session.mcap")
 
 
 @pytest.mark.parametrize("dist_args", [["-n", "2"], ["-d", "--tx", "popen", "--tx", "popen"]],
@@ -63,6 +63,9 @@ def test_workers_share_one_session_and_one_report(pytester, tmp_path, dist_args)
     html = report.read_text()
     for eid in ("E1", "E2", "E7"):
         assert f'id="{eid}"' in html
+    from runrecord.session_log import read_session      # the controller books every worker's
+    session = read_session(next(runs.rglob("session.mcap")))
+    assert session.counts() == {"passed": 3} and not session.truncated
     result.stdout.fnmatch_lines([f"*HTML report: {report}*"])
 
 
