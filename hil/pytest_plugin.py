@@ -287,6 +287,9 @@ def pytest_configure(config):
     if not config.pluginmanager.is_registered(pytest_verdicts):
         config.pluginmanager.register(pytest_verdicts, "hil-verdicts")
         pytest_verdicts.pytest_configure(config)
+    from . import pytest_signals
+    if not config.pluginmanager.is_registered(pytest_signals):
+        config.pluginmanager.register(pytest_signals, "hil-signals")
     config.stash[settings_key] = _resolve(config)
 
 
