@@ -33,14 +33,21 @@ class MotorParams:
     pole_pairs: int = 4
     psi_m_wb: float = 0.175        #: permanent-magnet flux linkage
 
+    #: each field's rule (unit and bounds): the constructor checks it, and the wire
+    #: protocol's parameter table (hil/controllers/parameters.py) is derived from it
+    RULES = {
+        "rs_ohm": dict(unit="Ω", gt=0),
+        "ls_h": dict(unit="H", gt=0),
+        "j_kgm2": dict(unit="kg·m²", gt=0),
+        "b_nms": dict(unit="N·m·s", ge=0),
+        "pole_pairs": dict(ge=1, le=64, integer=True),
+        "psi_m_wb": dict(unit="Wb", gt=0),
+    }
+
     def __post_init__(self):
         o = type(self).__name__
-        check_range(o, "rs_ohm", self.rs_ohm, unit="Ω", gt=0)
-        check_range(o, "ls_h", self.ls_h, unit="H", gt=0)
-        check_range(o, "j_kgm2", self.j_kgm2, unit="kg·m²", gt=0)
-        check_range(o, "b_nms", self.b_nms, unit="N·m·s", ge=0)
-        check_range(o, "pole_pairs", self.pole_pairs, ge=1, le=64, integer=True)
-        check_range(o, "psi_m_wb", self.psi_m_wb, unit="Wb", gt=0)
+        for name, rule in self.RULES.items():
+            check_range(o, name, getattr(self, name), **rule)
 
     def scaled(self, *, rs: float = 1.0, ls: float = 1.0, psi_m: float = 1.0,
                j: float = 1.0, b: float = 1.0) -> "MotorParams":
@@ -70,9 +77,11 @@ class EncoderParams:
 
     counts_per_rev: int = 10_000
 
+    RULES = {"counts_per_rev": dict(ge=4, le=2**30, integer=True)}
+
     def __post_init__(self):
         check_range(type(self).__name__, "counts_per_rev", self.counts_per_rev,
-                    ge=4, le=2**30, integer=True)
+                    **self.RULES["counts_per_rev"])
 
 
 @dataclass(frozen=True)
@@ -88,11 +97,14 @@ class AdcParams:
     noise_std_a: float = 0.0
     offset_a: float = 0.0
 
+    #: the rules of the fields the controller decodes with (≤ 16 bits: the wire
+    #: protocol's SENSOR_CUR carries 16-bit codes); noise and offset are checked below
+    RULES = {"bits": dict(ge=2, le=16, integer=True), "full_scale_a": dict(unit="A", gt=0)}
+
     def __post_init__(self):
         o = type(self).__name__
-        # ≤ 16: the wire protocol's SENSOR_CUR carries 16-bit codes
-        check_range(o, "bits", self.bits, ge=2, le=16, integer=True)
-        check_range(o, "full_scale_a", self.full_scale_a, unit="A", gt=0)
+        for name, rule in self.RULES.items():
+            check_range(o, name, getattr(self, name), **rule)
         check_range(o, "noise_std_a", self.noise_std_a, unit="A", ge=0)
         check_range(o, "offset_a", self.offset_a, unit="A", gt=-self.full_scale_a,
                     lt=self.full_scale_a)
