@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import model, svg
+from .attachments import failed_checks
 from .figures import sweep_plots, time_plots
 from .formatting import fmt_any, fmt_num, list_text, sorted_values
 from .hints import TIME_SERIES, Hints
@@ -247,7 +248,8 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
                               "link": file_link(r.path, base)}
                              for r in runs if inconclusive_reasons(r)],
             "rows": rows, "tests": tests,
-            "origin": model.show_origin(runs)}
+            "origin": model.show_origin(runs),
+            "checks": failed_checks(runs)}
 
 
 # ------------------------------------------------------------------ experiment sections
@@ -392,6 +394,7 @@ class Section:
     sweep: object = None
     representative: tuple | None = None         # (point, case, Plots or None)
     events: list = field(default_factory=list)
+    checks: list = field(default_factory=list)  # attachments.CheckPlot of failed checks
 
 
 def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
@@ -418,7 +421,8 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
         measurements=[MeasurementRow.of(m, r) for r in runs for m in model.measurements(r)],
         origin=model.show_origin(runs), runs=runs_table(runs, base, hints),
         paper=paper_table(runs, hints),
-        time_series=hints.plot_kind(exp, runs) == TIME_SERIES, events=events_of(runs))
+        time_series=hints.plot_kind(exp, runs) == TIME_SERIES, events=events_of(runs),
+        checks=failed_checks(runs))
     cases = list(dict.fromkeys(model.case(r) for r in runs))
     if s.time_series:
         for case in cases:

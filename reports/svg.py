@@ -8,7 +8,8 @@ insert the result as markup as it is (:func:`reports.figures.figure`).
 
 * :func:`line_plot` — named series over a shared x axis, one or more stacked panels
   (:class:`Panel`), ticks, axis labels with units, a legend. ``Series(step=True)``
-  draws a step plot (the horizon P, loop times).
+  draws a step plot (the horizon P, loop times); ``Panel(bands=[Band(...)])`` shades
+  a tolerance band under the curves (a signal check's plot).
 * :func:`histogram` — overlaid histograms of several named data sets.
 * :func:`sweep_plot` — x–y lines with markers for sweeps; x numeric or categorical.
 
@@ -65,6 +66,19 @@ class Series:
 
 
 @dataclass
+class Band:
+    """A shaded area between ``low`` and ``high`` over ``x`` (a tolerance band), drawn
+    under the panel's curves as ``<polygon class="band">``; NaN = gap."""
+
+    name: str
+    x: object
+    low: object
+    high: object
+    color: str = "#2ca02c"
+    opacity: float = 0.18
+
+
+@dataclass
 class Panel:
     """One plot area; several panels of a :func:`line_plot` share the x axis."""
 
@@ -73,6 +87,7 @@ class Panel:
     yunit: str = ""
     ylim: tuple | None = None
     height: int = PANEL_HEIGHT
+    bands: list = field(default_factory=list)       # Band, drawn under the series
 
 
 # ------------------------------------------------------------------ numbers
@@ -268,6 +283,10 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
     colors: dict[str, str] = {}
     legend: list[tuple[str, str, str | None]] = []
     for p in panels:
+        for b in p.bands:
+            if b.name not in colors:
+                colors[b.name] = b.color
+                legend.append((b.name, b.color, None))
         for s in p.series:
             if s.name not in colors:
                 colors[s.name] = s.color or PALETTE[len(colors) % len(PALETTE)]
@@ -276,6 +295,10 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
     xs_all = []
     for p in panels:
         ser = []
+        for b in p.bands:
+            bx, lo, hi = _band_arrays(b, max_points)
+            ser.append((b, bx, np.concatenate([lo, hi])))
+            xs_all.append(bx)
         for s in p.series:
             x = np.asarray(s.x, dtype=float).ravel()
             y = np.asarray(s.y, dtype=float).ravel()
@@ -321,7 +344,12 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
         parts.append(f'<clipPath id="{clip}"><rect x="{MARGIN_L}" y="{top:.1f}" '
                      f'width="{xspan}" height="{p.height}"/></clipPath>')
         parts.append(f'<g clip-path="url(#{clip})" fill="none">')
+        for b, x, y in ser:
+            if isinstance(b, Band):
+                _band_polygons(parts, b, x, y, xmap, y0, y1, top, bottom)
         for s, x, y in ser:
+            if isinstance(s, Band):
+                continue
             if s.step:
                 x, y = _step_points(x, y)
             px = MARGIN_L + (x - x0) / (x1 - x0) * xspan
@@ -351,6 +379,44 @@ def line_plot(panels, *, title: str = "", xlabel: str = "t", xunit: str = "s",
         top = bottom + 10
     parts.append('</svg>')
     return "\n".join(parts)
+
+
+def _band_arrays(b: Band, max_points: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x, low, high of a band, of one length, at most ``max_points`` (evenly thinned:
+    a band is smooth; the curve drawn over it keeps its own min/max decimation)."""
+    x = np.asarray(b.x, dtype=float).ravel()
+    lo = np.asarray(b.low, dtype=float).ravel()
+    hi = np.asarray(b.high, dtype=float).ravel()
+    n = min(x.size, lo.size, hi.size)
+    x, lo, hi = x[:n], lo[:n], hi[:n]
+    if n > max_points > 1:
+        idx = np.unique(np.linspace(0, n - 1, max_points).astype(int))
+        x, lo, hi = x[idx], lo[idx], hi[idx]
+    return x, lo, hi
+
+
+def _band_polygons(parts, b: Band, x, lohi, xmap, y0, y1, top, bottom) -> None:
+    """One ``<polygon class="band">`` per stretch where x, low and high are finite."""
+    n = x.size
+    lo, hi = lohi[:n], lohi[n:]
+    ok = np.isfinite(x) & np.isfinite(lo) & np.isfinite(hi)
+
+    def ymap(v):
+        return bottom - (v - y0) / (y1 - y0) * (bottom - top)
+
+    start = None
+    for i in range(n + 1):
+        if i < n and ok[i]:
+            start = i if start is None else start
+            continue
+        if start is not None and i - start >= 2:
+            seg = range(start, i)
+            pts = [f"{xmap(x[k]):.1f},{ymap(hi[k]):.1f}" for k in seg]
+            pts += [f"{xmap(x[k]):.1f},{ymap(lo[k]):.1f}" for k in reversed(seg)]
+            parts.append(f'<polygon class="band" points="{" ".join(pts)}" '
+                         f'fill="{esc(b.color)}" fill-opacity="{float(b.opacity):g}" '
+                         f'stroke="none"><title>{esc(b.name)}</title></polygon>')
+        start = None
 
 
 def step_plot(series: list[Series], **kw) -> str:
