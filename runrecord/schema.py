@@ -49,7 +49,11 @@ def _block_schema(topic: str) -> dict:
     props = {"k0": {"type": "integer", "description": "index of the first period"},
              "t0_s": {"type": "number"}, "ts_s": {"type": "number"}}
     for name in BLOCK_CHANNELS[topic]:
-        props[name] = {"type": "array", "items": {"type": ["number", "null"]}}
+        # "number", not ["number", "null"]: Foxglove's JSON-schema parser rejects a list
+        # of types and drops the channel; a missing value is still written as null, which
+        # its plots skip (tests/test_foxglove_layout.py)
+        props[name] = {"type": "array", "items": {"type": "number"},
+                       "description": "one value per period; null where none"}
     return {"title": topic.strip("/"), "type": "object", "properties": props}
 
 
@@ -57,9 +61,14 @@ _EVENT_SCHEMA = {"title": "event", "type": "object", "properties": {
     "time_s": {"type": "number"}, "kind": {"type": "string"}, "detail": {"type": "string"}}}
 _MEAS_SCHEMA = {"title": "measurement", "type": "object", "properties": {
     "name": {"type": "string"}, "value": {"type": "number"}, "unit": {"type": "string"},
-    "limit_text": {"type": "string"}, "paper": {"type": ["number", "null"]},
+    "limit_text": {"type": "string"},
+    "paper": {"type": "number", "description": "the paper's value; null where it has none"},
     "outcome": {"type": "string"}}}
-_STATS_SCHEMA = {"title": "link_stats", "type": "object"}
+_STATS_SCHEMA = {"title": "link_stats", "type": "object", "properties": {
+    name: {"type": "integer"} for name in ("sent", "received", "crc_errors", "framing_errors",
+                                           "unknown_ids", "wrong_direction", "timeouts",
+                                           "late", "stale", "foreign_frames", "echoes",
+                                           "events_dropped")}}
 
 
 def _json_default(obj):

@@ -402,15 +402,10 @@ def test_the_foxglove_studio_schema_port_matches_its_source():
     assert "Cannot convert undefined" in foxglove_studio_schema_error({"type": "object"})
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known limitation of the log format (not of the layout): the block channels' items and "
-    "/measurements.paper are typed [\"number\", \"null\"], which the open-source Foxglove "
-    "Studio and Lichtblick JSON-schema parser rejects, dropping the whole channel; see "
-    "docs/logs-and-reports.md, Foxglove"))
-def test_bug_foxglove_studio_loads_every_channel_the_layout_names(logs):
+def test_foxglove_studio_loads_every_channel_the_layout_names(logs):
     schemas, _ = mcap_content(logs["model"])
     rejected = {mp.topic: foxglove_studio_schema_error(schemas[mp.topic], mp.topic.strip("/"))
                 for mp in named_paths()}
-    # today: every block channel and /measurements, e.g. /plant_state:
-    # 'Unsupported type ["number","null"] for array item theta_rad'; /events parses
+    # the schemas once typed items ["number", "null"]: Foxglove dropped every block channel
+    # and /measurements ('Unsupported type ["number","null"] for array item theta_rad')
     assert not {t: e for t, e in rejected.items() if e}
