@@ -3,12 +3,14 @@ step at 0.05 s, stiffness from the settled deviation after 0.15 s, per λω/λi 
 
 Measured (proposed, N·m/electrical rad): 233 at every λω = λi pair, 6.5 … 70 elsewhere;
 conventional ≈ 2.4. The paper's levels (6.6 … 106) are in unstated units and load.
+Under the load θ holds within the paper's deflection T_L/K = 0.0633 rad of its mean the
+whole loaded window (share 1.0; peak to peak 0.028 rad).
 """
 
 import numpy as np
 import pytest
 
-from hil.experiments import EXPERIMENTS
+from hil.experiments import EXPERIMENTS, paper_value
 
 EXP = "E6"
 #: the λω/λi pairs of the paper's Table 4 (its values: the experiment's paper table)
@@ -58,6 +60,21 @@ def test_proposed_stiffer_than_conventional(runs, measure):
     measure("stiffness_gain_pct", 100 * (ka / kc - 1), experiment=EXP, controller="aave",
             run=r, unit="%", info=True)
     assert ka > kc
+
+
+def test_position_holds_under_the_load(runs, signals):
+    """After the 2 N·m step settles (steady_after_s … end) θ stays within the deflection
+    the paper's stiffness allows, T_L / K (Table 4, λω = λi = 1), of its mean."""
+    r, _ = _k(runs, "aave", JUDGED_POINT)
+    exp = EXPERIMENTS[EXP]
+    load_nm = exp.cases[0].load.torques_nm[-1]          # 2 N·m, assumed for Fig. 11
+    tol = load_nm / paper_value(EXP, f"servo_stiffness[{JUDGED_POINT}]", "aave")
+    d = r.data
+    m = signals.constant_within(f"constant_fraction[{JUDGED_POINT}]", d["time_s"],
+                                d["theta_rad"], window=(exp.steady_after_s, d["time_s"][-1]),
+                                tol=tol, experiment=EXP, controller="aave", run=r,
+                                label="θ", signal_unit="rad")
+    assert m.passed, m.describe()
 
 
 @pytest.mark.known_deviation(
