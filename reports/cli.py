@@ -86,13 +86,10 @@ def _compare(args) -> int:
                             "--b PATH...")
     counts = []
     for name, paths in ((args.labels[0], side_a), (args.labels[1], side_b)):
-        missing = _missing(paths)
-        if missing:
-            return _usage_error(f"side {name}: no such file or folder: {', '.join(missing)}")
-        found = collect_mcap(paths)
-        if not found:
-            return _usage_error(f"side {name}: no MCAP files in {' '.join(paths)}")
-        counts.append(len(found))
+        try:
+            counts.append(len(_logs_in(paths, f"side {name}: ")))
+        except UsageError as err:
+            return _usage_error(str(err))
     out = build_comparison(side_a, side_b, args.output or "comparison.html",
                            title=args.title or f"{DEFAULT_COMPARE_TITLE}: {args.labels[0]} "
                                                f"vs {args.labels[1]}",
@@ -118,12 +115,7 @@ def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str]
             raise UsageError(f"no RUNS given and no session with run logs in --runs-dir "
                              f"{runs_dir}; run `pytest testcases` first, or give RUNS")
         runs = [str(latest)]
-    missing = _missing(runs)
-    if missing:
-        raise UsageError(f"no such file or folder: {', '.join(missing)}")
-    files = collect_mcap(runs)
-    if not files:
-        raise UsageError(f"no MCAP files in {' '.join(runs)}")
+    files = _logs_in(runs)
     folders = sorted({str(Path(f).resolve().parent) for f in files})
     if len(folders) > 1 and not merge:
         shown = ", ".join(folders[:4]) + (f" … ({len(folders)} in all)" if len(folders) > 4
@@ -132,6 +124,17 @@ def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str]
                          "give one session folder (e.g. runs/latest), or --merge to merge "
                          "them into one report")
     return runs, Path(folders[0]) if len(folders) == 1 else None
+
+
+def _logs_in(paths, what: str = "") -> list[Path]:
+    """The run logs under ``paths``; a UsageError when one is missing or none is found."""
+    missing = _missing(paths)
+    if missing:
+        raise UsageError(f"{what}no such file or folder: {', '.join(missing)}")
+    found = collect_mcap(paths)
+    if not found:
+        raise UsageError(f"{what}no MCAP files in {' '.join(map(str, paths))}")
+    return found
 
 
 def verdict_exit(verdict: str) -> int:

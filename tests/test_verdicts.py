@@ -71,6 +71,21 @@ MIXED = textwrap.dedent("""
 """)
 
 
+#: one judged measurement of a 0.05 s E1 (limits from the session's thresholds file)
+ITAE_TEST = textwrap.dedent("""
+    import dataclasses
+    from hil.experiments import EXPERIMENTS
+    EXP = "E1"
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    def test_itae(hil_session, measure):
+        r = hil_session.run(E1, ("aave",)).get(controller="aave")
+        m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
+                    controller="aave", run=r)
+        assert m.passed, m.describe()
+""")
+
+
 def _summary_counts(stdout: str) -> dict[str, int]:
     """pytest's final summary line ("== 1 failed, 2 passed in 3.1s ==") as counts."""
     line = [ln for ln in stdout.splitlines() if re.search(r" in [\d.]+s", ln)][-1]
@@ -138,18 +153,7 @@ def test_a_measurement_without_its_thresholds_entry_names_key_and_file(pytester,
 
 
 def test_a_thresholds_entry_no_test_uses_fails_the_session(pytester, tmp_path):
-    pytester.makepyfile(test_one="""
-        import dataclasses
-        from hil.experiments import EXPERIMENTS
-        EXP = "E1"
-        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
-
-        def test_itae(hil_session, measure):
-            r = hil_session.run(E1, ("aave",)).get(controller="aave")
-            m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
-                        controller="aave", run=r)
-            assert m.passed, m.describe()
-    """)
+    pytester.makepyfile(test_one=ITAE_TEST)
     limits = tmp_path / "limits.toml"
     limits.write_text(WIDE_ITAE + '[E1.itae_ps.nmpsc]\nmax = 1\nunit = "rad·s²"\nwhy = "typo"\n')
     result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
@@ -259,18 +263,7 @@ def test_hil_judge_rejudges_from_the_logs_and_says_so(pytester, tmp_path):
     import hashlib
     import subprocess
     import sys
-    pytester.makepyfile(test_one="""
-        import dataclasses
-        from hil.experiments import EXPERIMENTS
-        EXP = "E1"
-        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
-
-        def test_itae(hil_session, measure):
-            r = hil_session.run(E1, ("aave",)).get(controller="aave")
-            m = measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
-                        controller="aave", run=r)
-            assert m.passed, m.describe()
-    """)
+    pytester.makepyfile(test_one=ITAE_TEST)
     old = tmp_path / "old.toml"
     old.write_text(WIDE_ITAE)
     _run(pytester, tmp_path, "--target", "model", thresholds=old)
