@@ -1,5 +1,8 @@
 """The paper's experiments E1–E8 (docs/experiments.md) as data, shared by tests, CLI and reports.
 
+Experiments with an X id (X1 …) are not in the paper: checks in its spirit, on its
+setup, for what it does not publish (X1: step response). E9 is reserved (issue 16).
+
 Each experiment fixes the reference, load, duration, controller tuning, sensing
 regime and the paper's reference values. Sweeps (E3–E6, E8) list their points;
 ``coarse`` grids keep CI fast, ``full`` grids are the paper's figures.
@@ -16,6 +19,7 @@ from plant_rt.errors import ConfigError
 from plant_rt.load import LoadTable, no_load, step_load
 
 from .references import ConstantReference, RampReference, SineReference
+from .step_references import PositionStepReference
 
 SENSING_REGIMES = {
     "ideal": "true state, no delays (the paper's simulation)",
@@ -224,6 +228,23 @@ _add(Experiment(
            PaperValue("loop_time_f2812_mean_us[aave N2=4]", 64.415, None, "µs", "Sec. 5.2"),
            PaperValue("loop_time_dut_max_us", 85.0, None, "µs",
                       "Sec. 5.2: AAVE (N2 = 4) on the F2812 board"))))
+
+
+#: X1's position step: 0 → 1 rad at 10 ms. Its first speed demand Kp·Δθ = 300 rad/s
+#: stays within what E1 asks (peak θ̇* = 10·2π·5 = 314 rad/s)
+X1_STEP = PositionStepReference(final_rad=1.0, t_step_s=0.01)
+
+_add(Experiment(
+    report_plot="time_series",
+    id="X1", title="Step response", figure="not in the paper; its claims: Table 2",
+    summary="θ* steps 0 → 1 rad at 10 ms, 0.2 s, N2 = 4, ideal sensing: overshoot and "
+            "settling time, proposed vs conventional",
+    duration_s=0.2, settings=(("n2", 4),),
+    # N2 = 4, the paper's bench horizon (E7, E8): with the simulation's N2 = 100 neither
+    # controller leaves standstill on a position step — every active vector held over
+    # the 100-period prediction overshoots ω* so far that V0 is the cheapest, and P
+    # cannot fall while ω = 0 (docs/experiments.md)
+    cases=(Case("position step", X1_STEP),)))
 
 
 def paper_value(experiment: str, name: str, controller: str) -> float | None:
