@@ -136,7 +136,14 @@ _add(Experiment(
     paper=(PaperValue("itae_pos[+]", 0.2241, 0.232, "rad·s²", "Table 3"),
            PaperValue("itae_pos[-]", 0.2171, 0.213, "rad·s²", "Table 3"),
            PaperValue("itae_speed[+]", 1.982, 2.15, "rad/s·s²", "Table 3, reference only"),
-           PaperValue("itae_speed[-]", 1.718, 1.504, "rad/s·s²", "Table 3, reference only"))))
+           PaperValue("itae_speed[-]", 1.718, 1.504, "rad/s·s²", "Table 3, reference only"))
+          + tuple(PaperValue(f"in_band_fraction[load step {c}]", 1.0, None, "",
+                             "implied, not printed: Fig. 7 states no band, so the band is "
+                             "the proposed controller's Table 2 accuracy under the same "
+                             "ideal sensing (max static error ≈ 1 rad, max delay ≈ 4 ms, "
+                             "+ 10 %); Table 2's figures are maxima, so the band holds at "
+                             "every instant (share 1)")
+                  for c in "+-")))
 
 _add(Experiment(
     id="E3", title="Weighting-factor sensitivity", figure="Fig. 8",
@@ -195,7 +202,12 @@ _add(Experiment(
                                          50.7884, 6.5644, 14.5511, 31.6480),
                                         (18.3050,) + (None,) * 8))
           + (PaperValue("stiffness_gain_pct", 42.102, None, "%",
-                        "Sec. 4: servo stiffness +42.102 % at λω = λi = 1"),)))
+                        "Sec. 4: servo stiffness +42.102 % at λω = λi = 1"),
+             PaperValue("constant_fraction[lambda_omega=1,lambda_i=1]", 1.0, None, "",
+                        "implied, not printed: Table 4's 31.6162 N·m/rad lets θ deflect "
+                        "T_L/K = 0.0633 rad under the (assumed) 2 N·m; a position that "
+                        "holds stays within that of its mean the whole loaded window "
+                        "(share 1)"))))
 
 _add(Experiment(
     report_plot="time_series",
