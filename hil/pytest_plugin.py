@@ -417,7 +417,7 @@ class HilSession:
 
     def run(self, experiment, controllers=None, overrides=None, *, full=None,
             test: str = "") -> ResultSet:
-        from .errors import BenchSetupError
+        from .errors import BenchSetupError, DutCannotConfigure
         from .experiments import Experiment, get_experiment, paper_value
         from .log_run import finish_run_log, start_run_log, write_run_log
         from .run_plan import plan_experiment
@@ -454,6 +454,8 @@ class HilSession:
         except BenchSetupError as err:
             pytest.exit(f"hil: no test can run on {target.describe()}: {err}",
                         returncode=pytest.ExitCode.USAGE_ERROR)
+        except DutCannotConfigure as err:     # protocol v2: a setting this DUT cannot take
+            pytest.skip(str(err))
         results = ResultSet((r for _, _, r in outcomes), on_use=self.note_use)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
         self._cache[key] = results
@@ -481,6 +483,8 @@ class HilSession:
 
     def finish(self) -> None:
         _finish_all(self.logs.values())
+        if self._target is not None:      # the session's DUT: CONTROL STOP, process ended
+            self._target.close()
 
 
 @pytest.fixture(scope="session")
@@ -546,8 +550,9 @@ def measure(request, hil_session):
         log = hil_session.log_of(run) if run is not None else None
         if log is not None:
             log.measurement(m)
+        junit = {k: v for k, v in m.to_dict().items() if k != "attachment"}  # plots: log only
         request.node.user_properties.append((f"{experiment}.{name}.{controller}",
-                                             json.dumps(m.to_dict())))
+                                             json.dumps(junit)))
         return m
 
     return _measure
@@ -629,13 +634,16 @@ def _unused_thresholds(config, hs) -> list[str]:
 
     An entry counts as unused only for an experiment whose tests all ran and passed (or
     met their known deviation): a skipped, deselected, failed or errored test may be
-    the one that uses it. When tests were picked by node id, -k, -m, --lf or
-    --deselect, the selection is partial and nothing is checked.
+    the one that uses it. When tests were picked by file, node id, -k, -m, --lf or
+    --deselect, the selection is partial (another file may hold the test that uses an
+    entry) and nothing is checked.
     """
     if hs.settings.thresholds is None or not hs.book.entries:
         return []
     opt = config.option
-    if any("::" in str(a) for a in config.args) or getattr(opt, "keyword", "") or \
+    picked_files = any(Path(str(a).split("::")[0]).is_file() for a in config.args)
+    if picked_files or any("::" in str(a) for a in config.args) or \
+            getattr(opt, "keyword", "") or \
             getattr(opt, "markexpr", "") or getattr(opt, "lf", False) or \
             getattr(opt, "deselect", None):
         return []

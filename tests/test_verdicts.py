@@ -162,10 +162,10 @@ def test_a_thresholds_entry_no_test_uses_fails_the_session(pytester, tmp_path):
     result.stdout.fnmatch_lines(["*thresholds entries no test used*",
                                  "*[[]E1.\"itae_ps\".nmpsc[]]*"])
     assert "itae_ps" in (runs / "latest" / "report.html").read_text()
-    # picked by -k, the selection is partial: nothing is claimed unused
-    result, _ = _run(pytester, tmp_path, "--target", "model", "-k", "itae",
-                     thresholds=limits)
-    assert result.ret == pytest.ExitCode.OK
+    # picked by -k or by file, the selection is partial: nothing is claimed unused
+    for pick in (("-k", "itae"), ("test_one.py",)):
+        result, _ = _run(pytester, tmp_path, "--target", "model", *pick, thresholds=limits)
+        assert result.ret == pytest.ExitCode.OK, pick
 
 
 REALTIME_BENCH = """
