@@ -5,7 +5,9 @@
     hil run E3 --full                # the paper's sweep grid
 
 Errors in the arguments print one line naming the problem and exit with 2;
-a run that tripped or stopped early exits with 3 after printing what it has.
+a run that tripped or stopped early exits with 3 after printing what it has; a run
+the bench cannot stand behind (late periods above the bench file's limit, re-sends,
+bad or foreign frames) is INCONCLUSIVE and exits with 4.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from .controllers.registry import CONTROLLERS
 from .experiments import EXPERIMENTS, get_experiment
 from .targets.kinds import TARGET_KINDS, kinds_help
 
-EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE = 0, 2, 3
+EXIT_OK, EXIT_USAGE, EXIT_INCOMPLETE, EXIT_INCONCLUSIVE = 0, 2, 3, 4
 
 #: ``hil run`` options that set a controller setting: option → (ControllerParams field,
 #: type, help). The one place that maps a user's option to the field it sets: the parser,
@@ -83,6 +85,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("judge", add_help=False,
                    help="re-judge logged measurements against new thresholds, offline "
                         "(see hil judge --help)")
+    sub.add_parser("export", add_help=False,
+                   help="run logs as MDF4 / MAT / CSV / Parquet (see hil export --help)")
     dsp = sub.add_parser("dsp-sim", add_help=False,
                          help="the simulated DSP build as a process (see hil dsp-sim --help)")
     dsp.add_argument("rest", nargs=argparse.REMAINDER)
@@ -104,7 +108,7 @@ def _print_table(results, exp, out) -> None:
         m = r.metrics
         rows.append([r.case, r.point, r.controller, *(_fmt(m.get(c, float("nan"))) for c in cols),
                      _fmt(m.get("loop_time_f2812_max_us", float("nan"))),
-                     "ok" if r.complete else f"INCOMPLETE: {r.trip or r.error}"])
+                     r.status])
         if "servo_stiffness" in m:
             rows[-1][-1] += f"  K={m['servo_stiffness']:.4g} N·m/rad"
     widths = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
@@ -155,6 +159,8 @@ def cmd_run(args) -> int:
         print()
     else:
         _print_table(results, exp, sys.stdout)
+    if any(r.inconclusive for r in results):
+        return EXIT_INCONCLUSIVE
     return EXIT_OK if all(r.complete for r in results) else EXIT_INCOMPLETE
 
 
@@ -172,6 +178,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["judge"]:        # hil/judge.py: `hil judge RUNS --thresholds new.toml`
         from .judge import main as judge_main
         return judge_main(argv[1:])
+    if argv[:1] == ["export"]:       # hil/export.py: `hil export RUNS --format mf4`
+        from .export import main as export_main
+        return export_main(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -32,7 +32,11 @@ class RunResult:
     target: str = "model"                       # the rung: model, emulated, sil, …
     timing: str = "simulated"
     link: str | None = None
-    dut: str | None = None                      # firmware ident, e.g. "SIMD 1.0"
+    dut: str | None = None                      # firmware ident, e.g. "SIMD 2.0"
+    #: protocol v2: the DUT's build id (IDENT_BUILD) and the settings it confirmed by
+    #: readback before the run (parameter name → value, hil/controllers/parameters.py)
+    dut_build: str | None = None
+    dut_settings: dict | None = None
     link_stats: dict | None = None
     error: str | None = None                    # why a run over a link ended early
     events: tuple = ()                          # {"time_s", "kind", "detail"} (link events)
@@ -43,6 +47,14 @@ class RunResult:
     def complete(self) -> bool:
         return (self.trip is None and self.error is None
                 and self.periods_done == self.periods_planned)
+
+    @property
+    def status(self) -> str:
+        """One word and why: ``ok``, ``INCONCLUSIVE (…)`` — the bench broke its contract,
+        which also explains an early end — or ``INCOMPLETE (…)``."""
+        if self.inconclusive:
+            return f"INCONCLUSIVE ({'; '.join(self.inconclusive)})"
+        return "ok" if self.complete else f"INCOMPLETE ({self.trip or self.error})"
 
     @property
     def switching_digest(self) -> str:
@@ -56,6 +68,7 @@ class RunResult:
                 "controller": self.controller, "sensing": self.sensing,
                 "n2": self.control.max_horizon, "complete": self.complete, "trip": self.trip,
                 "error": self.error, "target": self.target, "timing": self.timing,
-                "link": self.link, "dut": self.dut, "link_stats": self.link_stats,
+                "link": self.link, "dut": self.dut, "dut_build": self.dut_build,
+                "dut_settings": self.dut_settings, "link_stats": self.link_stats,
                 "inconclusive": list(self.inconclusive), "periods": self.periods_done, "periods_planned": self.periods_planned,
                 "switching_digest": self.switching_digest, "metrics": self.metrics}

@@ -56,7 +56,7 @@ def run_plans(target: Target, plans: list[RunPlan], *,
         if on_result is not None:
             on_result(plan, log, r)
         if progress:
-            status = "ok" if r.complete else f"INCOMPLETE ({r.trip or r.error})"
+            status = r.status
             progress(f"{plan.experiment.id} [{i}/{len(plans)}] case={r.case} point={r.point} "
                      f"controller={r.controller}: "
                      f"itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} "
