@@ -55,35 +55,58 @@ class RunRecord:
 def read_run(path: str | Path) -> RunRecord:
     """Read one run log. A truncated file is read up to its last complete chunk and
     marked ``truncated``; a file that is not an MCAP of ours raises :class:`RunLogError`."""
+    rec = RunRecord(path=str(path))
+    blocks: dict[str, list] = {}
+    for topic, payload in iter_blocks(path, rec):
+        blocks.setdefault(topic, []).append(payload)
+    rec.data = _assemble(blocks)
+    return rec
+
+
+def iter_blocks(path: str | Path, record: RunRecord | None = None):
+    """The per-period block messages of a run log, ``(topic, payload)``, in file order.
+
+    Yields exactly the blocks :func:`read_run` assembles its arrays from (validated by
+    :func:`_valid_block`, none starting beyond the periods the blocks before it
+    cover), one at a time, so a long run can be streamed in bounded memory
+    (:func:`block_arrays` turns one into arrays). ``record``, when given, is filled
+    with everything else the file holds as it is read (``meta``, ``result``,
+    ``events``, ``measurements``, ``link_stats``, ``truncated``, ``malformed``);
+    its ``data`` stays empty.
+
+    Raises :class:`RunLogError` as :func:`read_run` does: at once for a file that
+    cannot be opened or does not start as an MCAP file, and at the end — after any
+    blocks it held — for an MCAP file without the ``run`` metadata record, so a
+    consumer must not treat what it got as a run until the iterator is exhausted.
+    """
     from mcap.exceptions import McapError
     from mcap.records import Channel, Footer, Message, Metadata
     from mcap.stream_reader import StreamReader
-    rec = RunRecord(path=str(path))
+    rec = record if record is not None else RunRecord(path=str(path))
     try:
         fh = open(path, "rb")
     except OSError as err:
         raise RunLogError(f"cannot open run log {path}: {err}") from err
     channels: dict[int, str] = {}
-    blocks: dict[str, list] = {}
     seen_footer = False
     profile_ok = False
     covered = 0                     # periods [0, covered) have a block so far
     with fh:
         try:
             reader = StreamReader(_BoundedReader(fh), record_size_limit=64 * 2**20)
-            for record in reader.records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record.topic
-                elif isinstance(record, Message):
-                    topic = channels.get(record.channel_id)
-                    payload = json.loads(record.data)
+            for record_ in reader.records:
+                if isinstance(record_, Channel):
+                    channels[record_.id] = record_.topic
+                elif isinstance(record_, Message):
+                    topic = channels.get(record_.channel_id)
+                    payload = json.loads(record_.data)
                     if topic in BLOCK_CHANNELS:
                         # the writer writes periods in order, so a block starts at most
                         # where the blocks so far end; one that starts beyond would make
                         # the arrays as long as its k0 says, not as the file holds
                         if _valid_block(topic, payload) and payload["k0"] <= covered:
-                            blocks.setdefault(topic, []).append(payload)
                             covered = max(covered, payload["k0"] + _block_len(topic, payload))
+                            yield topic, payload
                         else:
                             rec.malformed += 1
                     elif not isinstance(payload, dict):
@@ -94,16 +117,16 @@ def read_run(path: str | Path) -> RunRecord:
                         rec.measurements.append(payload)
                     elif topic == LINK_STATS_TOPIC:
                         rec.link_stats = payload
-                elif isinstance(record, Metadata):
-                    values = {k: _loads_or_text(v) for k, v in record.metadata.items()}
-                    if record.name == "run":
+                elif isinstance(record_, Metadata):
+                    values = {k: _loads_or_text(v) for k, v in record_.metadata.items()}
+                    if record_.name == "run":
                         rec.meta.update(values)
                         profile_ok = True
-                    elif record.name == "result":
+                    elif record_.name == "result":
                         rec.result = values
-                    elif record.name == "dut":  # the DUT ident, known after the handshake
+                    elif record_.name == "dut":  # the DUT ident, known after the handshake
                         rec.meta["dut"] = values.get("dut")
-                elif isinstance(record, Footer):
+                elif isinstance(record_, Footer):
                     seen_footer = True
         except (McapError, EOFError, ValueError, KeyError, OSError) as err:
             if not profile_ok and not channels:
@@ -119,8 +142,17 @@ def read_run(path: str | Path) -> RunRecord:
                           "metadata record)")
     if not seen_footer:
         rec.truncated = True
-    rec.data = _assemble(blocks)
-    return rec
+
+
+def block_arrays(topic: str, m: dict) -> tuple[int, int, dict, np.ndarray]:
+    """One block of :func:`iter_blocks` as arrays: ``(k0, length, {name: values},
+    time_s)``, values float (NaN where null) — what :func:`read_run` puts into
+    ``data[name][k0:k0 + len(values)]`` and ``data["time_s"][k0:k0 + length]``."""
+    values = {name: np.array([np.nan if v is None else v for v in m[name]], dtype=float)
+              for name in BLOCK_CHANNELS[topic] if name in m}
+    length = max(len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m)
+    ts = m.get("ts_s", 0.0)
+    return m["k0"], length, values, m["t0_s"] + np.arange(length) * ts
 
 
 MAX_PERIODS = 10**8          # ≈ 2.8 h at 10 kHz: a k0 beyond is not one of our files
@@ -208,17 +240,10 @@ def _assemble(blocks: dict) -> dict:
                                      default=0))
     for topic, msgs in blocks.items():
         for m in msgs:
-            k0 = m["k0"]
-            ts = m.get("ts_s", 0.0)
-            for name in BLOCK_CHANNELS[topic]:
-                if name not in m:
-                    continue
+            k0, length, values, t_block = block_arrays(topic, m)
+            for name, vals in values.items():
                 arr = out.setdefault(name, np.full(n, np.nan))
-                vals = np.array([np.nan if v is None else v for v in m[name]], dtype=float)
                 arr[k0:k0 + vals.size] = vals
             t = out.setdefault("time_s", np.full(n, np.nan))
-            length = max(len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m)
-            t[k0:k0 + length] = m["t0_s"] + np.arange(length) * ts
+            t[k0:k0 + length] = t_block
     return out
-
-
