@@ -87,13 +87,19 @@ def record(controller: str, n2: int, seconds: float | None):
     return control, theta_ref, meas, states, horizons
 
 
-def wire_bytes(theta_ref, meas) -> bytes:
+def wire_bytes(theta_ref, meas, control) -> bytes:
+    """The bench's bytes: HELLO, the run's settings (PARAM_SET, protocol v2), RESET, the
+    periods, STOP."""
     from drivers.framing import encode_frame
-    from drivers.protocol import (FLAG_LOCKSTEP, Command, Control, Hello, Reference,
+    from drivers.protocol import (FLAG_LOCKSTEP, Command, Control, Hello, ParamSet, Reference,
                                   SensorCur, SensorPos, seq16)
+    from hil.controllers.parameters import wire_settings
     from hil.targets.emulated import _int32
     from plant_rt import layout as PL
-    out = [encode_frame(Hello(flags=FLAG_LOCKSTEP)), encode_frame(Control(command=Command.RESET))]
+    out = [encode_frame(Hello(flags=FLAG_LOCKSTEP))]
+    out += [encode_frame(ParamSet(pid=pid, value=raw))
+            for pid, raw in wire_settings(control).items()]
+    out.append(encode_frame(Control(command=Command.RESET)))
     for k in range(theta_ref.size):
         m, seq = meas[k], seq16(k)
         out += [encode_frame(Reference(float(theta_ref[k]))),
@@ -139,11 +145,8 @@ def build_worst_case(numeric: str, folder: Path) -> Path | None:
 
 
 def replay_argv(binary, control, stream: Path, answers: Path) -> list:
-    from hil import sil
-    cmd = sil.dut_argv(binary, control, "x")
-    at = cmd.index("--link")
-    cmd[at:at + 2] = ["--replay", str(stream), "--replay-out", str(answers)]
-    return cmd
+    """(``control`` is in the stream: PARAM_SET frames, see wire_bytes.)"""
+    return [str(binary), "--replay", str(stream), "--replay-out", str(answers)]
 
 
 def main(argv=None) -> int:
@@ -170,7 +173,7 @@ def main(argv=None) -> int:
         for label, controller, n2 in CONFIGS:
             control, theta_ref, meas, ref_states, ref_p = record(controller, n2, seconds)
             stream = work / f"{controller}.bin"
-            stream.write_bytes(wire_bytes(theta_ref, meas))
+            stream.write_bytes(wire_bytes(theta_ref, meas, control))
             n = theta_ref.size
             f2812 = f2812_cycles(ref_p)
             for numeric, binary in binaries.items():

@@ -17,15 +17,16 @@ from dataclasses import asdict, dataclass
 
 from .errors import FrameError, UnknownIdError
 from .framing import CrcError
-from .protocol import Message, MsgId
+from .protocol import PARAM_SET_IDS, PARAM_VALUE_IDS, Message, MsgId
 
 log = logging.getLogger(__name__)
 
 #: which messages each side of the link accepts (the rest is echo or a protocol violation)
-TO_DUT = frozenset({MsgId.HELLO, MsgId.CONTROL, MsgId.REFERENCE, MsgId.TRUTH_THETA,
-                    MsgId.TRUTH_OMEGA, MsgId.TRUTH_ID, MsgId.TRUTH_IQ, MsgId.SENSOR_POS,
-                    MsgId.SENSOR_CUR})
-TO_BENCH = frozenset({MsgId.IDENT, MsgId.ACTUATION})
+TO_DUT = frozenset({MsgId.HELLO, MsgId.CONTROL, MsgId.PARAM_GET, MsgId.REFERENCE,
+                    MsgId.TRUTH_THETA, MsgId.TRUTH_OMEGA, MsgId.TRUTH_ID, MsgId.TRUTH_IQ,
+                    MsgId.SENSOR_POS, MsgId.SENSOR_CUR}) | PARAM_SET_IDS
+TO_BENCH = frozenset({MsgId.IDENT, MsgId.IDENT_CAPS, MsgId.IDENT_BUILD, MsgId.NACK,
+                      MsgId.ACTUATION}) | PARAM_VALUE_IDS
 ROLES = {"bench": TO_BENCH, "dut": TO_DUT}
 
 

@@ -8,6 +8,13 @@ The layouts are documented for firmware engineers in docs/protocol.md.
 Per control period the bench sends REFERENCE, (TRUTH_* in ideal-sensing runs),
 SENSOR_POS and SENSOR_CUR; the DUT computes on SENSOR_CUR and answers ACTUATION
 with the echoed sequence number.
+
+Protocol version 2 adds configuration between runs: PARAM_SET (id 0x40 + parameter id,
+the 8-byte value), PARAM_GET (readback request) answered by PARAM_VALUE (0x60 +
+parameter id) or NACK (with a reason code), and IDENT_CAPS / IDENT_BUILD after IDENT
+(supported controllers and parameters, firmware build id). The parameters themselves
+(ids, types, units, ranges) are the table in ``hil/controllers/parameters.py``. A
+version-1 DUT answers IDENT only: the bench runs it, but cannot configure it.
 """
 
 from __future__ import annotations
@@ -19,8 +26,14 @@ from typing import ClassVar
 
 from .errors import FrameError, UnknownIdError
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
+#: versions the bench can talk to: a v1 DUT runs, but takes no settings
+SUPPORTED_VERSIONS = (1, 2)
 PAYLOAD_BYTES = 8
+#: PARAM_SET = PARAM_SET_BASE + parameter id, PARAM_VALUE = PARAM_VALUE_BASE + id
+PARAM_SET_BASE = 0x40
+PARAM_VALUE_BASE = 0x60
+PARAM_SLOTS = 32
 SEQ_MODULO = 1 << 16
 
 
@@ -28,6 +41,10 @@ class MsgId(IntEnum):
     HELLO = 0x01          # bench → DUT
     IDENT = 0x02          # DUT → bench
     CONTROL = 0x03        # bench → DUT: reset / stop
+    PARAM_GET = 0x04      # bench → DUT (v2): read a parameter back
+    NACK = 0x05           # DUT → bench (v2): a PARAM_SET / PARAM_GET refused, with a reason
+    IDENT_CAPS = 0x06     # DUT → bench (v2): after IDENT: supported parameters, controllers
+    IDENT_BUILD = 0x07    # DUT → bench (v2): after IDENT_CAPS: firmware build id
     REFERENCE = 0x10      # bench → DUT: θ* of the coming sample
     TRUTH_THETA = 0x11    # bench → DUT, ideal sensing only (simulation aid)
     TRUTH_OMEGA = 0x12
@@ -41,6 +58,15 @@ class MsgId(IntEnum):
 class Command(IntEnum):
     RESET = 1             # forget controller state (new run)
     STOP = 2              # end of session: the DUT may exit
+
+
+class NackReason(IntEnum):
+    UNKNOWN_PARAM = 1     # no parameter with this id (in this firmware)
+    UNSUPPORTED = 2       # known, but this firmware cannot change it (only its default)
+    OUT_OF_RANGE = 3      # outside the range this firmware accepts
+    BAD_VALUE = 4         # not finite, not an integer, an unknown enum code, or a
+                          # combination the controller refuses (lambda_omega = lambda_i = 0)
+    BUSY = 5              # not now (e.g. mid-run); retry after CONTROL RESET
 
 
 # HELLO mode flags
@@ -120,6 +146,110 @@ class Control(Message):
 
     def _fields(self):
         return (self.command, self.reason)
+
+
+@dataclass(frozen=True)
+class ParamGet(Message):
+    """Bench → DUT (v2): send parameter ``pid``'s value back (PARAM_VALUE, or NACK)."""
+
+    ID: ClassVar = MsgId.PARAM_GET
+    FORMAT: ClassVar = "<B7s"
+    pid: int = 0
+    reserved: bytes = bytes(7)        # sent as 0x00, kept as received
+
+
+@dataclass(frozen=True)
+class Nack(Message):
+    """DUT → bench (v2): the message ``msg_id`` about parameter ``pid`` is refused."""
+
+    ID: ClassVar = MsgId.NACK
+    FORMAT: ClassVar = "<BBB5s"
+    msg_id: int = 0
+    pid: int = 0
+    reason: int = 0
+    reserved: bytes = bytes(5)        # sent as 0x00, kept as received
+
+    @property
+    def reason_text(self) -> str:
+        try:
+            return NackReason(self.reason).name
+        except ValueError:
+            return f"reason {self.reason}"
+
+
+@dataclass(frozen=True)
+class IdentCaps(Message):
+    """DUT → bench (v2), right after IDENT: bit i of ``param_mask`` = parameter id i can
+    be set; bit c of ``controller_mask`` = controller code c is implemented."""
+
+    ID: ClassVar = MsgId.IDENT_CAPS
+    FORMAT: ClassVar = "<IB3s"
+    param_mask: int = 0
+    controller_mask: int = 0
+    reserved: bytes = bytes(3)        # sent as 0x00, kept as received
+
+
+@dataclass(frozen=True)
+class IdentBuild(Message):
+    """DUT → bench (v2), right after IDENT_CAPS: a build id, 8 ASCII bytes (0x00-padded),
+    e.g. a short git hash or a build number."""
+
+    ID: ClassVar = MsgId.IDENT_BUILD
+    FORMAT: ClassVar = "<8s"
+    build: bytes = b""
+
+    @property
+    def text(self) -> str:
+        return self.build.decode("ascii", "replace").rstrip("\0")
+
+
+@dataclass(frozen=True)
+class _ParamSlot(Message):
+    """A message whose identifier carries a parameter id (0 … PARAM_SLOTS − 1) and whose
+    8 bytes are that parameter's value (encoding: hil/controllers/parameters.py)."""
+
+    BASE: ClassVar[int]
+    FORMAT: ClassVar = "<8s"
+    pid: int = 0
+    value: bytes = bytes(8)
+
+    def __post_init__(self):
+        if not 0 <= self.pid < PARAM_SLOTS:
+            raise FrameError(f"parameter id {self.pid} is not 0 … {PARAM_SLOTS - 1}")
+
+    @property
+    def ID(self) -> int:          # noqa: N802 (the message id, as every message's)
+        return self.BASE + self.pid
+
+    def _fields(self) -> tuple:
+        return (bytes(self.value),)
+
+    @classmethod
+    def unpack(cls, payload: bytes) -> "Message":
+        raise TypeError(f"{cls.__name__}: the parameter id is in the message id: use "
+                        "unpack_id(msg_id, payload) or decode()")
+
+    @classmethod
+    def unpack_id(cls, msg_id: int, payload: bytes) -> "Message":
+        if len(payload) != PAYLOAD_BYTES:
+            raise FrameError(f"{cls.__name__} payload must be {PAYLOAD_BYTES} bytes, "
+                             f"got {len(payload)}")
+        return cls(msg_id - cls.BASE, bytes(payload))
+
+
+@dataclass(frozen=True)
+class ParamSet(_ParamSlot):
+    """Bench → DUT (v2): set parameter ``pid`` to ``value``; the DUT answers PARAM_VALUE
+    with the value it now holds, or NACK."""
+
+    BASE: ClassVar = PARAM_SET_BASE
+
+
+@dataclass(frozen=True)
+class ParamValue(_ParamSlot):
+    """DUT → bench (v2): the value parameter ``pid`` holds (answer to PARAM_SET/GET)."""
+
+    BASE: ClassVar = PARAM_VALUE_BASE
 
 
 @dataclass(frozen=True)
@@ -203,10 +333,29 @@ class Actuation(Message):
 
 
 MESSAGE_TYPES: dict[int, type[Message]] = {
-    cls.ID: cls for cls in (Hello, Ident, Control, Reference, TruthTheta, TruthOmega, TruthId,
-                            TruthIq, SensorPos, SensorCur, Actuation)
+    cls.ID: cls for cls in (Hello, Ident, Control, ParamGet, Nack, IdentCaps, IdentBuild,
+                            Reference, TruthTheta, TruthOmega, TruthId, TruthIq, SensorPos,
+                            SensorCur, Actuation)
 }
+#: the fixed-identifier messages of version 1 (the rest is version 2)
+V1_IDS = frozenset({MsgId.HELLO, MsgId.IDENT, MsgId.CONTROL, MsgId.REFERENCE,
+                    MsgId.TRUTH_THETA, MsgId.TRUTH_OMEGA, MsgId.TRUTH_ID, MsgId.TRUTH_IQ,
+                    MsgId.SENSOR_POS, MsgId.SENSOR_CUR, MsgId.ACTUATION})
+for _slot in range(PARAM_SLOTS):
+    MESSAGE_TYPES[PARAM_SET_BASE + _slot] = ParamSet
+    MESSAGE_TYPES[PARAM_VALUE_BASE + _slot] = ParamValue
+PARAM_SET_IDS = frozenset(range(PARAM_SET_BASE, PARAM_SET_BASE + PARAM_SLOTS))
+PARAM_VALUE_IDS = frozenset(range(PARAM_VALUE_BASE, PARAM_VALUE_BASE + PARAM_SLOTS))
 TRUTH_TYPES = (TruthTheta, TruthOmega, TruthId, TruthIq)
+
+
+def message_name(msg_id: int) -> str:
+    """The name of a message id: ``"HELLO"``, ``"PARAM_SET_04"`` …"""
+    if msg_id in PARAM_SET_IDS:
+        return f"PARAM_SET_{msg_id - PARAM_SET_BASE:02d}"
+    if msg_id in PARAM_VALUE_IDS:
+        return f"PARAM_VALUE_{msg_id - PARAM_VALUE_BASE:02d}"
+    return MsgId(msg_id).name
 
 
 def decode(msg_id: int, payload: bytes) -> Message:
@@ -215,6 +364,8 @@ def decode(msg_id: int, payload: bytes) -> Message:
     if cls is None:
         raise UnknownIdError(f"unknown message id 0x{msg_id:02x}")
     try:
+        if issubclass(cls, _ParamSlot):
+            return cls.unpack_id(msg_id, bytes(payload))
         return cls.unpack(bytes(payload))
     except (struct.error, TypeError, ValueError) as err:
         raise FrameError(f"bad {cls.__name__} payload {bytes(payload).hex()}: {err}") from err

@@ -16,7 +16,7 @@ OPT = -O2 -ffp-contract=off
 CFLAGS_ALL = $(CSTD) $(OPT) $(WARN) -Isrc $(EXTRA_CFLAGS)
 
 SRC = src/controller.c src/protocol.c src/sin_table.c
-HDR = src/pmsm_types.h src/pmsm_math.h src/controller.h src/protocol.h
+HDR = src/pmsm_types.h src/pmsm_math.h src/controller.h src/protocol.h src/parameters.h
 HOST = host/main.c
 
 FLOAT_DEFS =

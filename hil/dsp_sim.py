@@ -1,7 +1,9 @@
-"""The simulated DSP build as a process: ``hil dsp-sim --link SPEC --controller-json JSON``.
+"""The simulated DSP build as a process: ``hil dsp-sim --link SPEC``.
 
 It behaves as the firmware on the TMS320F2812 would: answers HELLO with its
-IDENT, resets its controller on CONTROL/RESET, and on every completed sample
+IDENT (protocol v2: + IDENT_CAPS + IDENT_BUILD), takes its settings over the wire
+(PARAM_SET, answered by PARAM_VALUE or NACK; PARAM_GET reads one back), resets its
+controller on CONTROL/RESET, and on every completed sample
 (SENSOR_POS + SENSOR_CUR with the same sequence number) decodes the codes,
 runs one controller period and answers ACTUATION with the echoed sequence, the
 switching state, the horizon P and its measured loop time. It blocks on the
@@ -13,7 +15,6 @@ Any program that speaks docs/protocol.md can take its place (``--dut-cmd``).
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import sys
 import time
@@ -21,20 +22,26 @@ import time
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, Actuation, Command, Control, Hello,
-                              Ident, Reference, SensorCur, SensorPos, TruthId, TruthIq,
-                              TruthOmega, TruthTheta)
+from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, SUPPORTED_VERSIONS,
+                              Actuation, Command, Control, Hello, Ident, IdentBuild,
+                              IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
+                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
+                              TruthTheta)
 from drivers.registry import open_link
 from plant_rt.errors import ConfigError, HilError
 from plant_rt.sample import SampleBuffer
 
 from .controllers import layout as CL
+from .controllers import parameters as P
 from .controllers.controller import controller_reset, controller_step
 from .controllers.params import ControllerParams
+from .controllers.registry import CONTROLLERS
 
 log = logging.getLogger("hil.dsp_sim")
 FIRMWARE_NAME = b"SIMD"
-FIRMWARE_VERSION = (1, 0)
+FIRMWARE_VERSION = (2, 0)
+#: IDENT_BUILD: which build this is (the simulated DSP: the reference controller in Python)
+BUILD_ID = b"py-ref"
 _TRUTH_SLOT = {TruthTheta: "theta_e_rad", TruthOmega: "omega_e_rad_s", TruthId: "i_d_a",
                TruthIq: "i_q_a"}
 
@@ -42,7 +49,8 @@ _TRUTH_SLOT = {TruthTheta: "theta_e_rad", TruthOmega: "omega_e_rad_s", TruthId: 
 class SimulatedDsp:
     """Protocol state machine around the reference controller (no I/O of its own)."""
 
-    def __init__(self, control: ControllerParams, ts_s: float | None = None):
+    def __init__(self, control: ControllerParams | None = None, ts_s: float | None = None):
+        control = control or ControllerParams()     # power-on: the table's defaults
         self.control = control
         self.c = control.as_array()
         self.x = np.zeros(CL.NX)
@@ -100,27 +108,64 @@ class SimulatedDsp:
             self.sample.set(slot, msg.value)
             self.truth_seen.add(slot)
             return None
+        if isinstance(msg, ParamSet):
+            return self._set(msg)
+        if isinstance(msg, ParamGet):
+            p = P.BY_ID.get(msg.pid)
+            if p is None:
+                return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNKNOWN_PARAM)
+            return ParamValue(pid=p.pid, value=P.encode_value(p, p.value_of(self.control)))
         if isinstance(msg, Hello):
-            if msg.version != PROTOCOL_VERSION:
+            if msg.version not in SUPPORTED_VERSIONS:
                 log.error("bench speaks protocol %d, this firmware %d", msg.version,
                           PROTOCOL_VERSION)
             self.ts_ns = msg.ts_ns
             self.truth_expected = bool(msg.flags & FLAG_TRUTH)
-            return Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
-                         fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME)
+            return (Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
+                          fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME),
+                    IdentCaps(param_mask=(1 << len(P.PARAMETERS)) - 1,
+                              controller_mask=sum(1 << s.code for s in CONTROLLERS.values())),
+                    IdentBuild(build=BUILD_ID))
         if isinstance(msg, Control):
             if msg.command == Command.STOP:
                 return "stop"
-            controller_reset(self.c, self.x)
-            self.pos_seq = None
-            self.periods = 0
-            self.last_answer = None
-            self.raw_count = None
-            self.have_ref = False
-            self.truth_seen = set()
-            self.pos_ok = False
-            return None
+            self._reset()
         return None
+
+    def _set(self, msg: ParamSet):
+        """PARAM_SET: validate with the table's rule, apply at once (the controller is
+        left in its RESET state), answer the value now held; NACK when refused."""
+        p = P.BY_ID.get(msg.pid)
+        if p is None:
+            return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNKNOWN_PARAM)
+        value = P.decode_value(p, msg.value)
+        why = P.check_value(p, value)
+        if why is not None:
+            reason = NackReason.BAD_VALUE if p.choices or (
+                isinstance(value, float) and value != value) else NackReason.OUT_OF_RANGE
+            log.info("PARAM_SET %s = %r refused: %s", p.name, value, why)
+            return Nack(msg_id=msg.ID, pid=msg.pid, reason=reason)
+        try:
+            control = P.control_with(self.control, p, value)
+        except (ConfigError, TypeError) as err:      # e.g. lambda_omega = lambda_i = 0
+            log.info("PARAM_SET %s = %r refused: %s", p.name, value, err)
+            return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.BAD_VALUE)
+        self.control = control
+        self.c = control.as_array()
+        self._reset()
+        return ParamValue(pid=p.pid, value=P.encode_value(p, p.value_of(control)))
+
+    def _reset(self) -> None:
+        """CONTROL RESET (and every accepted PARAM_SET): the power-on state of the
+        controller and of the sample assembly, with the settings held."""
+        controller_reset(self.c, self.x)
+        self.pos_seq = None
+        self.periods = 0
+        self.last_answer = None
+        self.raw_count = None
+        self.have_ref = False
+        self.truth_seen = set()
+        self.pos_ok = False
 
     def _compute(self, msg: SensorCur):
         if self.last_answer is not None and msg.seq == self.last_answer.seq:
@@ -159,37 +204,39 @@ def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
         reply = dsp.handle(msg)
         if reply == "stop":
             return 0
-        if reply is not None:
+        if isinstance(reply, tuple):
+            link.send_batch(reply)
+        elif reply is not None:
             link.send(reply)
 
 
 def controller_from_json(text: str) -> ControllerParams:
-    """``--controller-json``: validated settings, or ConfigError for anything else (bad
-    JSON, JSON nested too deeply, an integer of more than 4300 digits, a bad setting)."""
+    """ControllerParams from JSON text (tools and tests; the DUT's command line takes no
+    settings any more): validated settings, or ConfigError for anything else (bad JSON,
+    JSON nested too deeply, an integer of more than 4300 digits, a bad setting)."""
+    import json
     try:
         doc = json.loads(text)
     except (ValueError, RecursionError) as err:     # JSONDecodeError is a ValueError
-        raise ConfigError(f"--controller-json is not valid JSON: {err}") from None
+        raise ConfigError(f"controller settings are not valid JSON: {err}") from None
     return ControllerParams.from_dict(doc)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="hil dsp-sim", description=__doc__.split("\n\n")[0])
     ap.add_argument("--link", required=True, help="serial:/dev/pts/N or can:INTERFACE:CHANNEL")
-    ap.add_argument("--controller-json", default="{}",
-                    help="ControllerParams as JSON (default: the paper's AAVE settings)")
     ap.add_argument("--idle-timeout", type=float, default=30.0,
                     help="exit after this many seconds without a frame (default 30)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="dsp-sim: %(message)s")
     try:
-        control = controller_from_json(args.controller_json)
-        # compile (or load from cache) before the first frame arrives
-        warm = SimulatedDsp(control)
+        # compile (or load from cache) before the first frame arrives; the settings come
+        # over the wire (PARAM_SET): power-on are the table's defaults
+        warm = SimulatedDsp()
         warm.handle(Reference(0.0))
         warm.handle(SensorPos(seq=0))
         warm.handle(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
-        dsp = SimulatedDsp(control)
+        dsp = SimulatedDsp()
         link = open_link(args.link, role="dut")
     except HilError as err:
         print(f"dsp-sim: error: {err}", file=sys.stderr)

@@ -14,5 +14,18 @@ class BenchSetupError(DutError):
     and the session stops, instead of one failure per test."""
 
 
-__all__ = ["BenchSetupError", "ConfigError", "DutError", "FrameError", "HilError", "LinkError", "LinkTimeout",
-           "PlantTrip"]
+class DutCannotConfigure(DutError):
+    """The DUT cannot take a setting the run needs: it speaks protocol version 1 (no
+    settings at all), does not support that parameter or controller (IDENT_CAPS), or
+    refused the value (NACK). The run is not made; a test that needs it is skipped with
+    this reason ("DUT CLRM 1.0 cannot set kp …")."""
+
+
+class DutConfigMismatch(DutError):
+    """The DUT took the run's settings, but what it reads back differs from what was
+    written: the run is refused (it would be labelled with settings the DUT does not
+    have)."""
+
+
+__all__ = ["BenchSetupError", "ConfigError", "DutCannotConfigure", "DutConfigMismatch",
+           "DutError", "FrameError", "HilError", "LinkError", "LinkTimeout", "PlantTrip"]

@@ -86,7 +86,8 @@ def result_meta(r: RunResult) -> dict:
             "periods": r.periods_done, "periods_planned": r.periods_planned,
             "metrics": r.metrics, "link_stats": r.link_stats,
             "switching_digest": r.switching_digest, "host_wall_s": r.host_wall_s,
-            "inconclusive": list(r.inconclusive)}
+            "inconclusive": list(r.inconclusive), "dut_build": r.dut_build,
+            "dut_settings": r.dut_settings}
 
 
 def with_derived(data: dict) -> dict:
@@ -112,8 +113,9 @@ def finish_run_log(log: RunLog, r: RunResult) -> RunLog:
 
     The log stays open: measurements may follow, then ``log.finish()``.
     """
-    if r.dut:
-        log.add_meta("dut", {"dut": r.dut})
+    if r.dut:   # (+ protocol v2: its build id and the settings it confirmed by readback)
+        log.add_meta("dut", {"dut": r.dut, "dut_build": r.dut_build,
+                             "dut_settings": r.dut_settings})
     log.write_blocks(with_derived(r.data), r.periods_done, r.plant.ts_s)
     for ev in r.events:
         log.event(ev.get("time_s", 0.0), ev.get("kind", ""), ev.get("detail", ""))

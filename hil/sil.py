@@ -6,12 +6,13 @@
 (docs/firmware.md); ``firmware/host/main.c`` is a thin POSIX main that opens the pty
 the bench gives it (``--link serial:/dev/pts/N``). This module finds a C compiler,
 builds ``firmware/build/pmsm_fw_float`` / ``pmsm_fw_fixed`` with make (or the compiler
-directly when make is missing), rebuilding when a source is newer than the binary,
-and turns a run's :class:`~hil.controllers.params.ControllerParams` into the firmware's
-command line (:func:`dut_argv`), so the same test cases run against the C code::
+directly when make is missing), rebuilding when a source is newer than the binary.
+The firmware's command line names only its link (:func:`dut_argv`): like a board, it
+takes every setting over the wire (protocol v2 PARAM_SET, written by the bench before
+each run), so the same test cases run against the C code::
 
     binary = build("fixed")
-    DutOptions(dut_argv=lambda control, link: dut_argv(binary, control, link))
+    DutOptions(dut_argv=lambda link: dut_argv(binary, link))
 
 No compiler → :class:`SilUnavailable` ("no C compiler found: install gcc …"), which
 the SIL tests turn into a skip with that reason.
@@ -34,7 +35,7 @@ FIRMWARE = REPO / "firmware"
 NUMERICS = ("float", "fixed")
 #: ident name the firmware answers HELLO with, per numeric build
 FIRMWARE_NAMES = {"float": "CFW0", "fixed": "CFWQ"}
-FIRMWARE_VERSION = "1.0"
+FIRMWARE_VERSION = "2.0"
 _DEFINES = {"float": [], "fixed": ["-DPMSM_FIXED"]}
 _LIBS = {"float": ["-lm"], "fixed": []}
 _CFLAGS = ["-std=c99", "-pedantic", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
@@ -144,50 +145,10 @@ def build(numeric: str = "float", force: bool = False) -> Path:
     return out
 
 
-def _num(x) -> str:
-    """A float as text that strtod reads back to the same binary64 (Python's repr)."""
-    return repr(float(x))
-
-
-#: ControllerParams field (dotted for nested ones) → the firmware's command-line option.
-#: Every setting the controller uses is here (a test checks that no field of
-#: ControllerParams is missing and that every option exists in firmware/host/main.c).
-SIL_OPTIONS = (
-    ("controller", "--controller"), ("n2", "--n2"), ("lambda_omega", "--lambda-omega"),
-    ("lambda_i", "--lambda-i"), ("k1", "--k1"), ("k2", "--k2"), ("m", "--m"), ("kp", "--kp"),
-    ("model.rs_ohm", "--rs"), ("model.ls_h", "--ls"), ("model.j_kgm2", "--j"),
-    ("model.b_nms", "--b"), ("model.pole_pairs", "--p"), ("model.psi_m_wb", "--psi"),
-    ("ts_s", "--ts"), ("sensing", "--sensing"), ("encoder.counts_per_rev", "--cpr"),
-    ("adc.bits", "--adc-bits"), ("adc.full_scale_a", "--adc-fs"),
-)
-#: ControllerParams fields the firmware has no option for, and why that is right
-SIL_NOT_PASSED = {
-    "adc.noise_std_a": "plant-side ADC noise: the plant adds it before coding",
-    "adc.offset_a": "plant-side ADC offset: the plant adds it before coding",
-}
-
-
-def _field(obj, dotted: str):
-    for part in dotted.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def dut_argv(binary: Path, control, link: str) -> list[str]:
-    """Full firmware command line for one run with ``control`` (ControllerParams).
-
-    Every setting the controller uses is passed (:data:`SIL_OPTIONS`), so the C build
-    runs exactly the configuration of the Python reference.
-    """
-    argv = [str(binary), "--link", str(link)]
-    for name, option in SIL_OPTIONS:
-        value = _field(control, name)
-        argv += [option, value if isinstance(value, str)
-                 else str(int(value)) if option in _INT_OPTIONS else _num(value)]
-    return argv
-
-
-_INT_OPTIONS = {"--n2", "--p", "--cpr", "--adc-bits"}
+def dut_argv(binary: Path, link: str) -> list[str]:
+    """The firmware's command line: its link and nothing else (settings come over the
+    wire, docs/protocol.md)."""
+    return [str(binary), "--link", str(link)]
 
 
 def main(argv=None) -> int:

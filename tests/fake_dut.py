@@ -2,36 +2,40 @@
 
     python tests/fake_dut.py --link serial:/dev/pts/N [--die-after K] [--silent-after K]
         [--late-every K --late-s S] [--duplicate] [--stale-first] [--garbage-every K]
-        [--version V] [--unknown-can-id] [--controller-json JSON]
-        [--close-port-after K] [--constant-state S]
+        [--version V] [--unknown-can-id] [--close-port-after K] [--constant-state S]
+        [--refuse NAME] [--misreport NAME]
 
 ``--close-port-after K`` closes the DUT's end of the link (the pty slave, or its CAN
 socket) after K answers and stays alive, as a board whose UART or CAN controller died
 would; ``--constant-state S`` answers every sample with switching state S (a stuck
 gate driver: one active vector for ever).
 
+It takes its settings over the wire as the simulated DSP does (protocol v2);
+``--version 1`` makes it a version-1 DUT (IDENT only: it cannot take settings);
+``--refuse NAME`` answers every PARAM_SET of parameter NAME with NACK UNSUPPORTED;
+``--misreport NAME`` reads parameter NAME back as 1.5 times what it holds.
+
 Each fault is a real behaviour on the real transport (bytes on a pty, frames on a
 CAN bus), so the bench under test is exercised end to end.
 """
 
 import argparse
-import json
 import os
 import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from drivers.protocol import Actuation, Ident  # noqa: E402
+from drivers.protocol import (Actuation, Ident, Nack, NackReason, ParamGet,  # noqa: E402
+                              ParamSet, ParamValue)
+from hil.controllers.parameters import BY_NAME, decode_value, encode_value  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
-from hil.controllers.params import ControllerParams  # noqa: E402
 from hil.dsp_sim import SimulatedDsp  # noqa: E402
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--link", required=True)
-    ap.add_argument("--controller-json", default="{}")
     ap.add_argument("--die-after", type=int)
     ap.add_argument("--silent-after", type=int)
     ap.add_argument("--late-every", type=int)
@@ -43,21 +47,36 @@ def main() -> int:
     ap.add_argument("--unknown-can-id", action="store_true")
     ap.add_argument("--close-port-after", type=int)
     ap.add_argument("--constant-state", type=int)
+    ap.add_argument("--refuse")
+    ap.add_argument("--misreport")
     a = ap.parse_args()
-    dsp = SimulatedDsp(ControllerParams.from_dict(json.loads(a.controller_json)))
+    dsp = SimulatedDsp()
     link = open_link(a.link, role="dut")
     answered = 0
     while True:
         msg = link.recv(timeout_s=20.0)
         if msg is None:
             return 4
+        if a.refuse and isinstance(msg, ParamSet) and msg.pid == BY_NAME[a.refuse].pid:
+            link.send(Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNSUPPORTED))
+            continue
         reply = dsp.handle(msg)
+        if a.misreport and isinstance(msg, ParamGet) and isinstance(reply, ParamValue) \
+                and reply.pid == BY_NAME[a.misreport].pid:
+            p = BY_NAME[a.misreport]
+            print(f"fake_dut: misreporting {p.name}", file=sys.stderr, flush=True)
+            reply = ParamValue(pid=p.pid, value=encode_value(p, decode_value(p, reply.value)
+                                                             * 1.5))
         if reply == "stop":
             return 0
         if reply is None:
             continue
-        if isinstance(reply, Ident) and a.version is not None:
-            reply = Ident(version=a.version, fw_major=9, fw_minor=9, name=b"FAKE")
+        if isinstance(reply, tuple) and isinstance(reply[0], Ident):
+            if a.version is not None:      # another protocol version: IDENT alone
+                reply = Ident(version=a.version, fw_major=9, fw_minor=9, name=b"FAKE")
+            else:
+                link.send_batch(reply)
+                continue
         if isinstance(reply, Actuation):
             answered += 1
             if a.die_after is not None and answered > a.die_after:

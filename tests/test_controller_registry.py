@@ -1,14 +1,11 @@
 """The controller table is the one source: firmware headers, the SIL command line and
 the CLI all agree with it (a new controller or setting cannot be half-added)."""
 
-import dataclasses
 import re
 from pathlib import Path
 
 from hil.cli import build_parser
-from hil.controllers.params import ControllerParams
 from hil.controllers.registry import CONTROLLERS, CONVENTIONAL, PROPOSED
-from hil.sil import SIL_NOT_PASSED, SIL_OPTIONS, dut_argv
 
 FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
 
@@ -36,30 +33,17 @@ def test_roles_and_colours_are_declared():
     assert len({s.colour for s in CONTROLLERS.values()}) == len(CONTROLLERS)
 
 
-def _leaf_fields(cls, prefix=""):
-    for f in dataclasses.fields(cls):
-        nested = f.default_factory
-        if nested is not dataclasses.MISSING and dataclasses.is_dataclass(nested):
-            yield from _leaf_fields(nested, f"{prefix}{f.name}.")
-        else:
-            yield prefix + f.name
-
-
-def test_sil_command_line_covers_every_controller_setting():
-    passed = {name for name, _ in SIL_OPTIONS}
-    fields = set(_leaf_fields(ControllerParams))
-    assert fields == passed | set(SIL_NOT_PASSED), \
-        f"not passed to the firmware and not explained: {fields - passed - set(SIL_NOT_PASSED)}"
+def test_firmware_handles_every_parameter_of_the_table():
+    """Protocol v2: every parameter of hil/controllers/parameters.py is read and written
+    by firmware/src/protocol.c (by its generated parameters.h name); the firmware's
+    command line has no settings left."""
+    from hil.controllers.parameters import PARAMETERS
+    protocol_c = (FIRMWARE / "src" / "protocol.c").read_text()
+    for p in PARAMETERS:
+        assert p.c_name in protocol_c, p.c_name
     main_c = (FIRMWARE / "host" / "main.c").read_text()
-    for _, option in SIL_OPTIONS:
-        assert f'"{option}"' in main_c, f"firmware/host/main.c has no option {option}"
-
-
-def test_sil_argv_is_exact_for_the_default_settings():
-    argv = dut_argv(Path("fw"), ControllerParams(controller="mpsc"), "serial:/dev/pts/9")
-    pairs = dict(zip(argv[1::2], argv[2::2]))
-    assert pairs["--controller"] == "mpsc" and pairs["--n2"] == "100"
-    assert pairs["--ls"] == repr(0.835e-3) and pairs["--cpr"] == "10000"
+    for option in ("--controller", "--kp", "--n2", "--controller-json", "--rs"):
+        assert f'"{option}"' not in main_c
 
 
 def test_cli_offers_exactly_the_registered_controllers():

@@ -39,7 +39,7 @@ def run(exp, controller="aave", **opts):
 
 def fake(*flags):
     return f"{shlex.quote(sys.executable)} {FAKE} --link {{link}} " \
-           f"--controller-json {{controller_json}} " + " ".join(flags)
+           + " ".join(flags)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +50,7 @@ def e1_model():
 def test_e1_lockstep_over_serial_matches_model_exactly(e1_model):
     r = run(E1)
     assert r.complete, r.error
-    assert r.dut == "SIMD 1.0"
+    assert r.dut == "SIMD 2.0"
     assert r.switching_digest == e1_model.switching_digest
     np.testing.assert_array_equal(r.data["theta_rad"], e1_model.data["theta_rad"])
     assert r.metrics["itae_pos"] == e1_model.metrics["itae_pos"]

@@ -906,10 +906,11 @@ def test_found_controller_json_is_one_config_error(text):
 
 
 def test_found_dsp_sim_bad_controller_json_exits_2():
+    """(Protocol v2: hil dsp-sim takes no settings on its command line at all.)"""
     import subprocess
     import sys
     proc = subprocess.run([sys.executable, "-m", "hil.cli", "dsp-sim", "--link",
                            "serial:/dev/null", "--controller-json", "[" * 100_000],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-500:]
-    assert "--controller-json is not valid JSON" in proc.stderr
+    assert "unrecognized arguments: --controller-json" in proc.stderr

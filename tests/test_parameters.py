@@ -104,3 +104,34 @@ def test_docs_table_is_the_table():
     assert m, "docs/protocol.md has no generated parameter table"
     assert m.group(1) == markdown_table(), \
         "regenerate: python -m hil.controllers.parameters markdown"
+
+
+def test_dbc_parameter_messages_are_the_table():
+    import cantools
+
+    from drivers.can_link import DEFAULT_BASE_ID
+    from drivers.protocol import PARAM_SET_BASE, PARAM_VALUE_BASE
+    db = cantools.database.load_file(str(REPO / "drivers" / "pmsm_hil.dbc"))
+    names = {m.name for m in db.messages if m.name.startswith("PARAM_") and m.name != "PARAM_GET"}
+    assert names == {f"{kind}_{p.name.upper()}" for p in PARAMETERS
+                     for kind in ("PARAM_SET", "PARAM_VALUE")}
+    for p in PARAMETERS:
+        for base, kind, sender in ((PARAM_SET_BASE, "PARAM_SET", "BENCH"),
+                                   (PARAM_VALUE_BASE, "PARAM_VALUE", "DUT")):
+            frame = db.get_message_by_frame_id(DEFAULT_BASE_ID + base + p.pid)
+            assert frame.name == f"{kind}_{p.name.upper()}" and frame.senders == [sender]
+            (sig,) = frame.signals
+            assert sig.name == p.name and sig.is_float == (p.type == "f64")
+            raw = encode_value(p, p.default)
+            decoded = db.decode_message(frame.frame_id, raw, decode_choices=True)[p.name]
+            assert (str(decoded) if p.choices else decoded) == p.default
+            assert db.encode_message(frame.frame_id, {p.name: decoded}) == raw
+
+
+def test_docs_settings_per_experiment_are_the_experiments():
+    from hil.controllers.parameters import experiments_table
+    text = (REPO / "docs" / "protocol.md").read_text()
+    m = re.search(r"<!-- experiments: generated -->\n(.*?)\n<!-- end of experiments -->",
+                  text, re.S)
+    assert m and m.group(1) == experiments_table(), \
+        "regenerate: python -m hil.controllers.parameters experiments"

@@ -52,7 +52,7 @@ def short(exp, seconds):
 
 def fake(*flags):
     return f"{shlex.quote(sys.executable)} {FAKE} --link {{link}} " \
-           f"--controller-json {{controller_json}} " + " ".join(flags)
+           + " ".join(flags)
 
 
 def children() -> dict[int, str]:

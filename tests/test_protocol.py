@@ -20,9 +20,11 @@ from drivers.framing import (RAW_BYTES, WIRE_BYTES, CrcError, Deframer, crc16, d
                              encode_frame)
 from drivers.link import TO_BENCH, TO_DUT
 from drivers.protocol import (ACT_OVERRUN, FLAG_LOCKSTEP, FLAG_TRUTH, MESSAGE_TYPES,
-                              PAYLOAD_BYTES, Actuation, Command, Control, Hello, Ident, MsgId,
-                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
-                              TruthTheta, decode, seq16)
+                              PARAM_SET_IDS, PARAM_SLOTS, PARAM_VALUE_IDS, PAYLOAD_BYTES,
+                              V1_IDS, Actuation, Command, Control, Hello, Ident, IdentBuild,
+                              IdentCaps, MsgId, Nack, NackReason, ParamGet, ParamSet,
+                              ParamValue, Reference, SensorCur, SensorPos, TruthId, TruthIq,
+                              TruthOmega, TruthTheta, decode, message_name, seq16)
 from drivers.serial_link import PtyPair, SerialLink
 
 DBC_PATH = Path(__file__).resolve().parents[1] / "drivers" / "pmsm_hil.dbc"
@@ -47,6 +49,13 @@ SAMPLES = [
     Actuation(seq=258, state=5, flags=0, horizon=3, loop_time_100ns=123),
     Actuation(seq=0xFFFF, state=7, flags=ACT_OVERRUN, horizon=0xFFFF, loop_time_100ns=0xFFFF),
     Actuation(seq=0, state=0, flags=0, horizon=1, loop_time_100ns=0),
+    ParamGet(pid=4),
+    ParamSet(pid=4, value=struct.pack("<d", 300.0)),
+    ParamSet(pid=31, value=bytes(range(1, 9))),
+    ParamValue(pid=0, value=bytes([2]) + bytes(7)),
+    Nack(msg_id=0x44, pid=4, reason=NackReason.OUT_OF_RANGE),
+    IdentCaps(param_mask=0x7FFFF, controller_mask=0x0F),
+    IdentBuild(build=b"g3124bba"),
 ]
 
 
@@ -69,16 +78,31 @@ def _raw(msg_id: int, payload: bytes) -> bytes:
 
 def test_samples_cover_every_message_type():
     assert {type(m) for m in SAMPLES} == set(MESSAGE_TYPES.values())
-    assert len(MESSAGE_TYPES) == 11
+    assert len(V1_IDS) == 11 and len(MESSAGE_TYPES) == 15 + 2 * PARAM_SLOTS
     assert set(MESSAGE_TYPES) == set(TO_DUT) | set(TO_BENCH)
     assert not set(TO_DUT) & set(TO_BENCH)
+    assert PARAM_SET_IDS <= TO_DUT and PARAM_VALUE_IDS <= TO_BENCH
+
+
+def test_parameter_messages_carry_the_id_in_the_identifier():
+    m = ParamSet(pid=4, value=struct.pack("<d", 300.0))
+    assert m.ID == 0x44 and decode(0x44, m.pack()) == m
+    assert decode(0x64, m.pack()) == ParamValue(pid=4, value=m.value)
+    assert message_name(0x44) == "PARAM_SET_04" and message_name(0x02) == "IDENT"
+    with pytest.raises(FrameError):
+        ParamSet(pid=PARAM_SLOTS)
+    assert Nack(0x44, 4, 3).reason_text == "OUT_OF_RANGE" and Nack(0, 0, 99).reason_text \
+        == "reason 99"
 
 
 @pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
 def test_pack_unpack_round_trip(msg):
     payload = msg.pack()
     assert len(payload) == PAYLOAD_BYTES
-    assert type(msg).unpack(payload) == msg
+    if isinstance(msg, (ParamSet, ParamValue)):     # the parameter id is in the message id
+        assert type(msg).unpack_id(msg.ID, payload) == msg
+    else:
+        assert type(msg).unpack(payload) == msg
     assert decode(msg.ID, payload) == msg
 
 
@@ -131,7 +155,7 @@ def test_out_of_range_fields_do_not_encode():
 
 def test_decode_rejects_unknown_id_and_short_payload():
     with pytest.raises(FrameError, match="unknown"):
-        decode(0x7F, bytes(8))
+        decode(0x9F, bytes(8))
     with pytest.raises(FrameError):
         decode(MsgId.SENSOR_CUR, bytes(7))
 
@@ -231,7 +255,7 @@ def test_extra_byte_is_rejected():
 
 
 def test_unknown_id_is_rejected():
-    packet = cobs_encode(_raw(0x7F, bytes(8)))
+    packet = cobs_encode(_raw(0x9F, bytes(8)))
     with pytest.raises(FrameError, match="unknown") as info:
         decode_frame(packet)
     assert not isinstance(info.value, CrcError)
@@ -289,12 +313,18 @@ def db():
 
 
 def test_dbc_has_every_message(db):
-    assert {m.frame_id for m in db.messages} == {DEFAULT_BASE_ID + i for i in MESSAGE_TYPES}
-    for msg_id, cls in MESSAGE_TYPES.items():
+    """Every fixed-id message; the PARAM_SET_*/PARAM_VALUE_* of the parameter table
+    (tests/test_parameters.py checks those against the table)."""
+    fixed = {i for i in MESSAGE_TYPES if i not in PARAM_SET_IDS | PARAM_VALUE_IDS}
+    params = {m.frame_id - DEFAULT_BASE_ID for m in db.messages} - fixed
+    assert params <= PARAM_SET_IDS | PARAM_VALUE_IDS and params
+    assert fixed <= {m.frame_id - DEFAULT_BASE_ID for m in db.messages}
+    for msg_id in fixed | params:
         frame = db.get_message_by_frame_id(DEFAULT_BASE_ID + msg_id)
         assert frame.length == 8
         assert not frame.is_extended_frame
-        assert frame.name == MsgId(msg_id).name
+        if msg_id in fixed:
+            assert frame.name == MsgId(msg_id).name
         assert frame.senders == (["DUT"] if msg_id in TO_BENCH else ["BENCH"])
         assert sum(s.length for s in frame.signals) <= 64
         assert all(s.byte_order == "little_endian" for s in frame.signals)
@@ -312,7 +342,11 @@ def _dbc_view(msg) -> dict:
     if isinstance(msg, Ident):
         return {"version": msg.version, "fw_major": msg.fw_major, "fw_minor": msg.fw_minor,
                 "name": int.from_bytes(msg.name, "little")}
+    if isinstance(msg, IdentBuild):
+        return {"build": int.from_bytes(msg.build.ljust(8, b"\0"), "little")}
     view = {f.name: getattr(msg, f.name) for f in dataclasses.fields(msg)}
+    if isinstance(view.get("reserved"), bytes):     # (v2 messages keep reserved bytes)
+        del view["reserved"]
     if isinstance(msg, SensorCur):
         view["vdc"] = view.pop("vdc_dv") / 10
     if isinstance(msg, Actuation):
@@ -320,7 +354,8 @@ def _dbc_view(msg) -> dict:
     return view
 
 
-@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: type(m).__name__)
+@pytest.mark.parametrize("msg", [m for m in SAMPLES if not isinstance(m, (ParamSet, ParamValue))],
+                         ids=lambda m: type(m).__name__)
 def test_dbc_decodes_real_payloads(db, msg):
     decoded = db.decode_message(DEFAULT_BASE_ID + msg.ID, msg.pack(), decode_choices=False)
     expected = _dbc_view(msg)
@@ -375,7 +410,7 @@ def test_serial_loop_truncated_frame_then_good_one(loop_link):
 
 def test_serial_loop_unknown_id_and_wrong_direction(loop_link):
     good = Actuation(seq=2, state=4)
-    loop_link.write_raw(cobs_encode(_raw(0x7F, bytes(8))) + b"\x00"
+    loop_link.write_raw(cobs_encode(_raw(0x9F, bytes(8))) + b"\x00"
                         + encode_frame(SensorPos(seq=2)) + encode_frame(good))
     assert loop_link.recv(1.0) == good
     assert loop_link.stats.unknown_ids == 1

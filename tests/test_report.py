@@ -281,7 +281,7 @@ def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.1)
     fake = shlex.quote(str(Path(__file__).resolve().parent / "fake_dut.py"))
     cmd = (f"{shlex.quote(_sys.executable)} {fake} --link {{link}} "
-           f"--controller-json {{controller_json}} --die-after 400")
+           "--die-after 400")
     r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave",
                      options=EmulatedOptions(dut=DutOptions(dut_cmd=cmd), response_timeout_s=0.2))
     assert not r.complete and r.periods_done == 400

@@ -8,11 +8,12 @@ Both host builds are compiled once (``hil.sil.build``); then
     ≥ 99.9 % of the periods and the same horizon P in every period;
 (b) the fixed-point build, in closed loop through the bench (``run_emulated``), stays
     within the E1/E2/E7 thresholds of testcases/thresholds.toml;
-(c) the float build in closed loop E1 matches the ``model`` target (and, through
-    ``--controller-json {controller_json}``, any controller of a run);
-(d) protocol conformance: bad frames, ident/version, incomplete samples, re-sent periods
-    (cached answer, frames used up), STOP, the tripped flag, bad command-line arguments,
-    a lost port, idle time-out, no spinning;
+(c) the float build in closed loop E1 matches the ``model`` target (and, configured over
+    the wire before every run, any controller of a run);
+(d) protocol conformance: bad frames, ident/version (v2: IDENT_CAPS, IDENT_BUILD),
+    parameter write/readback/NACK, incomplete samples, re-sent periods (cached answer,
+    frames used up), STOP, the tripped flag, bad command-line arguments (no settings
+    there), a lost port, idle time-out, no spinning;
 (e) the build API (rebuild when stale, no compiler → SilUnavailable, ``hil sil build``)
     and the C unit tests (``make check``).
 
@@ -40,9 +41,11 @@ if sil.compiler() is None:
 
 from drivers.framing import encode_frame                                     # noqa: E402
 from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED,  # noqa: E402
-                              Actuation, Command, Control, Hello, Ident, Reference,
-                              SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
+                              Actuation, Command, Control, Hello, Ident, IdentBuild,
+                              IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
+                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
+from hil.controllers.parameters import BY_NAME, PARAMETERS, encode_value, wire_settings  # noqa: E402
 from drivers.serial_link import PtyPair                                       # noqa: E402
 from hil.controllers import layout as CL                                              # noqa: E402
 from hil.controllers.controller import controller_reset, controller_step              # noqa: E402
@@ -143,6 +146,22 @@ class PtyDut:
     def write(self, data: bytes) -> None:
         self.link.write_raw(data)
 
+    def request(self, msg, timeout=2.0):
+        """Send a PARAM_SET / PARAM_GET; its PARAM_VALUE or NACK."""
+        self.link.send(msg)
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            answer = self.link.recv(left)
+            if isinstance(answer, (ParamValue, Nack)) and answer.pid == msg.pid:
+                return answer
+        raise AssertionError(f"no answer to {msg}: {self.stderr_text()}")
+
+    def configure(self, control) -> None:
+        """What the bench does before a run (protocol v2): every setting written."""
+        for pid, raw in wire_settings(control).items():
+            answer = self.request(ParamSet(pid=pid, value=raw))
+            assert answer == ParamValue(pid=pid, value=raw), answer
+
     def actuation(self, timeout=2.0) -> Actuation | None:
         deadline = time.monotonic() + timeout
         while (left := deadline - time.monotonic()) > 0:
@@ -172,7 +191,14 @@ class PtyDut:
 
 
 def dut(binary, control, **kw) -> PtyDut:
-    return PtyDut(lambda link: sil.dut_argv(binary, control, link), **kw)
+    d = PtyDut(lambda link: sil.dut_argv(binary, link), **kw)
+    if d.ident is not None:
+        try:
+            d.configure(control)
+        except BaseException:
+            d.close()
+            raise
+    return d
 
 
 def replay(binary, s: Stream, resend_every: int = 0):
@@ -203,7 +229,7 @@ def emulated(binary, exp_id, controller, case):
     exp = EXPERIMENTS[exp_id]
     point = exp.points()[0]
     _, control = build_configs(exp, controller, point)
-    cmd = shlex.join(sil.dut_argv(binary, control, "{link}"))
+    cmd = shlex.join(sil.dut_argv(binary, "{link}"))
     return run_emulated(exp, case, point, controller,
                         options=EmulatedOptions(dut=DutOptions(dut_cmd=cmd)))
 
@@ -261,7 +287,8 @@ def test_resent_periods_get_the_cached_answer_and_do_not_advance_the_controller(
 def test_fixed_build_e1_within_thresholds(binaries, record_property):
     r = emulated(binaries["fixed"], "E1", "aave", EXPERIMENTS["E1"].cases[0])
     assert r.complete, r.error or r.trip
-    assert r.dut == "CFWQ 1.0"
+    assert r.dut == "CFWQ 2.0" and r.dut_build == "c99-q24"
+    assert r.dut_settings["controller"] == "aave" and r.dut_settings["sensing"] == "ideal"
     ok, text = check("E1", "itae_pos", "aave", r.metrics["itae_pos"])
     record_property("E1.itae_pos.aave", r.metrics["itae_pos"])
     print(text)
@@ -300,7 +327,7 @@ def test_float_build_e1_closed_loop_matches_the_model_target(binaries, record_pr
     model = run_once(exp, case, point, "aave")
     r = emulated(binaries["float"], "E1", "aave", case)
     assert r.complete, r.error or r.trip
-    assert r.dut == "CFW0 1.0"
+    assert r.dut == "CFW0 2.0"
     agreement = float(np.mean(r.data["applied_state"] == model.data["applied_state"]))
     rel = abs(r.metrics["itae_pos"] / model.metrics["itae_pos"] - 1)
     record_property("state_agreement", agreement)
@@ -314,17 +341,18 @@ def test_float_build_e1_closed_loop_matches_the_model_target(binaries, record_pr
         assert r.metrics[metric] == pytest.approx(model.metrics[metric], rel=0.01)
 
 
-def test_controller_json_placeholder_configures_each_run(binaries):
-    """``--controller-json {controller_json}``: one dut_cmd for every run of an experiment."""
+def test_one_dut_cmd_runs_every_controller_configured_over_the_wire(binaries):
+    """One dut_cmd (no settings on it) for every run of an experiment: the bench writes
+    each run's settings before it (protocol v2)."""
     import dataclasses
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.3)
     case, point = exp.cases[0], exp.points()[0]
-    cmd = f"{shlex.quote(str(binaries['float']))} --link {{link}} " \
-          "--controller-json {controller_json}"
+    cmd = f"{shlex.quote(str(binaries['float']))} --link {{link}}"
     for controller in ("nmpsc", "aave-rising"):
         r = run_emulated(exp, case, point, controller,
                          options=EmulatedOptions(dut=DutOptions(dut_cmd=cmd)))
         assert r.complete, r.error
+        assert r.dut_settings["controller"] == controller
         assert r.switching_digest == run_once(exp, case, point, controller).switching_digest
 
 
@@ -335,14 +363,53 @@ def _control(**kw):
 
 @pytest.mark.parametrize("numeric", sil.NUMERICS)
 def test_ident_and_version(binaries, numeric):
-    d = dut(binaries[numeric], _control())
+    d = PtyDut(lambda link: sil.dut_argv(binaries[numeric], link), handshake=False)
     try:
-        assert d.ident.version == 1
-        assert d.ident.firmware == f"{sil.FIRMWARE_NAMES[numeric]} {sil.FIRMWARE_VERSION}"
-        # a bench speaking another version still gets IDENT, with the firmware's version 1
-        assert d.hello(FLAG_LOCKSTEP, version=7).version == 1
+        d.link.send(Hello(flags=FLAG_LOCKSTEP))
+        got = [d.link.recv(2.0) for _ in range(3)]      # IDENT, IDENT_CAPS, IDENT_BUILD
+        assert isinstance(got[0], Ident) and got[0].version == 2
+        assert got[0].firmware == f"{sil.FIRMWARE_NAMES[numeric]} {sil.FIRMWARE_VERSION}"
+        assert got[1] == IdentCaps(param_mask=(1 << len(PARAMETERS)) - 1, controller_mask=0x0F)
+        assert isinstance(got[2], IdentBuild)
+        assert got[2].text == {"float": "c99-f64", "fixed": "c99-q24"}[numeric]
+        # a bench speaking another version still gets IDENT, with the firmware's version 2
+        assert d.hello(FLAG_LOCKSTEP, version=7).version == 2
         assert d.stop() == 0
         assert "version_mismatch=1 " in d.stderr_text()
+    finally:
+        d.close()
+
+
+@pytest.mark.parametrize("numeric", sil.NUMERICS)
+def test_parameters_are_written_read_back_and_refused_over_the_wire(binaries, numeric):
+    control = ControllerParams(controller="aave-rising", n2=7, lambda_omega=0.6,
+                               lambda_i=0.2, kp=250.0, k1=0.04, sensing="codes",
+                               model=ControllerParams().model.scaled(rs=2.0, ls=0.5))
+    d = dut(binaries[numeric], control)           # every PARAM_SET answered with its value
+    try:
+        for pid, raw in wire_settings(control).items():
+            assert d.request(ParamGet(pid=pid)) == ParamValue(pid=pid, value=raw)
+        refused = [(BY_NAME["n2"], 0, NackReason.OUT_OF_RANGE),
+                   (BY_NAME["kp"], -1.0, NackReason.OUT_OF_RANGE),
+                   (BY_NAME["kp"], float("nan"), NackReason.BAD_VALUE),
+                   (BY_NAME["adc_bits"], 17, NackReason.OUT_OF_RANGE)]
+        for p, value, reason in refused:
+            raw = encode_value(p, value)
+            assert d.request(ParamSet(pid=p.pid, value=raw)) == \
+                Nack(msg_id=0x40 + p.pid, pid=p.pid, reason=reason), p.name
+        bad_kind = ParamSet(pid=BY_NAME["controller"].pid, value=bytes([9]) + bytes(7))
+        assert d.request(bad_kind).reason == NackReason.BAD_VALUE
+        assert d.request(ParamSet(pid=31, value=bytes(8))).reason == NackReason.UNKNOWN_PARAM
+        assert d.request(ParamGet(pid=31)).reason == NackReason.UNKNOWN_PARAM
+        # refused writes changed nothing
+        for pid, raw in wire_settings(control).items():
+            assert d.request(ParamGet(pid=pid)).value == raw
+        # lambda_omega = 0 is fine alone, not with lambda_i = 0 as well
+        zero = encode_value(BY_NAME["lambda_omega"], 0.0)
+        assert isinstance(d.request(ParamSet(pid=2, value=zero)), ParamValue)
+        assert d.request(ParamSet(pid=3, value=zero)).reason == NackReason.BAD_VALUE
+        assert d.stop() == 0
+        assert f"param_sets={len(PARAMETERS) + 1} " in d.stderr_text()
     finally:
         d.close()
 
@@ -367,7 +434,7 @@ def test_bad_frames_are_counted_and_never_stop_it(binaries):
                 + b"\x55" * 100 + b"\x00"                                # overlong run
                 + b"\x07\x01\x02\x00"                                   # COBS past the end
                 + bytes(range(1, 40)) + b"\x00"                           # wrong length
-                + _raw_frame(0x55, bytes(8))                              # unknown id
+                + _raw_frame(0x9F, bytes(8))                              # unknown id
                 + encode_frame(Actuation(seq=1, state=2))                 # wrong direction
                 + encode_frame(Control(command=9)))                       # unknown command
         d.link.send(Control(command=Command.RESET))
@@ -458,7 +525,7 @@ def test_lost_port_exits_non_zero_with_a_message(binaries):
 
 
 def test_idle_timeout_and_no_spinning(binaries):
-    argv = lambda link: sil.dut_argv(binaries["float"], _control(), link) + [  # noqa: E731
+    argv = lambda link: sil.dut_argv(binaries["float"], link) + [  # noqa: E731
         "--idle-timeout", "1.0"]
     d = PtyDut(argv)
     try:
@@ -475,17 +542,12 @@ def test_idle_timeout_and_no_spinning(binaries):
 
 @pytest.mark.parametrize("args, message", [
     (["--bogus", "1"], "--bogus: unknown option"),
-    (["--kp", "abc"], "--kp abc: not a number"),
-    (["--n2", "0"], "--n2 0: must be an integer 1 ... 1000"),
-    (["--controller", "pid"], "choose one of aave"),
-    (["--sensing", "magic"], "choose ideal or codes"),
-    (["--lambda-omega", "0", "--lambda-i", "0"], "both 0"),
+    (["--kp", "300"], "--kp: unknown option (settings are taken over the wire"),
+    (["--controller-json", "{}"], "--controller-json: unknown option"),
     (["--kp"], "--kp: needs a value"),
-    (["--controller-json", '{"bogus": 1}'], 'unknown controller setting (at key "bogus")'),
-    (["--controller-json", "{"], "--controller-json: expected"),
+    (["--idle-timeout", "-1"], "--idle-timeout -1: must be seconds >= 0"),
     (["--link", "serial:/dev/null@123"], "baud rate 123 is not supported"),
-], ids=["unknown", "nan", "n2", "controller", "sensing", "lambdas", "missing-value",
-        "json-key", "json-syntax", "baud"])
+], ids=["unknown", "no-settings", "no-json", "missing-value", "idle", "baud"])
 def test_bad_arguments_exit_2_with_a_message(binaries, args, message):
     for numeric in sil.NUMERICS:
         r = subprocess.run([str(binaries[numeric]), "--link", "serial:/dev/null", *args],
@@ -502,20 +564,12 @@ def test_missing_link_and_unopenable_port(binaries):
 
 
 # ----------------------------------------------------------------- build API and C tests
-def test_dut_argv_carries_every_setting(binaries):
-    control = ControllerParams(controller="aave-rising", n2=7, lambda_omega=0.6,
-                               lambda_i=0.2, kp=250.0, k1=0.04, sensing="codes",
-                               model=ControllerParams().model.scaled(rs=2.0, ls=0.5))
-    argv = sil.dut_argv(binaries["float"], control, "serial:/dev/pts/9")
-    opts = dict(zip(argv[1::2], argv[2::2]))
-    assert argv[0] == str(binaries["float"]) and opts["--link"] == "serial:/dev/pts/9"
-    assert opts["--controller"] == "aave-rising" and opts["--n2"] == "7"
-    assert float(opts["--rs"]) == control.model.rs_ohm and opts["--sensing"] == "codes"
-    for key in ("--lambda-omega", "--lambda-i", "--kp", "--k1", "--k2", "--m", "--ls",
-                "--j", "--b", "--p", "--psi", "--ts", "--cpr", "--adc-bits", "--adc-fs"):
-        assert key in opts
+def test_dut_argv_names_the_link_only(binaries):
+    """Like a board, the firmware takes its settings over the wire, not as arguments."""
+    argv = sil.dut_argv(binaries["float"], "serial:/dev/pts/9")
+    assert argv == [str(binaries["float"]), "--link", "serial:/dev/pts/9"]
     # the "{link}" placeholder survives shlex.join for DutOptions.dut_cmd
-    cmd = shlex.join(sil.dut_argv(binaries["float"], control, "{link}"))
+    cmd = shlex.join(sil.dut_argv(binaries["float"], "{link}"))
     assert shlex.split(cmd.replace("{link}", "serial:/dev/pts/3"))[2] == "serial:/dev/pts/3"
 
 

@@ -88,3 +88,19 @@ def test_the_table_of_rungs_is_what_bench_files_and_options_offer():
     assert set(BENCH_TARGET_KINDS) == set(TARGET_KINDS) - {"model"}
     with pytest.raises(ConfigError, match="choose one of model, emulated, sil, hil"):
         check_request(TargetRequest(kind="pil"))
+
+
+def test_a_sil_bench_with_a_command_runs_that_command_as_external_sil(tmp_path):
+    """The bench file's [dut] command (or --dut-cmd) is the user's program, not the
+    reference firmware: its rung is external-sil (the reference build only without one)."""
+    path = bench(tmp_path, """
+        [target]
+        kind = "sil"
+        [dut]
+        command = "my-firmware --link {link}"
+    """)
+    target = open_target(TargetRequest(bench=path))
+    assert target.name == "external-sil" and target.options.dut.dut_argv is None
+    assert target.options.dut.dut_cmd == "my-firmware --link {link}"
+    target = open_target(TargetRequest(kind="emulated", dut_cmd="fw {link}"))
+    assert target.name == "external-sil" and target.options.keep_dut

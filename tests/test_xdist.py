@@ -59,7 +59,7 @@ def test_workers_share_one_session_and_one_report(pytester, tmp_path, dist_args)
     assert workers == {"gw0", "gw1"}
     assert all(p.name.startswith(("gw0_", "gw1_")) for p in logs)
     duts = {read_run(p).meta["dut"] for p in logs}
-    assert duts == {"SIMD 1.0"}                 # every worker talked to its own DSP process
+    assert duts == {"SIMD 2.0"}                 # every worker talked to its own DSP process
     html = report.read_text()
     for eid in ("E1", "E2", "E7"):
         assert f'id="{eid}"' in html

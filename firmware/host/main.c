@@ -1,20 +1,19 @@
 /*
  * main.c - the host (SIL) main of the reference firmware: the only file with OS calls.
  *
- *   pmsm_fw --link serial:/dev/pts/N [--controller aave|aave-rising|nmpsc|mpsc] [--n2 N]
- *           [--lambda-omega X] [--lambda-i X] [--kp X] [--k1 X] [--k2 X] [--m X]
- *           [--rs X --ls X --j X --b X --p N --psi X] [--ts X] [--sensing ideal|codes]
- *           [--cpr N] [--adc-bits N] [--adc-fs X] [--idle-timeout S]
- *           [--controller-json JSON]   (ControllerParams.to_dict(): the bench's
- *                                       {controller_json} placeholder; options apply in
- *                                       order, later ones override)
- *   pmsm_fw --replay FILE [--replay-out FILE] [controller options]
+ *   pmsm_fw --link serial:/dev/pts/N [--idle-timeout S]
+ *   pmsm_fw --replay FILE [--replay-out FILE]
+ *
+ * The firmware starts with its power-on defaults (ctl_default_config: the paper's AAVE
+ * settings, Table 1 motor, ideal sensing) and takes every setting over the wire
+ * (protocol v2 PARAM_SET, docs/protocol.md), as a board would: there are no controller
+ * options on the command line.
  *
  * Serial mode opens the pty/tty (the `serial:` prefix is stripped), puts it in raw
  * mode (cfmakeraw) and blocks in select() until bytes arrive (it never spins). Replay
- * mode feeds the bytes of FILE (frames exactly as the bench writes them) through the
- * same protocol code and writes every frame it answers to --replay-out (default: none),
- * so the firmware can run under valgrind without a pty.
+ * mode feeds the bytes of FILE (frames exactly as the bench writes them, PARAM_SETs
+ * included) through the same protocol code and writes every frame it answers to
+ * --replay-out (default: none), so the firmware can run under valgrind without a pty.
  *
  * Exit status: 0 after CONTROL STOP (or the end of a replay file), 2 bad arguments,
  * 3 the port cannot be opened/configured, 4 no frame for --idle-timeout seconds,
@@ -60,22 +59,18 @@ typedef struct {
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: %s --link serial:/dev/pts/N [options]\n"
-            "       %s --replay FILE [--replay-out FILE] [options]\n"
-            "Reference controller firmware (%s %d.%d, %s build), DUT side of protocol %d.\n"
-            "options (defaults: the paper's AAVE settings, Table 1 motor, ideal sensing):\n"
-            "  --controller aave|aave-rising|nmpsc|mpsc   --n2 N (1 ... %d)\n"
-            "  --lambda-omega X  --lambda-i X  --kp X (1/s)  --k1 X  --k2 X  --m X\n"
-            "  --rs OHM  --ls H  --j KGM2  --b NMS  --p POLE_PAIRS  --psi WB  --ts S\n"
-            "  --sensing ideal|codes  --cpr COUNTS_PER_REV  --adc-bits N  --adc-fs A\n"
-            "  --controller-json JSON  all of the above as hil ControllerParams JSON (the "
-            "bench's {controller_json})\n"
+            "usage: %s --link serial:/dev/pts/N [--idle-timeout S]\n"
+            "       %s --replay FILE [--replay-out FILE]\n"
+            "Reference controller firmware (%s %d.%d, %s build, id %s), DUT side of protocol "
+            "%d.\n"
+            "It starts with the paper's AAVE settings (Table 1 motor, ideal sensing) and takes "
+            "every setting over the wire (PARAM_SET, docs/protocol.md).\n"
             "  --idle-timeout S   exit (status 4) after S s without a byte (default 30; 0: "
             "never)\n"
             "exit status: 0 CONTROL STOP, 2 bad arguments, 3 cannot open the port, "
             "4 idle, 5 port lost\n",
-            prog, prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME,
-            PFW_PROTOCOL_VERSION, PMSM_N2_MAX);
+            prog, prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME, PFW_BUILD_ID,
+            PFW_PROTOCOL_VERSION);
 }
 
 static int bad_arg(const char *opt, const char *val, const char *why)
@@ -99,186 +94,6 @@ static int parse_double(const char *s, double *out)
         return -1;
     *out = v;
     return 0;
-}
-
-static int parse_int(const char *s, long lo, long hi, int32_t *out)
-{
-    char *end;
-    long v;
-    if (!s || !*s)
-        return -1;
-    errno = 0;
-    v = strtol(s, &end, 10);
-    if (*end != '\0' || errno == ERANGE || v < lo || v > hi)
-        return -1;
-    *out = (int32_t)v;
-    return 0;
-}
-
-/* --controller-json: ControllerParams.to_dict() as JSON (the bench's {controller_json}
-   placeholder). A small scanner for that shape: nested objects of numbers and strings;
-   keys are unique across the nesting, so each is looked up by name. */
-typedef struct {
-    const char *s;
-    const char *err;
-    char key[64];
-} json_t;
-
-static void json_ws(json_t *j)
-{
-    while (*j->s == ' ' || *j->s == '\t' || *j->s == '\n' || *j->s == '\r')
-        j->s++;
-}
-
-static int json_string(json_t *j, char *out, size_t max)
-{
-    size_t n = 0;
-    if (*j->s != '"')
-        return -1;
-    j->s++;
-    while (*j->s && *j->s != '"') {
-        char c = *j->s++;
-        if (c == '\\' && *j->s)
-            c = *j->s++;
-        if (n + 1 < max)
-            out[n++] = c;
-    }
-    if (*j->s != '"')
-        return -1;
-    j->s++;
-    out[n] = '\0';
-    return 0;
-}
-
-static int json_apply(json_t *j, ctl_config_t *cfg, const char *key, double num,
-                      const char *str)
-{
-    static const struct {
-        const char *key;
-        size_t offset;
-    } doubles[] = {
-        {"rs_ohm", offsetof(ctl_config_t, rs_ohm)}, {"ls_h", offsetof(ctl_config_t, ls_h)},
-        {"j_kgm2", offsetof(ctl_config_t, j_kgm2)}, {"b_nms", offsetof(ctl_config_t, b_nms)},
-        {"psi_m_wb", offsetof(ctl_config_t, psi_m_wb)}, {"ts_s", offsetof(ctl_config_t, ts_s)},
-        {"lambda_omega", offsetof(ctl_config_t, lambda_omega)},
-        {"lambda_i", offsetof(ctl_config_t, lambda_i)}, {"k1", offsetof(ctl_config_t, k1)},
-        {"k2", offsetof(ctl_config_t, k2)}, {"m", offsetof(ctl_config_t, m)},
-        {"kp", offsetof(ctl_config_t, kp)},
-        {"full_scale_a", offsetof(ctl_config_t, adc_fs_a)},
-    };
-    static const struct {
-        const char *key;
-        size_t offset;
-    } ints[] = {
-        {"n2", offsetof(ctl_config_t, n2)}, {"pole_pairs", offsetof(ctl_config_t, pole_pairs)},
-        {"counts_per_rev", offsetof(ctl_config_t, counts_per_rev)},
-        {"bits", offsetof(ctl_config_t, adc_bits)},
-    };
-    size_t k;
-    if (str) {
-        if (strcmp(key, "controller") == 0) {
-            cfg->kind = ctl_kind_from_name(str);
-            if (cfg->kind < 0)
-                j->err = "controller must be one of aave, aave-rising, nmpsc, mpsc";
-        } else if (strcmp(key, "sensing") == 0) {
-            if (strcmp(str, "ideal") == 0)
-                cfg->sensing = CTL_SENSING_IDEAL;
-            else if (strcmp(str, "codes") == 0)
-                cfg->sensing = CTL_SENSING_CODES;
-            else
-                j->err = "sensing must be ideal or codes";
-        } else {
-            j->err = "unexpected text value";
-        }
-        return j->err ? -1 : 0;
-    }
-    for (k = 0; k < sizeof doubles / sizeof doubles[0]; k++)
-        if (strcmp(key, doubles[k].key) == 0) {
-            *(double *)(void *)((char *)cfg + doubles[k].offset) = num;
-            return 0;
-        }
-    for (k = 0; k < sizeof ints / sizeof ints[0]; k++)
-        if (strcmp(key, ints[k].key) == 0) {
-            if (num != (double)(int32_t)num) {
-                j->err = "an integer setting is not an integer";
-                return -1;
-            }
-            *(int32_t *)(void *)((char *)cfg + ints[k].offset) = (int32_t)num;
-            return 0;
-        }
-    if (strcmp(key, "noise_std_a") == 0 || strcmp(key, "offset_a") == 0)
-        return 0;                     /* the plant's ADC imperfections: not firmware settings */
-    j->err = "unknown controller setting";
-    return -1;
-}
-
-static int json_object(json_t *j, ctl_config_t *cfg, int depth)
-{
-    json_ws(j);
-    if (*j->s != '{' || depth > 2)
-        return (j->err = "expected a JSON object"), -1;
-    j->s++;
-    json_ws(j);
-    if (*j->s == '}')
-        return j->s++, 0;
-    for (;;) {
-        char key[64], text[64];
-        json_ws(j);
-        if (json_string(j, key, sizeof key) != 0)
-            return (j->err = "expected a \"key\""), -1;
-        strcpy(j->key, key);
-        json_ws(j);
-        if (*j->s++ != ':')
-            return (j->err = "expected ':'"), -1;
-        json_ws(j);
-        if (*j->s == '{') {
-            if (strcmp(key, "model") && strcmp(key, "encoder") && strcmp(key, "adc"))
-                return (j->err = "unknown controller setting"), -1;
-            if (json_object(j, cfg, depth + 1) != 0)
-                return -1;
-        } else if (*j->s == '"') {
-            if (json_string(j, text, sizeof text) != 0)
-                return (j->err = "unterminated string"), -1;
-            if (json_apply(j, cfg, key, 0.0, text) != 0)
-                return -1;
-        } else {
-            char *end;
-            double v = strtod(j->s, &end);
-            if (end == j->s)
-                return (j->err = "expected a number, a string or an object"), -1;
-            j->s = end;
-            if (json_apply(j, cfg, key, v, NULL) != 0)
-                return -1;
-        }
-        json_ws(j);
-        if (*j->s == ',') {
-            j->s++;
-            continue;
-        }
-        if (*j->s == '}')
-            return j->s++, 0;
-        return (j->err = "expected ',' or '}'"), -1;
-    }
-}
-
-static int parse_controller_json(const char *text, ctl_config_t *cfg)
-{
-    json_t j;
-    j.s = text;
-    j.err = NULL;
-    j.key[0] = '\0';
-    if (json_object(&j, cfg, 0) == 0) {
-        json_ws(&j);
-        if (*j.s == '\0')
-            return 0;
-        j.err = "text after the JSON object";
-    }
-    if (j.key[0])
-        fprintf(stderr, "%s: error: --controller-json: %s (at key \"%s\")\n", prog, j.err,
-                j.key);
-    else
-        fprintf(stderr, "%s: error: --controller-json: %s\n", prog, j.err);
-    return -1;
 }
 
 static uint32_t host_clock_ns(void *user)
@@ -322,14 +137,16 @@ static void print_stats(const pfw_t *p, const char *why)
     fprintf(stderr,
             "%s: %s %d.%d (%s): %s; periods=%lu resent=%lu incomplete=%lu frames=%lu "
             "crc_errors=%lu framing_errors=%lu unknown_ids=%lu wrong_direction=%lu "
-            "bad_commands=%lu version_mismatch=%lu overruns=%lu hellos=%lu resets=%lu\n",
+            "bad_commands=%lu version_mismatch=%lu overruns=%lu hellos=%lu resets=%lu "
+            "param_sets=%lu nacks=%lu\n",
             prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME, why,
             (unsigned long)s->computed, (unsigned long)s->resent_answers,
             (unsigned long)s->incomplete_samples, (unsigned long)s->frames,
             (unsigned long)s->crc_errors, (unsigned long)s->framing_errors,
             (unsigned long)s->unknown_ids, (unsigned long)s->wrong_direction,
             (unsigned long)s->bad_commands, (unsigned long)s->version_mismatch,
-            (unsigned long)s->overruns, (unsigned long)s->hellos, (unsigned long)s->resets);
+            (unsigned long)s->overruns, (unsigned long)s->hellos, (unsigned long)s->resets,
+            (unsigned long)s->param_sets, (unsigned long)s->nacks);
 }
 
 static int run_replay(pfw_t *p, host_t *h, const char *in_path, const char *out_path)
@@ -515,14 +332,13 @@ int main(int argc, char **argv)
     ctl_default_config(&cfg);
     for (i = 1; i < argc; i++) {
         const char *opt = argv[i], *val;
-        double d = 0.0;
         if (strcmp(opt, "--help") == 0 || strcmp(opt, "-h") == 0) {
             usage(stdout);
             return 0;
         }
         if (strcmp(opt, "--version") == 0) {
-            printf("%s %d.%d (%s build, protocol %d)\n", PFW_FW_NAME, PFW_FW_MAJOR,
-                   PFW_FW_MINOR, PM_NUMERIC_NAME, PFW_PROTOCOL_VERSION);
+            printf("%s %d.%d (%s build, id %s, protocol %d)\n", PFW_FW_NAME, PFW_FW_MAJOR,
+                   PFW_FW_MINOR, PM_NUMERIC_NAME, PFW_BUILD_ID, PFW_PROTOCOL_VERSION);
             return 0;
         }
         if (strncmp(opt, "--", 2) != 0)
@@ -530,54 +346,6 @@ int main(int argc, char **argv)
         if (i + 1 >= argc)
             return bad_arg(opt, NULL, "needs a value");
         val = argv[++i];
-#define DOUBLE_OPT(name, field)                                                     \
-        if (strcmp(opt, name) == 0) {                                                \
-            if (parse_double(val, &d) != 0)                                          \
-                return bad_arg(opt, val, "not a number");                            \
-            cfg.field = d;                                                           \
-            continue;                                                                \
-        }
-#define INT_OPT(name, field, lo, hi)                                                \
-        if (strcmp(opt, name) == 0) {                                                \
-            if (parse_int(val, lo, hi, &cfg.field) != 0) {                           \
-                char why_[64];                                                       \
-                sprintf(why_, "must be an integer %ld ... %ld", (long)(lo), (long)(hi)); \
-                return bad_arg(opt, val, why_);                                      \
-            }                                                                        \
-            continue;                                                                \
-        }
-        DOUBLE_OPT("--lambda-omega", lambda_omega)
-        DOUBLE_OPT("--lambda-i", lambda_i)
-        DOUBLE_OPT("--kp", kp)
-        DOUBLE_OPT("--k1", k1)
-        DOUBLE_OPT("--k2", k2)
-        DOUBLE_OPT("--m", m)
-        DOUBLE_OPT("--rs", rs_ohm)
-        DOUBLE_OPT("--ls", ls_h)
-        DOUBLE_OPT("--j", j_kgm2)
-        DOUBLE_OPT("--b", b_nms)
-        DOUBLE_OPT("--psi", psi_m_wb)
-        DOUBLE_OPT("--ts", ts_s)
-        DOUBLE_OPT("--adc-fs", adc_fs_a)
-        INT_OPT("--n2", n2, 1, PMSM_N2_MAX)
-        INT_OPT("--p", pole_pairs, 1, 64)
-        INT_OPT("--cpr", counts_per_rev, 4, 1073741824)
-        INT_OPT("--adc-bits", adc_bits, 2, 16)
-        if (strcmp(opt, "--controller") == 0) {
-            cfg.kind = ctl_kind_from_name(val);
-            if (cfg.kind < 0)
-                return bad_arg(opt, val, "choose one of aave, aave-rising, nmpsc, mpsc");
-            continue;
-        }
-        if (strcmp(opt, "--sensing") == 0) {
-            if (strcmp(val, "ideal") == 0)
-                cfg.sensing = CTL_SENSING_IDEAL;
-            else if (strcmp(val, "codes") == 0)
-                cfg.sensing = CTL_SENSING_CODES;
-            else
-                return bad_arg(opt, val, "choose ideal or codes");
-            continue;
-        }
         if (strcmp(opt, "--idle-timeout") == 0) {
             if (parse_double(val, &idle_s) != 0 || idle_s < 0 || idle_s > 1e6)
                 return bad_arg(opt, val, "must be seconds >= 0 (0: never)");
@@ -585,11 +353,6 @@ int main(int argc, char **argv)
         }
         if (strcmp(opt, "--link") == 0) {
             link = val;
-            continue;
-        }
-        if (strcmp(opt, "--controller-json") == 0) {
-            if (parse_controller_json(val, &cfg) != 0)
-                return EXIT_USAGE;
             continue;
         }
         if (strcmp(opt, "--replay") == 0) {
@@ -600,14 +363,15 @@ int main(int argc, char **argv)
             replay_out = val;
             continue;
         }
-        return bad_arg(opt, NULL, "unknown option");
+        return bad_arg(opt, NULL, "unknown option (settings are taken over the wire: "
+                       "PARAM_SET, docs/protocol.md)");
     }
     if (!link && !replay)
         return bad_arg("--link", NULL, "is required (serial:/dev/pts/N), or --replay FILE");
     if (link && replay)
         return bad_arg("--replay", replay, "cannot be combined with --link");
     if (ctl_configure(&ctl, &cfg, &why) != 0) {
-        fprintf(stderr, "%s: error: %s (try --help)\n", prog, why);
+        fprintf(stderr, "%s: error: %s\n", prog, why);
         return EXIT_USAGE;
     }
     pfw_init(&proto, &ctl, host_send, host_clock_ns, &host);

@@ -105,6 +105,12 @@ static void wr_u16(pm_byte *b, uint16_t v)
     b[1] = (pm_byte)((v >> 8) & 0xFFu);
 }
 
+static void wr_u32(pm_byte *b, uint32_t v)
+{
+    wr_u16(b, (uint16_t)(v & 0xFFFFu));
+    wr_u16(b + 2, (uint16_t)(v >> 16));
+}
+
 /* ---------------------------------------------------------------------------------- */
 /* state machine                                                                       */
 
@@ -153,6 +159,172 @@ static void send_ident(pfw_t *p)
     for (k = 0; k < 4; k++)
         b[4 + k] = (pm_byte)(name[k] & 0xFF);
     p->send(p->user, PFW_IDENT, b);
+    /* IDENT_CAPS: every parameter can be set, every controller kind is implemented */
+    for (k = 0; k < 8; k++)
+        b[k] = 0;
+    wr_u32(b, (uint32_t)((1ul << PFW_N_PARAMS) - 1u));
+    b[4] = (pm_byte)((1u << CTL_MPSC) | (1u << CTL_NMPSC) | (1u << CTL_AAVE)
+                     | (1u << CTL_AAVE_RISING));
+    p->send(p->user, PFW_IDENT_CAPS, b);
+    {
+        const char *build = PFW_BUILD_ID;
+        int end = 0;
+        for (k = 0; k < 8; k++) {
+            if (!end && build[k] == 0)
+                end = 1;
+            b[k] = end ? 0 : (pm_byte)(build[k] & 0xFF);
+        }
+    }
+    p->send(p->user, PFW_IDENT_BUILD, b);
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* parameters (protocol v2): the wire value of each id <-> the ctl_config_t field      */
+
+static const int param_types[PFW_N_PARAMS] = PFW_PARAM_TYPES;
+
+/* binary64 bits <-> double (the host build's double is binary64; configuration only) */
+static double param_f64(const pm_byte *b)
+{
+    union {
+        uint64_t u;
+        double d;
+    } v;
+    v.u = pm_rd_u64le(b);
+    return v.d;
+}
+
+static void wr_f64(pm_byte *b, double d)
+{
+    union {
+        uint64_t u;
+        double d;
+    } v;
+    int k;
+    v.d = d;
+    for (k = 0; k < 8; k++)
+        b[k] = (pm_byte)((v.u >> (8 * k)) & 0xFFu);
+}
+
+static double *param_double(ctl_config_t *g, unsigned pid)
+{
+    switch (pid) {
+    case PFW_PARAM_LAMBDA_OMEGA: return &g->lambda_omega;
+    case PFW_PARAM_LAMBDA_I: return &g->lambda_i;
+    case PFW_PARAM_KP: return &g->kp;
+    case PFW_PARAM_K1: return &g->k1;
+    case PFW_PARAM_K2: return &g->k2;
+    case PFW_PARAM_M: return &g->m;
+    case PFW_PARAM_RS: return &g->rs_ohm;
+    case PFW_PARAM_LS: return &g->ls_h;
+    case PFW_PARAM_PSI_M: return &g->psi_m_wb;
+    case PFW_PARAM_J: return &g->j_kgm2;
+    case PFW_PARAM_B: return &g->b_nms;
+    case PFW_PARAM_TS: return &g->ts_s;
+    case PFW_PARAM_ADC_FS: return &g->adc_fs_a;
+    default: return 0;
+    }
+}
+
+static int32_t *param_int(ctl_config_t *g, unsigned pid)
+{
+    switch (pid) {
+    case PFW_PARAM_N2: return &g->n2;
+    case PFW_PARAM_POLE_PAIRS: return &g->pole_pairs;
+    case PFW_PARAM_CPR: return &g->counts_per_rev;
+    case PFW_PARAM_ADC_BITS: return &g->adc_bits;
+    default: return 0;
+    }
+}
+
+/* the value parameter pid holds, as its 8 wire bytes; -1 if there is no such id */
+static int param_read(const ctl_config_t *cfg, unsigned pid, pm_byte out[8])
+{
+    ctl_config_t g = *cfg;
+    double *d;
+    int32_t *i;
+    int k;
+    if (pid >= PFW_N_PARAMS)
+        return -1;
+    for (k = 0; k < 8; k++)
+        out[k] = 0;
+    if ((d = param_double(&g, pid)) != 0)
+        wr_f64(out, *d);
+    else if ((i = param_int(&g, pid)) != 0)
+        wr_u32(out, (uint32_t)*i);    /* u8/u16 values fit: the upper bytes are 0 */
+    else if (pid == PFW_PARAM_CONTROLLER)
+        out[0] = (pm_byte)g.kind;
+    else if (pid == PFW_PARAM_SENSING)
+        out[0] = (pm_byte)g.sensing;
+    else
+        return -1;
+    return 0;
+}
+
+/* set parameter pid from its wire bytes: 0, or the NACK reason */
+static int param_write(ctl_t *ctl, unsigned pid, const pm_byte b[8])
+{
+    ctl_config_t g = ctl->cfg;
+    const char *why = 0;
+    double *d;
+    int32_t *i;
+    int k, type;
+    if (pid >= PFW_N_PARAMS)
+        return PFW_NACK_UNKNOWN_PARAM;
+    type = param_types[pid];
+    if ((d = param_double(&g, pid)) != 0) {
+        double v = param_f64(b);
+        if (v != v || v - v != 0.0)          /* NaN or +-inf */
+            return PFW_NACK_BAD_VALUE;
+        *d = v;
+    } else if ((i = param_int(&g, pid)) != 0) {
+        int width = type == PFW_T_U8 ? 1 : type == PFW_T_U16 ? 2 : 4;
+        uint32_t v = 0;
+        for (k = width; k < 8; k++)
+            if (b[k] & 0xFFu)
+                return PFW_NACK_OUT_OF_RANGE;
+        for (k = 0; k < width; k++)
+            v |= (uint32_t)(b[k] & 0xFFu) << (8 * k);
+        if (v > 0x7FFFFFFFu)
+            return PFW_NACK_OUT_OF_RANGE;
+        *i = (int32_t)v;
+    } else {
+        int code = b[0] & 0xFF;
+        for (k = 1; k < 8; k++)
+            if (b[k] & 0xFFu)
+                return PFW_NACK_BAD_VALUE;
+        if (pid == PFW_PARAM_CONTROLLER)
+            g.kind = code;
+        else
+            g.sensing = code;
+        if (g.kind < CTL_MPSC || g.kind > CTL_AAVE_RISING
+            || (g.sensing != CTL_SENSING_IDEAL && g.sensing != CTL_SENSING_CODES))
+            return PFW_NACK_BAD_VALUE;
+    }
+    if (ctl_configure(ctl, &g, &why) != 0)   /* ctl unchanged on failure */
+        return (g.lambda_omega == 0.0 && g.lambda_i == 0.0) ? PFW_NACK_BAD_VALUE
+                                                            : PFW_NACK_OUT_OF_RANGE;
+    return 0;
+}
+
+static void send_nack(pfw_t *p, unsigned msg_id, unsigned pid, int reason)
+{
+    pm_byte b[8] = {0};
+    b[0] = (pm_byte)msg_id;
+    b[1] = (pm_byte)pid;
+    b[2] = (pm_byte)reason;
+    p->stats.nacks++;
+    p->send(p->user, PFW_NACK, b);
+}
+
+static void send_value(pfw_t *p, unsigned pid)
+{
+    pm_byte b[8];
+    if (param_read(&p->ctl->cfg, pid, b) != 0) {
+        send_nack(p, PFW_PARAM_GET, pid, PFW_NACK_UNKNOWN_PARAM);
+        return;
+    }
+    p->send(p->user, PFW_PARAM_VALUE_BASE + pid, b);
 }
 
 static void compute(pfw_t *p, uint16_t seq, const pm_byte *b)
@@ -262,12 +434,32 @@ int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
             p->stats.bad_commands++;
         }
         return PFW_OK;
+    case PFW_PARAM_GET:
+        send_value(p, b[0] & 0xFFu);
+        return PFW_OK;
     case PFW_IDENT:
+    case PFW_IDENT_CAPS:
+    case PFW_IDENT_BUILD:
+    case PFW_NACK:
     case PFW_ACTUATION:
         p->stats.wrong_direction++;
         return PFW_OK;
     default:
-        p->stats.unknown_ids++;
+        if (id >= PFW_PARAM_SET_BASE && id < PFW_PARAM_SET_BASE + PFW_MAX_PARAMS) {
+            unsigned pid = id - PFW_PARAM_SET_BASE;
+            int reason = param_write(p->ctl, pid, b);
+            if (reason) {
+                send_nack(p, id, pid, reason);
+            } else {
+                p->stats.param_sets++;
+                session_reset(p);            /* the controller is in its RESET state */
+                send_value(p, pid);
+            }
+        } else if (id >= PFW_PARAM_VALUE_BASE && id < PFW_PARAM_VALUE_BASE + PFW_MAX_PARAMS) {
+            p->stats.wrong_direction++;
+        } else {
+            p->stats.unknown_ids++;
+        }
         return PFW_OK;
     }
 }

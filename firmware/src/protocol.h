@@ -1,10 +1,15 @@
 /*
- * protocol.h - the DUT side of the bench protocol, version 1 (docs/protocol.md), in
- * portable C99 with no OS calls: serial framing (COBS + CRC-16/CCITT-FALSE), the 11
+ * protocol.h - the DUT side of the bench protocol, version 2 (docs/protocol.md), in
+ * portable C99 with no OS calls: serial framing (COBS + CRC-16/CCITT-FALSE), the
  * message layouts (little-endian, assembled byte by byte), and the per-period state
  * machine of hil/dsp_sim.py SimulatedDsp:
  *
- *   HELLO      -> IDENT (protocol 1, firmware "CFW0" float / "CFWQ" fixed, version 1.0)
+ *   HELLO      -> IDENT (protocol 2, firmware "CFW0" float / "CFWQ" fixed, version 2.0),
+ *                 IDENT_CAPS (every parameter of parameters.h, the 4 controllers),
+ *                 IDENT_BUILD (PFW_BUILD_ID)
+ *   PARAM_SET  (0x40 + id) -> validate (ctl_configure), apply, leave the controller in its
+ *                 RESET state, answer PARAM_VALUE (0x60 + id) with the value held, or NACK
+ *   PARAM_GET  -> PARAM_VALUE or NACK (UNKNOWN_PARAM)
  *   CONTROL    RESET: forget controller state, stored sample, last seq; STOP: stop
  *   REFERENCE / TRUTH_* / SENSOR_POS / SENSOR_CUR: compute only a complete, in-order
  *              sample (REFERENCE [+ 4 TRUTH] before SENSOR_POS, SENSOR_CUR seq equal to
@@ -19,20 +24,31 @@
 #define PMSM_PROTOCOL_H
 
 #include "controller.h"
+#include "parameters.h"
 
-#define PFW_PROTOCOL_VERSION 1
-#define PFW_FW_MAJOR 1
+#define PFW_PROTOCOL_VERSION 2
+#define PFW_FW_MAJOR 2
 #define PFW_FW_MINOR 0
 #ifdef PMSM_FIXED
 #define PFW_FW_NAME "CFWQ"
+#ifndef PFW_BUILD_ID
+#define PFW_BUILD_ID "c99-q24"     /* IDENT_BUILD, at most 8 characters */
+#endif
 #else
 #define PFW_FW_NAME "CFW0"
+#ifndef PFW_BUILD_ID
+#define PFW_BUILD_ID "c99-f64"
+#endif
 #endif
 
 /* message ids */
 #define PFW_HELLO 0x01
 #define PFW_IDENT 0x02
 #define PFW_CONTROL 0x03
+#define PFW_PARAM_GET 0x04
+#define PFW_NACK 0x05
+#define PFW_IDENT_CAPS 0x06
+#define PFW_IDENT_BUILD 0x07
 #define PFW_REFERENCE 0x10
 #define PFW_TRUTH_THETA 0x11
 #define PFW_TRUTH_OMEGA 0x12
@@ -41,6 +57,13 @@
 #define PFW_SENSOR_POS 0x18
 #define PFW_SENSOR_CUR 0x19
 #define PFW_ACTUATION 0x20
+
+/* NACK reasons */
+#define PFW_NACK_UNKNOWN_PARAM 1
+#define PFW_NACK_UNSUPPORTED 2
+#define PFW_NACK_OUT_OF_RANGE 3
+#define PFW_NACK_BAD_VALUE 4
+#define PFW_NACK_BUSY 5
 
 #define PFW_CMD_RESET 1
 #define PFW_CMD_STOP 2
@@ -72,6 +95,8 @@ typedef struct {
     uint32_t overruns;            /* loop time > Ts */
     uint32_t hellos;
     uint32_t resets;
+    uint32_t param_sets;          /* PARAM_SET accepted */
+    uint32_t nacks;               /* PARAM_SET / PARAM_GET refused */
 } pfw_stats_t;
 
 typedef void (*pfw_send_fn)(void *user, unsigned id, const pm_byte payload[8]);

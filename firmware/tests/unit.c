@@ -156,26 +156,54 @@ static void test_protocol(void)
     b[4] = 0x01;                         /* ts_ns = 100000 */
     b[6] = PFW_FLAG_LOCKSTEP;
     send_frame(&p, PFW_HELLO, b);
-    CHECK(sent_id == PFW_IDENT && sent_payload[0] == 1 && sent_payload[1] == 0);
-    CHECK(memcmp(sent_payload + 4, PFW_FW_NAME, 4) == 0);
+    /* IDENT, IDENT_CAPS, IDENT_BUILD (protocol 2) */
+    CHECK(sent_count == 3 && sent_id == PFW_IDENT_BUILD);
+    CHECK(memcmp(sent_payload, PFW_BUILD_ID, strlen(PFW_BUILD_ID)) == 0);
     /* garbage is counted, not fatal */
     CHECK(pfw_feed(&p, garbage, 5) == PFW_OK && p.stats.framing_errors == 1);
     /* a sample near the 32-bit wrap, then one across it: the multi-turn count is
        continuous */
     sample(&p, 0, INT32_MAX - 1);
-    CHECK(sent_id == PFW_ACTUATION && sent_count == 2);
+    CHECK(sent_id == PFW_ACTUATION && sent_count == 4);
     sample(&p, 1, INT32_MIN + 1);        /* +3 counts across the wrap */
     CHECK(p.count == (int64_t)INT32_MAX + 2);
-    CHECK(sent_count == 3 && sent_payload[4] == 3);   /* horizon 3 */
+    CHECK(sent_count == 5 && sent_payload[4] == 3);   /* horizon 3 */
     /* SENSOR_CUR again with the last seq: cached answer, no computation */
     memset(b, 0, 8);
     b[0] = 1;
     send_frame(&p, PFW_SENSOR_CUR, b);
-    CHECK(sent_count == 4 && p.stats.resent_answers == 1 && p.stats.computed == 2);
+    CHECK(sent_count == 6 && p.stats.resent_answers == 1 && p.stats.computed == 2);
     /* SENSOR_CUR without its REFERENCE/SENSOR_POS: silent */
     b[0] = 2;
     send_frame(&p, PFW_SENSOR_CUR, b);
-    CHECK(sent_count == 4 && p.stats.incomplete_samples == 1);
+    CHECK(sent_count == 6 && p.stats.incomplete_samples == 1);
+    /* PARAM_SET n2 = 5 -> PARAM_VALUE n2 = 5, applied; n2 = 0 -> NACK OUT_OF_RANGE */
+    memset(b, 0, 8);
+    b[0] = 5;
+    send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_N2, b);
+    CHECK(sent_id == PFW_PARAM_VALUE_BASE + PFW_PARAM_N2 && sent_payload[0] == 5);
+    CHECK(ctl.cfg.n2 == 5 && ctl.n2 == 5 && ctl.horizon == 5 && p.have_last == 0);
+    b[0] = 0;
+    send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_N2, b);
+    CHECK(sent_id == PFW_NACK && sent_payload[1] == PFW_PARAM_N2
+          && sent_payload[2] == PFW_NACK_OUT_OF_RANGE && ctl.cfg.n2 == 5);
+    /* PARAM_SET kp = 400.0 (binary64), PARAM_GET reads it back */
+    put_f64(b, 400.0);
+    send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_KP, b);
+    CHECK(ctl.cfg.kp == 400.0);
+    memset(b, 0, 8);
+    b[0] = PFW_PARAM_KP;
+    send_frame(&p, PFW_PARAM_GET, b);
+    put_f64(b, 400.0);
+    CHECK(sent_id == PFW_PARAM_VALUE_BASE + PFW_PARAM_KP && memcmp(sent_payload, b, 8) == 0);
+    /* an unknown parameter id, an unknown controller code */
+    memset(b, 0, 8);
+    send_frame(&p, PFW_PARAM_SET_BASE + 31, b);
+    CHECK(sent_id == PFW_NACK && sent_payload[2] == PFW_NACK_UNKNOWN_PARAM);
+    b[0] = 9;
+    send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_CONTROLLER, b);
+    CHECK(sent_id == PFW_NACK && sent_payload[2] == PFW_NACK_BAD_VALUE
+          && ctl.cfg.kind == CTL_NMPSC);
     /* STOP */
     memset(b, 0, 8);
     b[0] = PFW_CMD_STOP;

@@ -12,7 +12,7 @@ come: the bench's and the simulated DSP's value codec (:func:`encode_value`,
 docs/protocol.md (:func:`markdown_table`); tests/test_parameters.py checks each of
 them against it.
 
-    python -m hil.controllers.parameters header|dbc|markdown   # print a generated part
+    python -m hil.controllers.parameters header|dbc|markdown|experiments   # a generated part
 
 Wire value (8 bytes, little-endian): ``f64`` IEEE-754 binary64; ``u8``/``u16``/``u32``
 the unsigned integer in the first 1/2/4 bytes, the rest 0x00; ``enum`` a ``u8`` code
@@ -275,6 +275,29 @@ def markdown_table() -> str:
     return "\n".join(rows)
 
 
+def experiments_table() -> str:
+    """Which parameters differ from their defaults in each experiment's runs (the table
+    of docs/protocol.md, "Settings per experiment")."""
+    from ..experiments import EXPERIMENTS
+    from ..run_plan import plan_experiment
+    defaults = ControllerParams()
+    rows = ["| experiment | runs | controller | settings other than the defaults (every run) |",
+            "|---|---|---|---|"]
+    for eid, exp in EXPERIMENTS.items():
+        plans = plan_experiment(exp)
+        for controller in dict.fromkeys(plan.controller for plan in plans):
+            mine = [plan for plan in plans if plan.controller == controller]
+            cells = []
+            for plan in mine:
+                diff = [f"{p.name} = {p.value_of(plan.control)!r}".replace("'", "")
+                        for p in PARAMETERS if p.name != "controller"
+                        and p.value_of(plan.control) != p.value_of(defaults)]
+                cells.append(", ".join(diff) or "—")
+            rows.append(f"| {eid} | {len(mine)} | `{controller}` | "
+                        f"{'; '.join(dict.fromkeys(cells))} |")
+    return "\n".join(rows)
+
+
 def main(argv=None) -> int:
     what = (argv if argv is not None else sys.argv[1:])[:1]
     if what == ["header"]:
@@ -283,8 +306,11 @@ def main(argv=None) -> int:
         print("\n\n".join(dbc_section()))
     elif what == ["markdown"]:
         print(markdown_table())
+    elif what == ["experiments"]:
+        print(experiments_table())
     else:
-        print("usage: python -m hil.controllers.parameters header|dbc|markdown", file=sys.stderr)
+        print("usage: python -m hil.controllers.parameters header|dbc|markdown|experiments",
+              file=sys.stderr)
         return 2
     return 0
 

@@ -49,7 +49,8 @@ class Target(Protocol):
 def result_of(plan: RunPlan, data: dict, *, periods: int, trip: str | None, host_wall_s: float,
               target: str, timing: str, link: str | None = None, dut: str | None = None,
               link_stats: dict | None = None, error: str | None = None,
-              events: tuple = (), late_fraction_max: float = 0.01) -> RunResult:
+              events: tuple = (), late_fraction_max: float = 0.01,
+              dut_build: str | None = None, dut_settings: dict | None = None) -> RunResult:
     """The RunResult of a finished (or ended) run, with its metrics — for every target;
     a run whose bench broke its contract is marked inconclusive (hil.bench_contract)."""
     from ..bench_contract import contract_breaches
@@ -60,7 +61,8 @@ def result_of(plan: RunPlan, data: dict, *, periods: int, trip: str | None, host
                      sensing=plan.experiment.sensing, plant=plan.plant, control=plan.control,
                      data=data, periods_planned=plan.periods, periods_done=periods, trip=trip,
                      host_wall_s=host_wall_s, metrics=metrics, target=target, timing=timing,
-                     link=link, dut=dut, link_stats=link_stats, error=error,
+                     link=link, dut=dut, dut_build=dut_build, dut_settings=dut_settings,
+                     link_stats=link_stats, error=error,
                      events=tuple(events), inconclusive=contract_breaches(
                          link_stats, periods=periods, timing=timing,
                          late_fraction_max=late_fraction_max))

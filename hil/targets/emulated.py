@@ -17,6 +17,7 @@ Two timing modes (docs/architecture.md):
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,7 +31,7 @@ from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.sample import Sample
 
 from ..dut_process import DutOptions, DutSession
-from ..errors import BenchSetupError, DutError
+from ..errors import BenchSetupError, DutCannotConfigure, DutConfigMismatch, DutError
 from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE,
                         new_record, new_view, record_answer, record_columns, record_plant,
                         record_sample)
@@ -53,6 +54,10 @@ class EmulatedOptions:
     #: fault injection after the handshake: (tx FaultSpec, rx FaultSpec, seed), see
     #: drivers/faulty_link.py; None in normal runs
     faults: tuple | None = None
+    #: one DUT process (or board link) for all runs of this target, CONTROL RESET between
+    #: runs, as a board would be (the factory's targets: CLI and pytest sessions); False:
+    #: a fresh DUT process per run (scripts and tests that call ``run`` alone)
+    keep_dut: bool = False
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
@@ -97,18 +102,57 @@ class EmulatedTarget:
 
     thread_safe = False
     logs_live = True
+    _duts: list          # the session's DutSession, if any (a list: shared with the finalizer)
 
     def __init__(self, options: EmulatedOptions | None = None):
         self.options = options or EmulatedOptions()
+        self._duts = []
         self.name = _target_name(self.options.dut)
         self.timing = self.options.timing
         self.link = self.options.dut.link
+        # a script that never calls close(): its session's DUT still gets STOP at exit
+        self._finalizer = weakref.finalize(self, _close_dut, self._duts)
 
     def describe(self) -> str:
         return f"target {self.name}, link {self.link}, timing {self.timing}"
 
+    @property
+    def _dut(self) -> DutSession | None:
+        return self._duts[0] if self._duts else None
+
+    @_dut.setter
+    def _dut(self, dut: DutSession | None) -> None:
+        self._duts[:] = [dut] if dut is not None else []
+
     def close(self) -> None:
-        pass
+        """End the DUT session (CONTROL STOP, the process waited for or killed)."""
+        self._drop_dut(stop=True)
+
+    def _drop_dut(self, stop: bool = False) -> None:
+        dut, self._dut = self._dut, None
+        if dut is not None:
+            dut.close(stop=stop)
+
+    def _open_dut(self, plan: RunPlan, flags: int) -> DutSession:
+        """The DUT for this run: the session's (a new HELLO for this run's mode), or a
+        new one when there is none or its process has ended (idle time-out)."""
+        dut = self._dut if self.options.keep_dut else None
+        if dut is not None and dut.proc is not None and dut.proc.poll() is not None:
+            self._drop_dut()
+            dut = None
+        if dut is None:
+            dut = DutSession(self.options.dut, plan.control, plan.ts_s, flags)
+            dut.__enter__()              # start + handshake; closes itself if that fails
+        else:
+            try:
+                _quiet(dut.link)         # what the last run left on the link is not this run's
+                dut.hello(plan.ts_s, flags)
+            except BaseException:
+                self._drop_dut()
+                raise
+        if self.options.keep_dut:
+            self._dut = dut
+        return dut
 
     def run(self, plan: RunPlan, log=None) -> RunResult:
         """Run one plan against a DUT process (or board); never leaves a process behind.
@@ -130,43 +174,85 @@ class EmulatedTarget:
         t_wall = time.perf_counter()
         session = None
         done = 0
+        keep = False                   # the DUT session outlives this run
+        clean = True                   # no error: the DUT gets CONTROL STOP when closed
+        base_link = None
         try:
-            with DutSession(options.dut, plan.control, plan.ts_s, flags) as dut:
-                session = dut
-                run.dut_ident = dut.ident.firmware
-                dut.reset()
-                run.shared_bus = dut.link.shared_bus     # (before any fault wrapper)
-                if options.faults is not None:
-                    from drivers.faulty_link import FaultyLink
-                    tx, rx, seed = options.faults
-                    dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
-                run.dut = dut
-                run.emu = PlantEmulator(plan.plant, plan.load)
-                run.sender = _Sender(dut.link, truth)
-                loop = _lockstep if options.timing == "lockstep" else _realtime
-                t_wall = time.perf_counter()
-                done = loop(run)
-                if run.shared_bus and options.timing == "lockstep":
-                    _drain(run, done - 1)
-                if run.trip:   # tell the DUT, as the drive's fault line would
-                    run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
-                run.link_stats = _link_stats(dut.link)
-                run.events = _events(dut.link)
-                if options.faults is not None:
-                    run.link_stats["faults_injected"] = dict(dut.link.injected)
+            dut = session = self._open_dut(plan, flags)
+            base_link = dut.link
+            run.dut_ident = dut.ident.firmware
+            # protocol v2: write the run's settings, read them back (refused if they
+            # differ; skipped if the DUT cannot take them), then RESET
+            run.dut_settings = dut.configure(plan.control)
+            run.dut_build = dut.build
+            dut.reset()
+            run.shared_bus = dut.link.shared_bus     # (before any fault wrapper)
+            if options.faults is not None:
+                from drivers.faulty_link import FaultyLink
+                tx, rx, seed = options.faults
+                dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
+            run.dut = dut
+            run.emu = PlantEmulator(plan.plant, plan.load)
+            run.sender = _Sender(dut.link, truth)
+            loop = _lockstep if options.timing == "lockstep" else _realtime
+            t_wall = time.perf_counter()
+            done = loop(run)
+            if run.shared_bus and options.timing == "lockstep":
+                _drain(run, done - 1)
+            if run.trip:   # tell the DUT, as the drive's fault line would
+                run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
+            run.link_stats = _link_stats(dut.link)
+            run.events = _events(dut.link)
+            if options.faults is not None:
+                run.link_stats["faults_injected"] = dict(dut.link.injected)
+            # a faulty run's link may still carry its duplicates: a fresh DUT next
+            keep = options.keep_dut and options.faults is None
+        except (DutCannotConfigure, DutConfigMismatch):
+            keep = options.keep_dut    # the DUT is fine: a run with other settings may go
+            raise                      # no run is made: the caller says so (skip / error)
         except BenchSetupError:
             raise                      # no run can be made at all: the caller says so once
         except (DutError, LinkError) as err:
+            clean = False
             run.error = str(err)
             if session is not None and session.link is not None:
                 run.link_stats = _link_stats(session.link)
                 run.events = _events(session.link)
             done = max(done, int(np.sum(~np.isnan(run.rec[:, R_APPLIED]))))
+        except BaseException:
+            clean = False
+            raise
+        finally:
+            if session is not None and base_link is not None:
+                session.link = base_link           # (without a fault wrapper)
+            if session is not None and not keep:
+                if session is self._dut:
+                    self._dut = None
+                session.close(stop=clean)
         return result_of(plan, record_columns(run.rec, done), periods=done, trip=run.trip,
                          host_wall_s=time.perf_counter() - t_wall, target=self.name,
                          timing=options.timing, link=options.dut.link, dut=run.dut_ident,
                          link_stats=run.link_stats, error=run.error, events=run.events,
-                         late_fraction_max=options.late_fraction_max)
+                         late_fraction_max=options.late_fraction_max,
+                         dut_build=run.dut_build, dut_settings=run.dut_settings)
+
+
+def _close_dut(duts: list) -> None:
+    """(weakref.finalize / interpreter exit) the DUT of a target nobody closed."""
+    while duts:
+        duts.pop().close(stop=True)
+
+
+def _quiet(link) -> None:
+    """Before a run on a session's link: drop what is already in (a late answer of the
+    last run) and start the run's counters and events from zero."""
+    from drivers.link import LinkStats
+    for _ in range(10_000):
+        if link.recv(0.0) is None:
+            break
+    link.stats = LinkStats()
+    link.events.clear()
+    link.event_counts = {}
 
 
 def _target_name(dut: DutOptions) -> str:
@@ -241,6 +327,8 @@ class _Run:
     emu: PlantEmulator | None = None
     sender: "_Sender | None" = None
     dut_ident: str | None = None
+    dut_build: str | None = None
+    dut_settings: dict | None = None
     trip: str | None = None
     error: str | None = None
     link_stats: dict | None = None
@@ -426,5 +514,8 @@ def run_emulated(exp, case, point, controller: str, overrides: dict | None = Non
                  plant=None, *, options: EmulatedOptions | None = None,
                  log=None) -> RunResult:
     """One (case, point, controller) of ``exp`` against a DUT (scripts and tests)."""
-    return EmulatedTarget(options).run(plan_run(exp, case, point, controller, overrides, plant),
-                                       log=log)
+    target = EmulatedTarget(options)
+    try:
+        return target.run(plan_run(exp, case, point, controller, overrides, plant), log=log)
+    finally:
+        target.close()

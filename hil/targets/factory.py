@@ -98,11 +98,13 @@ def open_target(req: TargetRequest | CheckedRequest) -> Target:
         from .model import ModelTarget
         return ModelTarget()
     options = emulated_options(checked.bench)
-    if checked.kind == "sil":
+    if checked.kind == "sil" and not options.dut.dut_cmd:
+        # the reference firmware's host build; a [dut] command / --dut-cmd is the user's
+        # own program instead (its rung is then external-sil)
         from ..sil import build, dut_argv
         binary = build(checked.request.sil_numeric)
         options = replace(options, dut=replace(
-            options.dut, dut_argv=lambda control, link: dut_argv(binary, control, link)))
+            options.dut, dut_argv=lambda link: dut_argv(binary, link)))
     from .emulated import EmulatedTarget
     return EmulatedTarget(options)
 
@@ -114,9 +116,10 @@ def emulated_options(bench):
                      can_channel=bench.can_channel, dut_cmd=bench.dut_command,
                      startup_timeout_s=bench.startup_timeout_s,
                      expect_name=bench.expect_name, link_spec=bench.link_spec())
+    # one DUT process (or board link) per session, CONTROL RESET between runs
     return EmulatedOptions(dut=dut, timing=bench.timing,
                            response_timeout_s=bench.response_timeout_s, retries=bench.retries,
-                           late_fraction_max=bench.late_fraction_max)
+                           late_fraction_max=bench.late_fraction_max, keep_dut=True)
 
 
 def _check_budget(bench) -> None:
