@@ -124,8 +124,10 @@ def iter_blocks(path: str | Path, record: RunRecord | None = None):
                         profile_ok = True
                     elif record_.name == "result":
                         rec.result = values
-                    elif record_.name == "dut":  # the DUT ident, known after the handshake
-                        rec.meta["dut"] = values.get("dut")
+                    elif record_.name == "dut":  # what the DUT said in the handshake
+                        for key in ("dut", "dut_build", "dut_settings"):
+                            if key in values:
+                                rec.meta[key] = values[key]
                 elif isinstance(record_, Footer):
                     seen_footer = True
         except (McapError, EOFError, ValueError, KeyError, OSError) as err:

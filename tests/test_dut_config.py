@@ -43,6 +43,17 @@ def test_the_run_records_what_the_dut_confirmed():
     assert r.switching_digest == model.switching_digest
 
 
+def test_the_run_log_keeps_the_dut_build_and_settings_for_the_report(tmp_path):
+    """What the DUT confirmed reaches the log's metadata (the report's sign-off block)."""
+    from hil.log_run import write_run_log
+    from runrecord import read_run
+    r = run(overrides={"kp": 400.0})
+    write_run_log(r, E1, tmp_path / "e1.mcap").finish()
+    meta = read_run(tmp_path / "e1.mcap").meta
+    assert meta["dut"] == "SIMD 2.0" and meta["dut_build"] == "py-ref"
+    assert meta["dut_settings"]["kp"] == 400.0
+
+
 def test_a_controller_the_dut_was_told_runs_not_its_default():
     """The issue's case: the same DUT labelled nmpsc must really run nmpsc."""
     r = run(controller="mpsc")
