@@ -7,6 +7,7 @@ import dataclasses
 import os
 import shlex
 import sys
+import textwrap
 
 import pytest
 
@@ -119,3 +120,31 @@ def test_hil_run_shows_the_dut_stderr_when_it_refuses_the_run():
     assert proc.returncode != 0
     assert "reads back other settings" in proc.stderr and "kp = 450.0" in proc.stderr
     assert "--- DUT stderr" in proc.stderr and "fake_dut: misreporting kp" in proc.stderr
+
+
+def test_pytest_skips_the_tests_a_dut_cannot_run_with_the_reason(pytester):
+    """A v1 DUT (or a refused setting): the test that needs the run is skipped, naming the
+    DUT and the setting; a test that does not need the DUT still runs."""
+    pytester.makepyfile(textwrap.dedent("""
+        import dataclasses
+        from hil.experiments import EXPERIMENTS
+
+        E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.02)
+
+        def test_needs_the_dut(hil_session):
+            hil_session.run(E1, ("aave",))
+
+        def test_without_the_dut():
+            pass
+    """))
+    for flags, reason in (("--version 1", "*DUT FAKE 9.9 cannot set controller*protocol "
+                                          "version 1*"),
+                          ("--refuse kp", "*DUT SIMD 2.0 cannot set kp = 300.0 1/s: it "
+                                          "answered NACK UNSUPPORTED*")):
+        bench = pytester.path / "b.toml"
+        bench.write_text(f'[target]\nkind = "emulated"\n[dut]\ncommand = "{fake(flags)}"\n')
+        result = pytester.runpytest_subprocess("--target", "emulated", "--bench", str(bench),
+                                               "-rs", "--runs-dir",
+                                               str(pytester.path / "runs"))
+        result.assert_outcomes(passed=1, skipped=1)
+        result.stdout.fnmatch_lines([reason])
