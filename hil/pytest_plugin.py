@@ -74,7 +74,10 @@ class HilSettings:
         bench = getattr(self.request, "bench", None)     # the checked, effective settings
         link = getattr(bench, "link_type", None) or self.link or "serial"
         timing = getattr(bench, "timing", None) or self.timing or "lockstep"
-        return (f"target {self.target}, link {link}, timing {timing}"
+        rung = self.target     # a program of the user's as the DUT: the external-sil rung
+        if rung in ("emulated", "sil") and getattr(bench, "dut_command", None):
+            rung = "external-sil"
+        return (f"target {rung}, link {link}, timing {timing}"
                 + (f", bench {self.bench}" if self.bench else ""))
 
 

@@ -147,4 +147,4 @@ def test_pytest_skips_the_tests_a_dut_cannot_run_with_the_reason(pytester):
                                                "-rs", "--runs-dir",
                                                str(pytester.path / "runs"))
         result.assert_outcomes(passed=1, skipped=1)
-        result.stdout.fnmatch_lines([reason])
+        result.stdout.fnmatch_lines(["*hil: target external-sil, link serial*", reason])
