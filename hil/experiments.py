@@ -45,6 +45,7 @@ class SweepPoint:
     settings: tuple = ()        # (("lambda_omega", 0.6), ...) → ControllerParams fields;
                                 # a "controller" entry pins the point to one controller
     mismatch: tuple = ()        # (("rs", 10.0), ...) → MotorParams.scaled ratios
+    chain: tuple = ()           # (("vdc_v", 800.0), ...) → sensing chain (hil/sensing_chain.py)
 
     @property
     def settings_dict(self) -> dict:
@@ -76,6 +77,8 @@ class Experiment:
     cases: tuple
     settings: tuple = ()                          # ControllerParams overrides for all runs
     sensing: str = "ideal"
+    #: sensing-chain settings of every run (hil/sensing_chain.py), after ``sensing``'s
+    chain: tuple = ()
     controllers: tuple = ("aave", "nmpsc")        # proposed first, then the baseline
     steady_after_s: float = 0.1                   # static error / stiffness window start
     sweep: tuple = ()                             # coarse sweep points

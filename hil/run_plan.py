@@ -18,6 +18,7 @@ from plant_rt.params import PlantConfig, SensorTiming
 from .controllers.params import ControllerParams
 from .controllers.registry import controller_spec
 from .experiments import Case, Experiment, SweepPoint
+from .sensing_chain import apply_chain
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,8 @@ def build_configs(exp: Experiment, controller: str, point: SweepPoint,
     plant = plant or PlantConfig()
     if exp.sensing == "realistic":
         plant = replace(plant, timing=SensorTiming.dsp())
+    if exp.chain or point.chain:
+        plant = apply_chain(plant, exp.chain + point.chain)
     settings = dict(exp.settings)
     settings.update({k: v for k, v in point.settings if k != "controller"})
     settings.update(overrides or {})

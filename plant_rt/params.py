@@ -83,6 +83,27 @@ class EncoderParams:
         check_range(type(self).__name__, "counts_per_rev", self.counts_per_rev,
                     **self.RULES["counts_per_rev"])
 
+    @classmethod
+    def incremental(cls, lines: int) -> "EncoderParams":
+        """A quadrature encoder of ``lines`` lines per revolution: 4 counts per line."""
+        check_range(cls.__name__, "lines", lines, ge=1, le=2**28, integer=True)
+        return cls(counts_per_rev=4 * int(lines))
+
+    @classmethod
+    def absolute(cls, bits: int) -> "EncoderParams":
+        """An absolute (single-turn) encoder of ``bits`` bits, read as a multi-turn count."""
+        check_range(cls.__name__, "bits", bits, ge=2, le=30, integer=True)
+        return cls(counts_per_rev=2 ** int(bits))
+
+    def describe(self) -> str:
+        """The resolution in words: "2500 lines (10000 counts/rev)", "17 bit" …"""
+        n = self.counts_per_rev
+        if n & (n - 1) == 0 and n >= 2**12:
+            return f"{n.bit_length() - 1} bit ({n} counts/rev)"
+        if n % 4 == 0:
+            return f"{n // 4} lines ({n} counts/rev)"
+        return f"{n} counts/rev"
+
 
 @dataclass(frozen=True)
 class AdcParams:

@@ -73,6 +73,10 @@ void ctl_default_config(ctl_config_t *cfg)
     cfg->counts_per_rev = 10000;
     cfg->adc_bits = 12;
     cfg->adc_fs_a = 50.0;
+    cfg->speed_est = CTL_SPEED_DIFFERENCE;
+    cfg->speed_window = 4;
+    cfg->speed_tau_s = 1e-3;
+    cfg->speed_bw_rad_s = 1000.0;
 }
 
 /* the ranges of hil/controllers/params.py ControllerParams and plant_rt/params.py */
@@ -106,6 +110,14 @@ static const char *check_config(const ctl_config_t *g)
         return "adc-bits must be an integer 2 ... 16";
     if (!(g->adc_fs_a > 0.0))
         return "adc-fs must be > 0 (A)";
+    if (g->speed_est < CTL_SPEED_DIFFERENCE || g->speed_est > CTL_SPEED_OBSERVER)
+        return "speed-estimator must be difference, window, lowpass or observer";
+    if (g->speed_window < 1 || g->speed_window > CTL_SPEED_WINDOW_MAX)
+        return "speed-window must be an integer 1 ... 64";
+    if (!(g->speed_tau_s > 0.0 && g->speed_tau_s <= 1.0))
+        return "speed-tau must be > 0 and <= 1 s";
+    if (!(g->speed_bw_rad_s > 0.0 && g->speed_bw_rad_s <= 1e5))
+        return "speed-bw must be > 0 and <= 100000 rad/s";
     return 0;
 }
 
@@ -120,11 +132,18 @@ static int32_t clamp_horizon_int(int32_t p, int32_t n2)
 
 void ctl_reset(ctl_t *c)
 {
+    int k;
     c->horizon = c->p_init;
     c->have_prev = 0;
     c->prev_count = 0;
     c->prev_abs_err = 0;
     c->periods = 0;
+    for (k = 0; k < CTL_SPEED_WINDOW_MAX; k++)
+        c->ring[k] = 0;
+    c->ring_next = 0;
+    c->ring_fill = 0;
+    c->w_est = 0;
+    c->th_est = 0;
 }
 
 static const char *configure_numeric(ctl_t *c);
@@ -191,7 +210,10 @@ static pm_real f64_from_bits(uint64_t bits)
 
 static const char *configure_numeric(ctl_t *c)
 {
-    (void)c;
+    /* decode.py observer_gains: both poles at z = exp(-bw Ts) */
+    double z = exp(-c->cfg.speed_bw_rad_s * c->cfg.ts_s);
+    c->obs_l1 = R(1.0 - z * z);
+    c->obs_l2 = R((1.0 - z) * (1.0 - z) / c->cfg.ts_s);
     return 0;
 }
 
@@ -270,6 +292,52 @@ static int32_t next_horizon(const ctl_t *c, int32_t p_k, pm_real omega_ref, pm_r
     return clamp_horizon((pm_real)p_k + dp, c->n2);               /* (20-22) */
 }
 
+/* hil/controllers/controller.py estimate_speed: 0 in the first period after RESET */
+static pm_real estimate_speed(ctl_t *c, int64_t icount, pm_real count, pm_real theta,
+                              pm_real p, pm_real cpr)
+{
+    const ctl_config_t *g = &c->cfg;
+    pm_real ts = R(g->ts_s), omega = R(0.0);
+    if (g->speed_est == CTL_SPEED_DIFFERENCE) {
+        if (c->have_prev)
+            omega = p * TWO_PI * (count - (pm_real)c->prev_count) / (cpr * ts);
+        return omega;
+    }
+    if (g->speed_est == CTL_SPEED_WINDOW) {
+        int32_t n = g->speed_window, fill = c->ring_fill, nxt = c->ring_next;
+        if (fill > 0) {
+            int64_t old = c->ring[((nxt - fill) % n + n) % n];
+            omega = p * TWO_PI * (count - (pm_real)old) / (cpr * ((pm_real)fill * ts));
+        }
+        c->ring[nxt] = icount;
+        c->ring_next = (nxt + 1) % n;
+        if (fill < n)
+            c->ring_fill = fill + 1;
+        return omega;
+    }
+    if (g->speed_est == CTL_SPEED_LOWPASS) {
+        pm_real raw = R(0.0), a;
+        if (c->have_prev)
+            raw = p * TWO_PI * (count - (pm_real)c->prev_count) / (cpr * ts);
+        a = ts / (R(g->speed_tau_s) + ts);
+        c->w_est = c->w_est + a * (raw - c->w_est);
+        return c->w_est;
+    }
+    /* observer */
+    if (!c->have_prev) {
+        c->th_est = theta;
+        c->w_est = R(0.0);
+        return R(0.0);
+    }
+    {
+        pm_real pred = c->th_est + ts * c->w_est;
+        pm_real e = theta - pred;
+        c->th_est = pred + c->obs_l1 * e;
+        c->w_est = c->w_est + c->obs_l2 * e;
+    }
+    return c->w_est;
+}
+
 int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out)
 {
     const ctl_config_t *g = &c->cfg;
@@ -289,9 +357,7 @@ int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out)
         pm_real count = (pm_real)s->count;
         pm_real half = R(1.0), fs = R(g->adc_fs_a), i_a, i_b, alpha, beta;
         theta = p * TWO_PI * count / cpr;
-        omega = R(0.0);
-        if (c->have_prev)
-            omega = p * TWO_PI * (count - (pm_real)c->prev_count) / (cpr * R(g->ts_s));
+        omega = estimate_speed(c, s->count, count, theta, p, cpr);
         c->prev_count = s->count;
         c->have_prev = 1;
         for (k = 1; k < g->adc_bits; k++)
@@ -372,6 +438,8 @@ static const char *configure_numeric(ctl_t *c)
     double p = (double)g->pole_pairs, ts = g->ts_s, half = 1.0;
     int bad = 0;
     int32_t j, k;
+    if (g->speed_est != CTL_SPEED_DIFFERENCE)
+        return "speed-estimator: this fixed-point build has the difference estimator only";
     c->a_rs = iq_checked(g->rs_ohm * ts / g->ls_h, &bad);
     c->b_w = iq_checked(wb * ts, &bad);
     c->c_v = iq_checked(vb * ts / (g->ls_h * ib), &bad);

@@ -28,6 +28,9 @@
 enum ctl_kind { CTL_MPSC = 0, CTL_NMPSC = 1, CTL_AAVE = 2, CTL_AAVE_RISING = 3 };
 enum ctl_law { CTL_LAW_FIXED = 0, CTL_LAW_AAVE = 1, CTL_LAW_AAVE_RISING = 2 };
 enum ctl_sensing { CTL_SENSING_IDEAL = 0, CTL_SENSING_CODES = 1 };
+/* speed estimator under codes sensing (docs/controllers.md, "Speed estimators") */
+enum ctl_speed_est { CTL_SPEED_DIFFERENCE = 0, CTL_SPEED_WINDOW = 1, CTL_SPEED_LOWPASS = 2, CTL_SPEED_OBSERVER = 3 };
+#define CTL_SPEED_WINDOW_MAX 64
 
 /* Configuration in SI units (double): used once, by ctl_configure, never per period. */
 typedef struct {
@@ -43,6 +46,10 @@ typedef struct {
     int32_t counts_per_rev;       /* encoder */
     int32_t adc_bits;             /* phase-current ADC, bipolar, code 2^(bits-1) = 0 A */
     double adc_fs_a;
+    int speed_est;                /* enum ctl_speed_est */
+    int32_t speed_window;         /* window: N periods, 1 ... CTL_SPEED_WINDOW_MAX */
+    double speed_tau_s;           /* lowpass: time constant */
+    double speed_bw_rad_s;        /* observer: both poles at exp(-bw Ts) */
 } ctl_config_t;
 
 /* One sample as it came off the wire (decoding is the controller's job). */
@@ -71,6 +78,11 @@ typedef struct {
     int64_t prev_count;
     pm_real prev_abs_err;
     uint32_t periods;
+    /* speed estimator memory (hil/controllers/controller.py estimate_speed) */
+    int64_t ring[CTL_SPEED_WINDOW_MAX];   /* window: the last counts */
+    int32_t ring_next, ring_fill;
+    pm_real w_est, th_est;        /* lowpass / observer estimate, observer angle */
+    pm_real obs_l1, obs_l2;       /* observer gains (float builds) */
 #ifdef PMSM_FIXED
     /* per-unit model: one Heun step of Ts (see controller.c) */
     int32_t a_rs;                 /* Rs Ts / Ls */

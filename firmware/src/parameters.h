@@ -33,13 +33,17 @@
 #define PFW_PARAM_CPR 16  /* u32 -: encoder.counts_per_rev */
 #define PFW_PARAM_ADC_BITS 17  /* u8 -: adc.bits */
 #define PFW_PARAM_ADC_FS 18  /* f64 A: adc.full_scale_a */
+#define PFW_PARAM_SPEED_ESTIMATOR 19  /* enum -: speed_estimator */
+#define PFW_PARAM_SPEED_WINDOW 20  /* u8 -: speed_window */
+#define PFW_PARAM_SPEED_TAU 21  /* f64 s: speed_tau_s */
+#define PFW_PARAM_SPEED_BW 22  /* f64 rad/s: speed_bw_rad_s */
 
-#define PFW_N_PARAMS 19
+#define PFW_N_PARAMS 23
 #define PFW_PARAM_SET_BASE 0x40
 #define PFW_PARAM_VALUE_BASE 0x60
 #define PFW_MAX_PARAMS 32
 
 /* wire type of each id, PFW_PARAM_TYPES[id] */
-#define PFW_PARAM_TYPES { PFW_T_ENUM, PFW_T_U16, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U32, PFW_T_U8, PFW_T_F64 }
+#define PFW_PARAM_TYPES { PFW_T_ENUM, PFW_T_U16, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U32, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U8, PFW_T_F64, PFW_T_F64 }
 
 #endif /* PMSM_PARAMETERS_H */

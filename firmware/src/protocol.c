@@ -222,6 +222,8 @@ static double *param_double(ctl_config_t *g, unsigned pid)
     case PFW_PARAM_B: return &g->b_nms;
     case PFW_PARAM_TS: return &g->ts_s;
     case PFW_PARAM_ADC_FS: return &g->adc_fs_a;
+    case PFW_PARAM_SPEED_TAU: return &g->speed_tau_s;
+    case PFW_PARAM_SPEED_BW: return &g->speed_bw_rad_s;
     default: return 0;
     }
 }
@@ -233,6 +235,7 @@ static int32_t *param_int(ctl_config_t *g, unsigned pid)
     case PFW_PARAM_POLE_PAIRS: return &g->pole_pairs;
     case PFW_PARAM_CPR: return &g->counts_per_rev;
     case PFW_PARAM_ADC_BITS: return &g->adc_bits;
+    case PFW_PARAM_SPEED_WINDOW: return &g->speed_window;
     default: return 0;
     }
 }
@@ -256,6 +259,8 @@ static int param_read(const ctl_config_t *cfg, unsigned pid, pm_byte out[8])
         out[0] = (pm_byte)g.kind;
     else if (pid == PFW_PARAM_SENSING)
         out[0] = (pm_byte)g.sensing;
+    else if (pid == PFW_PARAM_SPEED_ESTIMATOR)
+        out[0] = (pm_byte)g.speed_est;
     else
         return -1;
     return 0;
@@ -295,10 +300,13 @@ static int param_write(ctl_t *ctl, unsigned pid, const pm_byte b[8])
                 return PFW_NACK_BAD_VALUE;
         if (pid == PFW_PARAM_CONTROLLER)
             g.kind = code;
+        else if (pid == PFW_PARAM_SPEED_ESTIMATOR)
+            g.speed_est = code;
         else
             g.sensing = code;
         if (g.kind < CTL_MPSC || g.kind > CTL_AAVE_RISING
-            || (g.sensing != CTL_SENSING_IDEAL && g.sensing != CTL_SENSING_CODES))
+            || (g.sensing != CTL_SENSING_IDEAL && g.sensing != CTL_SENSING_CODES)
+            || g.speed_est < CTL_SPEED_DIFFERENCE || g.speed_est > CTL_SPEED_OBSERVER)
             return PFW_NACK_BAD_VALUE;
     }
     if (ctl_configure(ctl, &g, &why) != 0)   /* ctl unchanged on failure */

@@ -25,7 +25,8 @@ from plant_rt.motor import derivs_dq
 from plant_rt.transforms import park
 
 from . import layout as L
-from .decode import count_difference_speed, counts_to_theta_e, phase_codes_to_dq
+from .decode import (count_difference_speed, counts_to_theta_e, lowpass_speed, observer_gains,
+                     observer_update, phase_codes_to_dq, window_speed)
 from .horizon import next_horizon, next_horizon_rising
 
 
@@ -60,10 +61,55 @@ def predicted_cost(c, i_d, i_q, w, v_d, v_q, omega_ref, horizon, bound):
 
 @njit(cache=True)
 def controller_reset(c, x):
-    """Power-on state: P = initial horizon, no previous encoder count."""
+    """Power-on state: P = initial horizon, no previous encoder count, estimators at 0."""
     x[:] = 0.0
     x[L.X_HORIZON] = c[L.C_P_INIT]
     x[L.X_PREV_ABS_ERR] = 0.0
+
+
+@njit(inline="always", cache=True)
+def estimate_speed(c, x, count, theta):
+    """ω_e from the encoder by the configured estimator (docs/controllers.md). 0.0 in the
+    first period after RESET for every estimator; the estimator memory is updated here,
+    the previous count by the caller."""
+    ts = c[L.C_TS]
+    est = int(c[L.C_SPEED_EST])
+    have = x[L.X_HAVE_PREV] != 0.0
+    if est == L.SPEED_DIFFERENCE:
+        if have:
+            return count_difference_speed(count, x[L.X_PREV_COUNT], c[L.C_POLES], c[L.C_CPR], ts)
+        return 0.0
+    if est == L.SPEED_WINDOW:
+        n = int(c[L.C_SPEED_N])
+        fill = int(x[L.X_RING_FILL])
+        nxt = int(x[L.X_RING_NEXT])
+        omega = 0.0
+        if fill > 0:
+            # the oldest of the last min(fill, n) counts: n (or fill) periods ago
+            old = x[L.X_RING + (nxt - fill) % n]
+            omega = window_speed(count, old, fill, c[L.C_POLES], c[L.C_CPR], ts)
+        x[L.X_RING + nxt] = count
+        x[L.X_RING_NEXT] = (nxt + 1) % n
+        if fill < n:
+            x[L.X_RING_FILL] = fill + 1
+        return omega
+    if est == L.SPEED_LOWPASS:
+        raw = 0.0
+        if have:
+            raw = count_difference_speed(count, x[L.X_PREV_COUNT], c[L.C_POLES], c[L.C_CPR], ts)
+        omega = lowpass_speed(raw, x[L.X_W_EST], ts, c[L.C_SPEED_TAU])
+        x[L.X_W_EST] = omega
+        return omega
+    # observer
+    if not have:
+        x[L.X_TH_EST] = theta
+        x[L.X_W_EST] = 0.0
+        return 0.0
+    l1, l2 = observer_gains(c[L.C_SPEED_BW], ts)
+    th, w = observer_update(theta, x[L.X_TH_EST], x[L.X_W_EST], ts, l1, l2)
+    x[L.X_TH_EST] = th
+    x[L.X_W_EST] = w
+    return w
 
 
 @njit(inline="always", cache=True)
@@ -75,9 +121,7 @@ def decode_sample(c, x, meas):
     cpr = c[L.C_CPR]
     count = meas[M_ENC_COUNT]
     theta = counts_to_theta_e(count, p, cpr)
-    omega = 0.0
-    if x[L.X_HAVE_PREV] != 0.0:
-        omega = count_difference_speed(count, x[L.X_PREV_COUNT], p, cpr, c[L.C_TS])
+    omega = estimate_speed(c, x, count, theta)
     x[L.X_PREV_COUNT] = count
     x[L.X_HAVE_PREV] = 1.0
     i_d, i_q = phase_codes_to_dq(meas[M_ADC_A], meas[M_ADC_B], c[L.C_ADC_BITS],

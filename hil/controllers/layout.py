@@ -13,14 +13,21 @@ C_LAW = 14                                   # LAW_* below
 C_SENSING = 15                               # SENSING_* below
 C_CPR, C_ADC_BITS, C_ADC_FS = 16, 17, 18     # for decoding raw codes, as firmware does
 C_P_INIT = 19
-NC = 20
+C_SPEED_EST, C_SPEED_N, C_SPEED_TAU, C_SPEED_BW = 20, 21, 22, 23   # speed estimator
+NC = 24
 
 LAW_FIXED, LAW_AAVE, LAW_AAVE_RISING = 0, 1, 2
 SENSING_IDEAL, SENSING_CODES = 0, 1
+SPEED_DIFFERENCE, SPEED_WINDOW, SPEED_LOWPASS, SPEED_OBSERVER = 0, 1, 2, 3
+SPEED_WINDOW_MAX = 64
 
 # --- controller state vector ---
 X_HORIZON, X_PREV_COUNT, X_HAVE_PREV, X_PREV_ABS_ERR, X_PERIOD = 0, 1, 2, 3, 4
-NX = 5
+#: speed estimator memory: ω estimate (low-pass, observer), observer angle, the window's
+#: ring of the last SPEED_WINDOW_MAX counts (X_RING + i), its next slot and its fill
+X_W_EST, X_TH_EST, X_RING_NEXT, X_RING_FILL = 5, 6, 7, 8
+X_RING = 9
+NX = X_RING + SPEED_WINDOW_MAX
 
 # --- per-period output vector ---
 O_STATE, O_HORIZON, O_OMEGA_REF, O_THETA, O_OMEGA, O_ID, O_IQ, O_COST, O_SPEED_ERR = range(9)

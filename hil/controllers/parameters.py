@@ -31,7 +31,7 @@ from plant_rt.errors import ConfigError
 from plant_rt.params import AdcParams, EncoderParams, MotorParams
 from plant_rt.validation import range_text
 
-from .params import _CHOICES, _RANGES, SENSING, ControllerParams
+from .params import _CHOICES, _RANGES, SENSING, SPEED_ESTIMATORS, ControllerParams
 from .registry import CONTROLLERS
 
 #: wire types: struct format of the value in the 8 payload bytes
@@ -64,6 +64,12 @@ _IDS = (
     (16, "cpr", "encoder.counts_per_rev", "u32", "encoder counts per mechanical revolution"),
     (17, "adc_bits", "adc.bits", "u8", "phase-current ADC bits (code 2^(bits-1) = 0 A)"),
     (18, "adc_fs", "adc.full_scale_a", "f64", "phase-current ADC full scale (+-)"),
+    (19, "speed_estimator", "speed_estimator", "enum",
+     "codes: how omega is estimated from the encoder count, see docs/controllers.md"),
+    (20, "speed_window", "speed_window", "u8", "window estimator: periods N of the count difference"),
+    (21, "speed_tau", "speed_tau_s", "f64", "lowpass estimator: time constant of the low-pass"),
+    (22, "speed_bw", "speed_bw_rad_s", "f64",
+     "observer estimator: both observer poles at exp(-bw Ts)"),
 )
 MAX_PARAMETERS = 32                 # ids 0 ... 31: PARAM_SET 0x40 + id, PARAM_VALUE 0x60 + id
 
@@ -112,6 +118,8 @@ def _choices(field: str) -> tuple:
         return tuple((spec.name, spec.code) for spec in CONTROLLERS.values())
     if field == "sensing":
         return tuple((name, code) for code, name in enumerate(SENSING))
+    if field == "speed_estimator":
+        return tuple((name, code) for code, name in enumerate(SPEED_ESTIMATORS))
     raise KeyError(field)
 
 

@@ -19,10 +19,13 @@ from . import layout as L
 from .registry import CONTROLLERS
 
 SENSING = ("ideal", "codes")
+#: the DUT's speed estimator under ``sensing = codes`` (docs/controllers.md, "Speed
+#: estimators"); the wire code is the index
+SPEED_ESTIMATORS = ("difference", "window", "lowpass", "observer")
 
 #: the rule of every checked setting, in checking order: one table for the constructor,
 #: ``check_setting`` (the CLI checks an option's value with it) and ``setting_range`` (help)
-_CHOICES = {"controller": None, "sensing": SENSING}     # controller: the registry's names
+_CHOICES = {"controller": None, "sensing": SENSING, "speed_estimator": SPEED_ESTIMATORS}     # controller: the registry's names
 _RANGES = {
     "ts_s": dict(unit="s", gt=0, le=0.1),
     "lambda_omega": dict(ge=0),
@@ -32,6 +35,9 @@ _RANGES = {
     "k2": dict(),
     "m": dict(),
     "kp": dict(unit="1/s", gt=0),
+    "speed_window": dict(ge=1, le=64, integer=True),
+    "speed_tau_s": dict(unit="s", gt=0, le=1),
+    "speed_bw_rad_s": dict(unit="rad/s", gt=0, le=1e5),
 }
 
 
@@ -54,6 +60,15 @@ class ControllerParams:
     sensing: str = "ideal"
     encoder: EncoderParams = field(default_factory=EncoderParams)
     adc: AdcParams = field(default_factory=AdcParams)
+    #: how the DUT estimates ω from encoder counts (``sensing = codes``): "difference"
+    #: over one period (the default, what E7 uses), "window" over ``speed_window``
+    #: periods, "lowpass" (the difference through a first-order low-pass of time
+    #: constant ``speed_tau_s``), "observer" (a type-2 tracking observer / PLL on the
+    #: angle, both poles at exp(−``speed_bw_rad_s``·Ts)); docs/controllers.md
+    speed_estimator: str = "difference"
+    speed_window: int = 4
+    speed_tau_s: float = 1e-3
+    speed_bw_rad_s: float = 1000.0
 
     def __post_init__(self):
         for name in (*_CHOICES, *_RANGES):
@@ -144,4 +159,8 @@ class ControllerParams:
         a[L.C_CPR] = self.encoder.counts_per_rev
         a[L.C_ADC_BITS], a[L.C_ADC_FS] = self.adc.bits, self.adc.full_scale_a
         a[L.C_P_INIT] = self.initial_horizon
+        a[L.C_SPEED_EST] = SPEED_ESTIMATORS.index(self.speed_estimator)
+        a[L.C_SPEED_N] = self.speed_window
+        a[L.C_SPEED_TAU] = self.speed_tau_s
+        a[L.C_SPEED_BW] = self.speed_bw_rad_s
         return a
