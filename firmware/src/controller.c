@@ -428,6 +428,24 @@ static int32_t iq_checked(double x, int *bad)
     return pm_iq(x);
 }
 
+/* exp(x) for x <= 0 at configuration time, without the floating-point library */
+static double exp_neg(double x)
+{
+    double term = 1.0, sum = 1.0;
+    int n = 0, k;
+    while (x < -0.125) {
+        x *= 0.5;
+        n++;
+    }
+    for (k = 1; k < 24; k++) {
+        term *= x / (double)k;
+        sum += term;
+    }
+    while (n-- > 0)
+        sum *= sum;
+    return sum;
+}
+
 static const char *configure_numeric(ctl_t *c)
 {
     const ctl_config_t *g = &c->cfg;
@@ -438,8 +456,13 @@ static const char *configure_numeric(ctl_t *c)
     double p = (double)g->pole_pairs, ts = g->ts_s, half = 1.0;
     int bad = 0;
     int32_t j, k;
-    if (g->speed_est != CTL_SPEED_DIFFERENCE)
-        return "speed-estimator: this fixed-point build has the difference estimator only";
+    double z = exp_neg(-g->speed_bw_rad_s * ts);
+    c->lp_a = pm_iq(ts / (g->speed_tau_s + ts));
+    c->obs_l1_q28 = (int32_t)pm_i64((1.0 - z * z) * 268435456.0);
+    c->obs_l2_q24 = (int32_t)pm_i64((1.0 - z) * (1.0 - z) / (ts * wb) * 16777216.0);
+    c->obs_wbts_q32 = pm_i64(wb * ts * q32);
+    if (g->speed_est == CTL_SPEED_OBSERVER && wb * ts >= 1.0)
+        bad = 1;                  /* the observer's angle prediction would not fit */
     c->a_rs = iq_checked(g->rs_ohm * ts / g->ls_h, &bad);
     c->b_w = iq_checked(wb * ts, &bad);
     c->c_v = iq_checked(vb * ts / (g->ls_h * ib), &bad);
@@ -572,6 +595,47 @@ static int32_t next_horizon_fx(const ctl_t *c, int32_t p_k, int32_t omega_ref, i
     return (int32_t)p;
 }
 
+/* controller.py estimate_speed in per unit: 0 in the first period after RESET */
+static int32_t estimate_speed_fx(ctl_t *c, int64_t count, int64_t theta_q32)
+{
+    const ctl_config_t *g = &c->cfg;
+    int32_t raw = 0;
+    if (g->speed_est == CTL_SPEED_WINDOW) {
+        int32_t n = g->speed_window, fill = c->ring_fill, nxt = c->ring_next;
+        if (fill > 0) {
+            int64_t d = sat64(count - c->ring[((nxt - fill) % n + n) % n], (int64_t)1 << 31);
+            raw = pm_sat32(d * c->w_per_count / fill);
+        }
+        c->ring[nxt] = count;
+        c->ring_next = (nxt + 1) % n;
+        if (fill < n)
+            c->ring_fill = fill + 1;
+        return raw;
+    }
+    if (g->speed_est == CTL_SPEED_OBSERVER) {
+        int64_t pred, e;
+        if (!c->have_prev) {
+            c->th_est_q32 = theta_q32;
+            c->w_est = 0;
+            return 0;
+        }
+        pred = c->th_est_q32 + (((int64_t)c->w_est * c->obs_wbts_q32) >> Q);
+        e = sat64(theta_q32 - pred, (int64_t)1 << 34);
+        c->th_est_q32 = pred + ((e * c->obs_l1_q28) >> 28);
+        c->w_est = pm_sat32((int64_t)c->w_est + ((e * c->obs_l2_q24) >> 32));
+        return c->w_est;
+    }
+    if (c->have_prev) {
+        int64_t d = sat64(count - c->prev_count, (int64_t)1 << 31);
+        raw = pm_sat32(d * c->w_per_count);
+    }
+    if (g->speed_est == CTL_SPEED_LOWPASS) {
+        c->w_est = pm_add(c->w_est, pm_iq_mpy(c->lp_a, pm_sub(raw, c->w_est)));
+        return c->w_est;
+    }
+    return raw;
+}
+
 int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out)
 {
     const ctl_config_t *g = &c->cfg;
@@ -607,11 +671,7 @@ int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out)
         e_count = ((int64_t)g->pole_pairs * m_count) % cpr;      /* electrical counts */
         turns = (uint32_t)(((uint64_t)e_count << 32) / (uint64_t)cpr);
         theta_pos = mul_sat64(count, c->theta_per_count_q32);
-        omega = 0;
-        if (c->have_prev) {
-            int64_t d = sat64(count - c->prev_count, (int64_t)1 << 31);
-            omega = pm_sat32(d * c->w_per_count);
-        }
+        omega = estimate_speed_fx(c, count, theta_pos);
         c->prev_count = count;
         c->have_prev = 1;
         i_a = shr_sat((int64_t)((int32_t)s->adc_a - half) * c->amp_per_code_q32, 32 - Q);

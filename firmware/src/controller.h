@@ -84,6 +84,12 @@ typedef struct {
     pm_real w_est, th_est;        /* lowpass / observer estimate, observer angle */
     pm_real obs_l1, obs_l2;       /* observer gains (float builds) */
 #ifdef PMSM_FIXED
+    /* speed estimators in per unit (Q) */
+    int64_t th_est_q32;           /* observer angle, rad Q32 */
+    int32_t lp_a;                 /* lowpass: Ts / (tau + Ts), Q */
+    int32_t obs_l1_q28;           /* observer: 1 - z^2, Q28 */
+    int32_t obs_l2_q24;           /* observer: (1 - z)^2 / (Ts w_b), pu per rad, Q24 */
+    int64_t obs_wbts_q32;         /* w_b Ts, rad per pu of speed per period, Q32 */
     /* per-unit model: one Heun step of Ts (see controller.c) */
     int32_t a_rs;                 /* Rs Ts / Ls */
     int32_t b_w;                  /* w_b Ts */
