@@ -76,10 +76,13 @@ def build_parser() -> argparse.ArgumentParser:
                                        "its link spec")
     run.add_argument("--bench", help="bench file (TOML), see bench.example.toml")
     run.add_argument("--sil-numeric", choices=("float", "fixed"), default="float",
-                     help="--target sil: the C firmware's numeric type (default float)")
+                     help="--target sil / pil: the C firmware's numeric type (default float)")
     run.add_argument("--json", action="store_true", help="print the results as JSON")
     sub.add_parser("sil", add_help=False,
                    help="the C firmware's host build: hil sil build [--numeric float|fixed|both]")
+    sub.add_parser("pil", add_help=False,
+                   help="the C firmware bare metal on an emulated Cortex-M4F (QEMU): "
+                        "hil pil build [--numeric float|fixed|both]")
     sub.add_parser("report", add_help=False,
                    help="HTML acceptance report from MCAP run logs (see hil report --help)")
     sub.add_parser("judge", add_help=False,
@@ -172,6 +175,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["sil"]:          # hil/sil.py: `hil sil build [--numeric …]`
         from .sil import main as sil_main
         return sil_main(argv[1:])
+    if argv[:1] == ["pil"]:          # hil/pil.py: `hil pil build [--numeric …]`
+        from .pil import main as pil_main
+        return pil_main(argv[1:])
     if argv[:1] == ["report"]:       # reports/cli.py: `hil report RUNS... -o report.html`
         from reports.cli import main as report_main
         return report_main(argv[1:], prog="hil report")
