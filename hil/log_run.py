@@ -23,6 +23,7 @@ from .controllers.loop_time import f2812_loop_time_us
 from .controllers.registry import presentation
 from .experiments import EXPERIMENTS, SENSING_REGIMES, Experiment
 from .run_metrics import METRIC_UNITS
+from .sensing_chain import describe_chain
 from .run_plan import RunPlan
 from .run_result import RunResult
 
@@ -57,6 +58,8 @@ def run_meta(exp: Experiment, *, case: str, point: str, controller: str, target:
         "case": case, "point": point,
         "point_settings": dict(pt.settings) if pt else {},
         "point_mismatch": dict(pt.mismatch) if pt else {},
+        "point_chain": dict(pt.chain) if pt else {},
+        "sensing_chain": describe_chain(plant, control),
         "controller": controller, "sensing": exp.sensing,
         "sensing_text": SENSING_REGIMES[exp.sensing], "target": target,
         "timing": timing, "link": link, "dut": dut, "git_revision": _git(),
@@ -68,7 +71,8 @@ def run_meta(exp: Experiment, *, case: str, point: str, controller: str, target:
         "controller_spec": presentation(controller),
         "report": {"plot": exp.report_plot, "metrics": list(exp.report_metrics),
                    "rank": list(EXPERIMENTS).index(exp.id) if exp.id in EXPERIMENTS
-                   else len(EXPERIMENTS)},
+                   else len(EXPERIMENTS),
+                   **({"heatmap": dict(exp.report_heatmap)} if exp.report_heatmap else {})},
         "metric_units": dict(METRIC_UNITS),
     }
     meta.update(extra or {})

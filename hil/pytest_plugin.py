@@ -91,7 +91,7 @@ def pytest_addoption(parser):
     g.addoption("--target", choices=TARGETS,
                 help="where the controller runs (default: emulated): " + " | ".join(TARGETS))
     g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
-                help="--target sil: the firmware's numeric type (default float)")
+                help="--target sil / pil: the firmware's numeric type (default float)")
     g.addoption("--link", choices=LINK_KINDS, help="emulated/hil transport")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
@@ -196,9 +196,14 @@ def _thresholds_path(config, root: Path) -> Path | None:
                                     "thresholds: see testcases/thresholds.toml)")
         return None
     try:
-        load_thresholds(path)
+        entries = load_thresholds(path)
     except HilError as err:
         raise pytest.UsageError(str(err)) from None
+    from .experiments import EXPERIMENTS
+    unknown = sorted({e for e, _, _ in entries if e not in EXPERIMENTS})
+    if unknown:     # a typo in an id would never be judged, nor reported unused
+        raise pytest.UsageError(f"{path}: experiment(s) {', '.join(unknown)} unknown; the "
+                                f"experiments are {', '.join(EXPERIMENTS)}")
     return path
 
 
@@ -289,7 +294,7 @@ def pytest_configure(config):
     from . import pytest_verdicts
     if not config.pluginmanager.is_registered(pytest_verdicts):
         config.pluginmanager.register(pytest_verdicts, "hil-verdicts")
-        pytest_verdicts.pytest_configure(config)
+    config.pluginmanager.register(pytest_verdicts.Booker(config))
     from . import pytest_signals
     if not config.pluginmanager.is_registered(pytest_signals):
         config.pluginmanager.register(pytest_signals, "hil-signals")
@@ -361,6 +366,10 @@ class HilSession:
         self.current_test = ""
         #: test node id → the reasons of the INCONCLUSIVE runs it used
         self._inconclusive: dict[str, dict] = {}
+        #: test file → the reasons of the INCONCLUSIVE runs its tests asked for
+        self._inconclusive_files: dict[str, dict] = {}
+        #: test node id → the runs it read (id → RunResult)
+        self._used: dict[str, dict] = {}
         #: test node id → thresholds keys its measurements were judged against
         self.thresholds_used: dict[str, set] = {}
         from .pytest_verdicts import OutcomeBook
@@ -376,14 +385,33 @@ class HilSession:
                 "git_revision": git_revision(), "full": s.full, **s.signing()}
 
     def note_use(self, runs) -> None:
-        """The current test read these runs: remember the inconclusive ones' reasons."""
+        """The current test read these runs: remember them, and the inconclusive ones'
+        reasons."""
         for r in runs:
+            self._used.setdefault(self.current_test, {})[id(r)] = r
             if getattr(r, "inconclusive", ()):
                 self._inconclusive.setdefault(self.current_test, {}).update(
                     dict.fromkeys(r.inconclusive))
 
+    def _note_file(self, results, test: str) -> None:
+        """Runs a test file asked for (run or from the cache): any inconclusive one makes
+        every test of the file that uses the bench INCONCLUSIVE. Coarse on purpose — a
+        run reached through a fixture, a copy or a NumPy array is not seen by
+        ResultSet's bookkeeping, and a false PASS is worse than a wider INCONCLUSIVE."""
+        for r in results:
+            if getattr(r, "inconclusive", ()):
+                self._inconclusive_files.setdefault(_test_file(test), {}).update(
+                    dict.fromkeys(r.inconclusive))
+
     def inconclusive_reasons(self, nodeid: str) -> list[str]:
-        return list(self._inconclusive.get(nodeid, {}))
+        return list({**self._inconclusive_files.get(_test_file(nodeid), {}),
+                     **self._inconclusive.get(nodeid, {})})
+
+    def used_complete_runs(self, nodeid: str) -> bool:
+        """The test read at least one run, and every run it read is complete and
+        conclusive (a known deviation must rest on a measurement that really ran)."""
+        used = list(self._used.get(nodeid, {}).values())
+        return bool(used) and all(r.complete and not r.inconclusive for r in used)
 
     # --- thresholds
     @property
@@ -403,8 +431,8 @@ class HilSession:
             from .targets.factory import open_target
             try:
                 self._target = open_target(self.settings.request)
-            except SilUnavailable as err:
-                pytest.skip(f"--target sil: {err}")
+            except SilUnavailable as err:     # (hil.pil.PilUnavailable is one too)
+                pytest.skip(f"--target {self.settings.target}: {err}")
         return self._target
 
     def progress(self, line: str) -> None:
@@ -428,9 +456,10 @@ class HilSession:
         exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
         full = self.settings.full if full is None else full
         key = (exp, tuple(controllers or ()), tuple(sorted((overrides or {}).items())), full)
-        if key in self._cache:
-            return self._cache[key]
         test = test or self.current_test
+        if key in self._cache:
+            self._note_file(self._cache[key], test)
+            return self._cache[key]
         t0 = time.monotonic()
         target = self.target
         self.progress(f"{exp.id} {exp.title}: {len(exp.points(full)) * len(exp.cases)} "
@@ -461,6 +490,7 @@ class HilSession:
             pytest.skip(str(err))
         results = ResultSet((r for _, _, r in outcomes), on_use=self.note_use)
         self.progress(f"{exp.id} done in {time.monotonic() - t0:.1f} s")
+        self._note_file([r for _, _, r in outcomes], test)
         self._cache[key] = results
         return results
 
@@ -541,6 +571,16 @@ def measure(request, hil_session):
                 f"{experiment}.{name}.{controller}")
         if run is not None:
             hil_session.note_use([run])
+        log = hil_session.logs.get(id(run)) if run is not None else None
+        if log is not None and log.finished:
+            raise ConfigError(
+                f"measure({name!r}): the log of run {run.experiment} {run.case} {run.point} "
+                f"{run.controller} was finished when the tests of the file that ran it were "
+                "done, so this measurement could not be kept; measure a run in a test of the "
+                "file that runs it (its runs are cached, not re-run, for other files)")
+        # a value may come from any run the test read, not only ``run``
+        reasons = list(dict.fromkeys([*getattr(run, "inconclusive", ()),
+                                      *hil_session.inconclusive_reasons(request.node.nodeid)]))
         m = Measurement(name=name, value=float(value), unit=thr.unit if thr else unit,
                         limit=thr.limit if thr else None,
                         paper=paper_value(experiment, name, controller),
@@ -548,9 +588,8 @@ def measure(request, hil_session):
                         why=thr.why if thr else "", note=note,
                         expected_fail=request.node.get_closest_marker("known_deviation")
                         is not None,
-                        inconclusive="; ".join(getattr(run, "inconclusive", ()) or ()),
+                        inconclusive="; ".join(reasons),
                         attachment=attachment)
-        log = hil_session.log_of(run) if run is not None else None
         if log is not None:
             log.measurement(m)
         junit = {k: v for k, v in m.to_dict().items() if k != "attachment"}  # plots: log only

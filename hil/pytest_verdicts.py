@@ -64,6 +64,16 @@ def pytest_runtest_makereport(item, call):
     hs = _hil_session(item.config)
     rep.hil_test = "hil_session" in getattr(item, "fixturenames", ())
     rep.hil_experiment = _experiment_of(item)
+    marker = item.get_closest_marker("known_deviation")
+    if rep.hil_test and marker is None and hasattr(rep, "wasxfail"):
+        # xfailed (setup or call) or xpassed: a plain xfail on a bench test cannot tell a
+        # measured deviation from a setup error
+        rep.outcome = "failed"
+        rep.longrepr = (f"a bench test may not be a plain xfail ({rep.wasxfail}): it cannot "
+                        "tell a measured deviation from a setup error; use "
+                        "@pytest.mark.known_deviation(\"claim\") and claim(holds, measured)")
+        del rep.wasxfail
+        return
     if hs is None or rep.when != "call":
         return
     rep.hil_thresholds_used = sorted(hs.thresholds_used.get(item.nodeid, ()))
@@ -75,7 +85,6 @@ def pytest_runtest_makereport(item, call):
         if hasattr(rep, "wasxfail"):
             del rep.wasxfail
         return
-    marker = item.get_closest_marker("known_deviation")
     if marker is None:
         return
     claim = marker.args[0] if marker.args else marker.kwargs.get("claim", "")
@@ -84,6 +93,10 @@ def pytest_runtest_makereport(item, call):
         rep.longrepr = (f"[known deviation did not occur] {claim} — this run meets the claim; "
                         "remove @pytest.mark.known_deviation from the test (strict)")
     elif rep.failed and call.excinfo is not None and call.excinfo.errisinstance(ClaimNotMet):
+        if not hs.used_complete_runs(item.nodeid):
+            rep.longrepr = (f"claim not met, but this test measured no complete run, so it is "
+                            f"no known deviation: {call.excinfo.value}")
+            return
         measured = _short(str(call.excinfo.value))
         rep.outcome = "skipped"
         rep.wasxfail = _short(f"known deviation: {claim} — this run: {measured}")
@@ -114,56 +127,45 @@ def reason_of(report) -> str:
     return ""
 
 
-def pytest_runtest_logreport(report):
-    _book(report)
+class Booker:
+    """Books what pytest counts into this config's session log. One per config (an
+    in-process pytest run inside a bench session has its own), so hooks never look for
+    "the" config in a global."""
 
+    def __init__(self, config):
+        self.config = config
 
-def pytest_collectreport(report):
-    if report.failed or report.skipped:
-        _book(report, collect=True)
+    def pytest_runtest_logreport(self, report):
+        self._book(report)
 
+    def pytest_collectreport(self, report):
+        if report.failed or report.skipped:
+            self._book(report, collect=True)
 
-def pytest_deselected(items):
-    if items:
-        hs = _hil_session(items[0].config)
-        if hs is not None:
+    def pytest_deselected(self, items):
+        hs = _hil_session(self.config)
+        if items and hs is not None:
             hs.book.deselected += len(items)
             hs.book.partial_experiments.update(_experiment_of(i) for i in items)
 
-
-def _book(report, collect: bool = False) -> None:
-    config = _current_config()
-    if config is None or hasattr(config, "workerinput"):
-        return                        # an xdist worker: the controller books its reports
-    hs = _hil_session(config)
-    if hs is None:
-        return
-    if collect:
-        category = "error" if report.failed else "skipped"
-        hs.book.add(report.nodeid, "collect", category, reason_of(report), 0.0, "",
-                    hil=False)
-        return
-    category, _, _ = config.hook.pytest_report_teststatus(report=report, config=config)
-    hs.book.note_report(report)
-    if category:
-        hs.book.add(report.nodeid, report.when, category, reason_of(report),
-                    float(report.duration or 0.0), getattr(report, "hil_experiment", ""),
-                    hil=bool(getattr(report, "hil_test", False)))
-
-
-_config_ref: list = []
-
-
-def _current_config():
-    return _config_ref[0] if _config_ref else None
-
-
-def pytest_configure(config):
-    _config_ref[:] = [config]
-
-
-def pytest_unconfigure(config):
-    _config_ref[:] = []
+    def _book(self, report, collect: bool = False) -> None:
+        config = self.config
+        if hasattr(config, "workerinput"):
+            return                    # an xdist worker: the controller books its reports
+        hs = _hil_session(config)
+        if hs is None:
+            return
+        if collect:
+            category = "error" if report.failed else "skipped"
+            hs.book.add(report.nodeid, "collect", category, reason_of(report), 0.0, "",
+                        hil=False)
+            return
+        category, _, _ = config.hook.pytest_report_teststatus(report=report, config=config)
+        hs.book.note_report(report)
+        if category:
+            hs.book.add(report.nodeid, report.when, category, reason_of(report),
+                        float(report.duration or 0.0), getattr(report, "hil_experiment", ""),
+                        hil=bool(getattr(report, "hil_test", False)))
 
 
 class OutcomeBook:

@@ -13,6 +13,7 @@ from typing import Callable
 from plant_rt.errors import ConfigError
 from plant_rt.params import PlantConfig
 
+from .errors import DutCannotConfigure
 from .experiments import Experiment
 from .run_plan import RunPlan, plan_experiment
 from .run_result import RunResult
@@ -38,6 +39,10 @@ def run_plans(target: Target, plans: list[RunPlan], *,
         log = open_log(plan) if open_log is not None and target.logs_live else None
         try:
             return plan, log, target.run(plan, log=log)
+        except DutCannotConfigure:     # never run: no log labelled with unconfirmed settings
+            if log is not None:
+                log.discard()
+            raise
         except BaseException as err:   # the log says why the run never happened
             if log is not None:
                 log.finish({"complete": False, "error": f"{type(err).__name__}: {err}"})

@@ -29,6 +29,7 @@ from pathlib import Path
 from . import model, svg
 from .attachments import failed_checks
 from .figures import sweep_plots, time_plots
+from .heatmap import heatmap_plots
 from .formatting import fmt_any, fmt_num, list_text, sorted_values
 from .hints import TIME_SERIES, Hints
 from .loading import collect_mcap, collect_sessions, load_runs, load_sessions
@@ -393,6 +394,7 @@ class Section:
     plots: list = field(default_factory=list)   # (case heading or None, Plots or None)
     sweep: object = None
     representative: tuple | None = None         # (point, case, Plots or None)
+    heatmap: object = None                      # reports/heatmap.py Plots, or None
     events: list = field(default_factory=list)
     checks: list = field(default_factory=list)  # attachments.CheckPlot of failed checks
 
@@ -430,6 +432,7 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
             s.plots.append((heading, time_plots([r for r in runs if model.case(r) == case],
                                                 case, hints)))
     else:
+        s.heatmap = heatmap_plots(exp, runs)
         s.sweep = sweep_plots(exp, runs, hints)
         pt, case = model.point(first), model.case(first)
         rep = [r for r in runs if model.point(r) == pt and model.case(r) == case]

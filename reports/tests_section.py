@@ -18,6 +18,8 @@ from .formatting import fmt_num
 
 #: categories that make the page FAIL / INCONCLUSIVE
 FAILING = ("failed", "error", "xpassed")
+#: pytest exit statuses of a session that ran to its end (0 all passed, 1 some failed)
+FINISHED_EXIT = (0, 1)
 INCONCLUSIVE = "inconclusive"
 #: CSS class per category (report.css)
 CSS = {"passed": "pass", "failed": "fail", "error": "fail", "xpassed": "fail",
@@ -50,8 +52,10 @@ class TestsSection:
     inconclusive: list = field(default_factory=list)    # TestRow (inconclusive)
     unused_thresholds: list = field(default_factory=list)  # (session, key)
     totals: dict = field(default_factory=dict)
-    #: a re-judgement: these outcomes were decided against the old limits (shown only)
+    #: a re-judgement: these outcomes were decided against the old limits
     rejudged: bool = False
+    #: (session, why) of sessions that did not finish: killed, interrupted, exited early
+    unfinished: list = field(default_factory=list)
 
 
 def summary_line(counts: dict) -> str:
@@ -71,9 +75,16 @@ def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
     totals: dict[str, int] = {}
     for s in sorted(sessions, key=lambda s: str(s.meta.get("session", ""))):
         sid = str(s.meta.get("session", "?"))
+        status = s.summary.get("exitstatus")
         state = "killed or still running: outcomes up to the last one decided" \
-            if s.truncated else f"exit status {s.summary.get('exitstatus', '?')}"
+            if s.truncated else f"exit status {status}"
         sec.sessions.append((sid, state))
+        if s.truncated:
+            sec.unfinished.append((sid, "killed or still running"))
+        elif status not in FINISHED_EXIT:
+            sec.unfinished.append((sid, f"ended with exit status {status} (interrupted, a "
+                                        "usage or setup error, or an internal error): not "
+                                        "every test ran"))
         for cat, n in s.counts().items():
             totals[cat] = totals.get(cat, 0) + n
         for o in s.outcomes:

@@ -133,12 +133,16 @@ def inconclusive_reasons(rec) -> list[str]:
     return [str(x) for x in reasons] if isinstance(reasons, list) else []
 
 
-def verdict(meas: list[dict], runs: list, bad: list, tests=None) -> Verdict:
+def verdict(meas: list[dict], runs: list, bad: list, tests=None,
+            missing_sessions=()) -> Verdict:
     """FAIL on an unexpected failure, an incomplete run, a failed or errored test or a
     thresholds entry no test used; else INCONCLUSIVE when the bench broke its contract
     in a run or a test; PASS when something passed; otherwise no verdict.
 
-    ``tests`` (a :class:`reports.tests_section.TestsSection`) brings pytest's outcomes.
+    ``tests`` (a :class:`reports.tests_section.TestsSection`) brings pytest's outcomes;
+    a session that did not finish, or run logs of a pytest session whose session log is
+    not among the inputs (``missing_sessions``), leave no PASS: not every outcome is
+    known.
     """
     from .tests_section import FAILING, INCONCLUSIVE as INCONCLUSIVE_TESTS
     n = {PASS: 0, FAIL: 0, INFO: 0, INCONCLUSIVE: 0}
@@ -156,11 +160,15 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None) -> Verdict:
     failing = sum(totals.get(c, 0) for c in FAILING)
     inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)
     unused = list(tests.unused_thresholds) if tests is not None else []
+    unfinished = list(tests.unfinished) if tests is not None else []
     unexpected = n[FAIL] - expected
     if unexpected or incomplete or failing or unused:
         text, cls, key = FAIL, "fail", FAIL
     elif inconclusive_runs or inconclusive_tests or n[INCONCLUSIVE]:
         text, cls, key = INCONCLUSIVE, "inconclusive", INCONCLUSIVE
+    elif unfinished or missing_sessions:
+        text, cls, key = f"{NO_VERDICT} (not every test's outcome is known)", "info", \
+            NO_VERDICT
     elif n[PASS]:
         text, cls, key = PASS, "pass", PASS
     else:
@@ -174,6 +182,10 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None) -> Verdict:
         why.append(f"{failing} failed or errored test report(s)")
     if unused:
         why.append(f"{len(unused)} thresholds entr(y/ies) no test used")
+    why += [f"session {sid} {reason}" for sid, reason in unfinished]
+    if missing_sessions:
+        why.append(f"pytest's outcomes of session(s) {', '.join(missing_sessions)} are not "
+                   "among the logs given (add their session.mcap)")
     if inconclusive_runs or inconclusive_tests:
         why.append(f"{len(inconclusive_runs)} run(s) and {inconclusive_tests} test(s) "
                    "INCONCLUSIVE: the bench broke its own contract")

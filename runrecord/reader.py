@@ -33,9 +33,19 @@ class RunRecord:
     malformed: int = 0              # messages of an unexpected shape, skipped
 
     @property
+    def cut_after_result(self) -> bool:
+        """No summary at the end (the session was killed after this run), yet everything
+        up to the result record is on disk — the writer puts it there before the result
+        — and the data cover every period the result counts: the run itself is whole."""
+        periods = self.result.get("periods")
+        return (self.truncated and bool(self.result.get("complete"))
+                and isinstance(periods, int) and not isinstance(periods, bool)
+                and len(self.data.get("time_s", ())) >= periods)
+
+    @property
     def complete(self) -> bool:
-        return (not self.truncated and self.read_error is None and not self.malformed
-                and bool(self.result.get("complete")))
+        return ((not self.truncated or self.cut_after_result) and self.read_error is None
+                and not self.malformed and bool(self.result.get("complete")))
 
     @property
     def incomplete_reason(self) -> str | None:

@@ -53,6 +53,18 @@ class RunLog:
     def _flush(self) -> None:
         self._fh.flush()
 
+    def _sync(self) -> None:
+        """Put every message written so far on disk, now: close the open chunk.
+
+        mcap keeps messages in memory until a chunk is full; a result or a measurement
+        must not wait for that, or a SIGKILL later (while the next test runs) would lose
+        it. (The writer's chunk and record buffers are private: mcap has no public call
+        for this; metadata records it already writes at once.)
+        """
+        self._w._Writer__finalize_chunk()
+        self._w._Writer__flush()
+        self._fh.flush()
+
     @property
     def periods_written(self) -> int:
         return self._written
@@ -80,6 +92,7 @@ class RunLog:
 
     def write_result(self, result: dict) -> None:
         """The ``result`` record, written as soon as the run ends (before measurements)."""
+        self._sync()                 # blocks, events and link stats before it
         self._w.add_metadata("result", _metadata(result))
         self._result_written = True
         self._flush()
@@ -91,7 +104,7 @@ class RunLog:
 
     def measurement(self, m) -> None:
         self._add(MEASUREMENT_TOPIC, 0.0, m.to_dict())
-        self._flush()
+        self._sync()
 
     def link_stats(self, stats: dict, time_s: float) -> None:
         self._add(LINK_STATS_TOPIC, time_s, stats)
@@ -113,6 +126,13 @@ class RunLog:
             self._w.add_metadata("result", _metadata(result))
         self._w.finish()
         self._fh.close()
+
+    def discard(self) -> None:
+        """Remove the file: the run never happened (e.g. the DUT could not take its
+        settings), so no log may carry settings nobody confirmed."""
+        self._finished = True
+        self._fh.close()
+        self.path.unlink(missing_ok=True)
 
     def close_without_summary(self) -> None:
         """Leave the file as a crash would (tests of the reader's incomplete path)."""

@@ -237,7 +237,10 @@ def test_a_session_killed_with_sigkill_keeps_every_finished_file_complete(pytest
     done = by_experiment["E1"]
     assert done.complete and not done.truncated
     assert [m["name"] for m in done.measurements] == ["itae_pos"]
-    assert not by_experiment["E2"].complete       # the run in progress may be lost
+    # test_b's run had ended (its result written, its chunk on disk) before the kill: it
+    # is whole, only the file's summary is missing
+    cut = by_experiment["E2"]
+    assert cut.truncated and cut.cut_after_result and cut.complete
     from runrecord.session_log import read_session
     session = read_session(next(runs.rglob("session.mcap")))
     assert session.truncated                      # killed: no summary record

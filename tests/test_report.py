@@ -220,9 +220,13 @@ def test_report_is_self_contained_with_plots(logs):
 
 def test_cli_writes_the_report(logs, tmp_path, capsys):
     out = tmp_path / "r.html"
-    assert report_main([str(logs["root"] / "session" / "E4"), "-o", str(out)]) == 0
-    assert out.exists() and 'id="E4"' in out.read_text(encoding="utf-8")
-    assert "report:" in capsys.readouterr().out
+    # run logs of a pytest session without its session.mcap: the page is written, but
+    # without pytest's outcomes it cannot say PASS (exit 1)
+    assert report_main([str(logs["root"] / "session" / "E4"), "-o", str(out)]) == 1
+    page = out.read_text(encoding="utf-8")
+    assert out.exists() and 'id="E4"' in page
+    assert "not every test&#39;s outcome is known" in page and "add their session.mcap" in page
+    assert "NO VERDICT" in capsys.readouterr().out
     (tmp_path / "empty").mkdir()
     assert report_main([str(tmp_path / "empty"), "-o", str(out)]) == 2
     assert report_main([str(tmp_path / "missing"), "-o", str(out)]) == 2

@@ -127,3 +127,22 @@ def test_a_run_killed_mid_way_leaves_a_readable_incomplete_log(tmp_path):
     periods = np.count_nonzero(~np.isnan(rec.data["theta_rad"]))
     assert periods >= 1000 and periods % 100 == 0
     assert rec.meta["controller"] == "nmpsc"
+
+
+def test_a_log_cut_after_its_result_keeps_the_run_and_its_measurements(tmp_path):
+    """The writer puts every message on disk before the result record and with each
+    measurement: a process killed later (the next test running) leaves a file without a
+    summary whose run is whole — complete, with its measurements — and only that."""
+    e1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+    r = run_once(e1, e1.cases[0], e1.points()[0], "aave")
+    log = write_run_log(r, e1, tmp_path / "cut.mcap")
+    log.measurement(Measurement(name="itae_pos", value=1.0, limit=Limit(high=2.0)))
+    log.close_without_summary()                  # as a SIGKILL would leave it
+    rec = read_run(tmp_path / "cut.mcap")
+    assert rec.truncated and rec.cut_after_result and rec.complete
+    assert [m["name"] for m in rec.measurements] == ["itae_pos"]
+    assert np.array_equal(rec.data["theta_rad"], r.data["theta_rad"])
+    # cut before its result record, the same file is not whole
+    raw = (tmp_path / "cut.mcap").read_bytes()
+    (tmp_path / "short.mcap").write_bytes(raw[:len(raw) // 2])
+    assert not read_run(tmp_path / "short.mcap").complete

@@ -289,3 +289,99 @@ def test_hil_judge_rejudges_from_the_logs_and_says_so(pytester, tmp_path):
     broken = tmp_path / "broken.toml"
     broken.write_text("[E1\n")
     assert judge(broken).returncode == 2
+
+
+def test_a_thresholds_entry_of_an_unknown_experiment_is_a_usage_error(pytester, tmp_path):
+    pytester.makepyfile(test_one=ITAE_TEST)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE + '[x1.overshoot.nmpsc]\nmax = 1\nunit = "%"\nwhy = "typo"\n')
+    result, _ = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*experiment(s) x1 unknown; the experiments are E1*"])
+
+
+#: tests that must not pass for what they did not measure
+HONEST = textwrap.dedent("""
+    import dataclasses
+    import pytest
+    from hil.experiments import EXPERIMENTS
+    EXP = "E1"
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    @pytest.fixture
+    def broken():
+        raise RuntimeError("no limit, no bench")
+
+    @pytest.mark.xfail(reason="flaky bench")
+    def test_plain_xfail_hides_nothing(hil_session, broken):
+        pass
+
+    @pytest.mark.known_deviation("a claim with no measurement behind it")
+    def test_claim_without_a_run(hil_session, claim):
+        claim(False, "nothing measured")
+
+    def test_first_file_measures(hil_session, measure):
+        r = hil_session.run(E1, ("aave",)).get(controller="aave")
+        assert measure("itae_pos", r.metrics["itae_pos"], experiment=EXP,
+                       controller="aave", run=r).passed
+""")
+LATER = textwrap.dedent("""
+    import dataclasses
+    from hil.experiments import EXPERIMENTS
+    EXP = "E1"
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    def test_later_file_measures_a_cached_run(hil_session, measure):
+        r = hil_session.run(E1, ("aave",)).get(controller="aave")
+        measure("itae_pos", r.metrics["itae_pos"], experiment=EXP, controller="aave", run=r)
+""")
+
+
+def test_no_pass_for_what_was_not_measured(pytester, tmp_path):
+    """A plain xfail on a bench test is a failure (it cannot tell a deviation from a
+    setup error); a claim not met without a run behind it is a failure, not a known
+    deviation; a measurement of a run whose log is already finished is an error, never
+    silently dropped."""
+    pytester.makepyfile(test_a=HONEST, test_b=LATER)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    counts = _summary_counts(result.stdout.str())
+    assert counts == {"failed": 2, "passed": 1, "error": 1} or \
+        counts == {"failed": 3, "passed": 1}, result.stdout.str()
+    out = result.stdout.str()
+    assert "may not be a plain xfail" in out or "no limit, no bench" in out
+    assert "measured no complete run, so it is no known deviation" in out
+    assert "could not be kept; measure a run in a test of the file that runs it" in out
+    page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
+    assert "Overall: FAIL" in page and "Overall: PASS" not in page
+
+
+def test_an_interrupted_session_gets_no_pass(pytester, tmp_path):
+    pytester.makepyfile(test_one=ITAE_TEST, test_two="""
+        import pytest
+        def test_stop(hil_session):
+            pytest.exit("the bench lost power", returncode=4)
+    """)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    assert result.ret == 4
+    page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
+    assert "NO VERDICT" in page and "Overall: PASS" not in page and "exit status 4" in page
+
+
+def test_rejudging_cannot_pass_a_failed_test(pytester, tmp_path):
+    import subprocess
+    import sys
+    pytester.makepyfile(test_one=ITAE_TEST, test_two="""
+        def test_plain_failure(hil_session):
+            assert False, "the DUT faulted"
+    """)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    judged = subprocess.run([sys.executable, "-m", "hil.cli", "judge", "--thresholds",
+                             str(limits)], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=300)
+    assert judged.returncode == 1 and judged.stdout.strip().endswith("FAIL"), judged
