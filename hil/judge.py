@@ -2,9 +2,10 @@
 
 Every measurement a session logged carries its experiment, name, controller and
 value; judging it against other limits needs the logs alone, not the bench. The page
-says it is a re-judgement (old and new thresholds files with their SHA-256) and its
-verdict is the re-judged measurements' (pytest's outcomes were decided against the
-old limits: shown, not counted). Nothing is re-run and no log is changed.
+says it is a re-judgement (old and new thresholds files with their SHA-256). Its
+verdict is that of the re-judged measurements together with pytest's outcomes as the
+session decided them: a re-judgement changes measurements, it cannot pass a test that
+failed. Nothing is re-run and no log is changed.
 
 Exit status as ``hil report``: 0 PASS, 1 FAIL / INCONCLUSIVE / NO VERDICT, 2 usage
 errors (a thresholds file that does not load, no logs). A measurement that had a

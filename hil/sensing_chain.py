@@ -61,7 +61,7 @@ def apply_chain(plant: PlantConfig, chain) -> PlantConfig:
 def describe_chain(plant: PlantConfig, control) -> str:
     """The chain of a run in one line, as reports and tests state it."""
     if control.sensing == "ideal":
-        return "ideal: the true state, no delays"
+        return "ideal: the plant's own state, no sensors, no delays"
     est = control.speed_estimator
     est_text = {"difference": "count difference over one period",
                 "window": f"count difference over {control.speed_window} periods",
