@@ -410,6 +410,10 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
              ("controllers", ", ".join(hints.sort_controllers(model.controller(r)
                                                                for r in runs))),
              ("runs", f"{len(runs)} ({n_inc} incomplete)")]
+    chains = [c for c in model.distinct(runs, "sensing_chain") if c]
+    if chains:      # the sensing chain the bench states for the runs (one line each)
+        items.append(("sensing chain", chains[0] if len(chains) == 1 else
+                      f"{len(chains)} chains, one per sweep point (see the point labels)"))
     tests = _tests_lines(runs)
     if tests:
         items.append(("test(s)", tests))

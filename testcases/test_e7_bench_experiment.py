@@ -1,6 +1,9 @@
 """E7 — the bench experiment, 3 cycles (paper Figs 13–16, Table 5), with *realistic*
 sensing: encoder counts, speed from count differences, 12-bit ADC codes and a
-one-period computation delay — what the DSP sees.
+one-period computation delay — what the DSP sees. The chain, stated by
+``test_sensing_chain_is_stated`` and in the report's section: 2 500-line encoder, speed
+by the count difference over one period, 12-bit ADC ±50 A, 540 V bus, compute delay one
+period — why each, from the paper's text, above ``E7_CHAIN``; E9 maps the others.
 
 Reference assumed (not given in the paper): θ* = 10·sin(2π·1t) rad, 3 s, N2 = 4,
 2 N·m load step at 1.5 s. Measured (model/emulated, identical): position ITAE
@@ -12,6 +15,7 @@ the rising-horizon variant gets 0.633 with mean P 3.46.
 import pytest
 
 from hil.run_metrics import METRIC_UNITS
+from hil.sensing_chain import describe_chain
 
 EXP = "E7"
 
@@ -19,6 +23,22 @@ EXP = "E7"
 @pytest.fixture(scope="module")
 def runs(hil_session):
     return hil_session.run(EXP, ("aave", "nmpsc", "aave-rising"))
+
+
+#: E7's sensing chain (docs/experiments.md, "E7's sensing chain, and why"): bus 540 V, the
+#: paper's simulation value (for the bench it gives only the 800 V rating); a 2 500-line
+#: encoder, as the paper gives no resolution and blames the bench's speed ripple on "the
+#: limited encoder accuracy"; speed by the plain count difference, as the paper describes
+#: no speed filter or observer; the F2812's 12-bit ADC; one period of computation delay.
+#: E9 maps the other chains
+E7_CHAIN = ("encoder 2500 lines (10000 counts/rev), speed: count difference over one "
+            "period, 12-bit ADC ±50 A, bus 540 V, delays sample 0 / compute 1 periods")
+
+
+def test_sensing_chain_is_stated(runs):
+    for r in runs:
+        assert describe_chain(r.plant, r.control) == E7_CHAIN
+        assert r.control.speed_estimator == "difference" and r.plant.adc.noise_std_a == 0
 
 
 def test_sensing_is_realistic(runs):
