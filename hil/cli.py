@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the C firmware's host build: hil sil build [--numeric float|fixed|both]")
     sub.add_parser("pil", add_help=False,
                    help="the C firmware bare metal on an emulated Cortex-M4F (QEMU): "
-                        "hil pil build [--numeric float|fixed|both]")
+                        "hil pil build [--numeric float|fixed|both] | hil pil run EXP …")
     sub.add_parser("report", add_help=False,
                    help="HTML acceptance report from MCAP run logs (see hil report --help)")
     sub.add_parser("judge", add_help=False,
@@ -175,7 +175,7 @@ def main(argv=None) -> int:
     if argv[:1] == ["sil"]:          # hil/sil.py: `hil sil build [--numeric …]`
         from .sil import main as sil_main
         return sil_main(argv[1:])
-    if argv[:1] == ["pil"]:          # hil/pil.py: `hil pil build [--numeric …]`
+    if argv[:1] == ["pil"]:          # hil/pil.py: `hil pil build` / `hil pil run EXP …`
         from .pil import main as pil_main
         return pil_main(argv[1:])
     if argv[:1] == ["report"]:       # reports/cli.py: `hil report RUNS... -o report.html`

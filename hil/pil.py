@@ -1,6 +1,7 @@
 """Processor in the loop: the C reference firmware bare metal on an emulated Cortex-M4F.
 
     hil pil build [--numeric float|fixed|both] [--force]   # prints the ELF paths
+    hil pil run E1 [--numeric fixed] [hil run options]      # = hil run … --target pil
 
 ``firmware/pil/`` (startup code, linker script, USART + SysTick drivers, a main) links
 the same ``firmware/src/`` as the host SIL build for an STM32F405 (Cortex-M4F) with
@@ -151,13 +152,25 @@ def mcu_time_us(instructions: float, clock_hz: float = MCU_HZ,
 
 
 def main(argv=None) -> int:
-    """``hil pil build [--numeric …] [--force]``."""
+    """``hil pil build [--numeric …] [--force]`` | ``hil pil run EXP [hil run options]``."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["run"]:
+        rest = argv[1:]
+        numeric = None
+        if "--numeric" in rest:
+            k = rest.index("--numeric")
+            numeric = rest[k + 1] if k + 1 < len(rest) else None
+            rest = rest[:k] + rest[k + 2:]
+        from .cli import main as hil_main
+        return hil_main(["run", *rest, "--target", "pil",
+                         *(["--sil-numeric", numeric] if numeric else [])])
     ap = argparse.ArgumentParser(prog="hil pil", description="the C reference firmware bare "
                                  "metal on an emulated Cortex-M4F (docs/firmware.md)")
     sub = ap.add_subparsers(dest="command", required=True)
     b = sub.add_parser("build", help="cross-compile the PIL ELFs and print their paths")
     b.add_argument("--numeric", choices=(*NUMERICS, "both"), default="both")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
+    sub.add_parser("run", help="hil run EXP … on the PIL target (--numeric float|fixed)")
     args = ap.parse_args(argv)
     numerics = NUMERICS if args.numeric == "both" else (args.numeric,)
     try:

@@ -36,8 +36,33 @@ if REASON:
 
 from drivers.protocol import Command, Control, Hello, Ident, IdentBuild   # noqa: E402
 from drivers.serial_link import PtyPair                                 # noqa: E402
+from hil.experiments import EXPERIMENTS                                 # noqa: E402
+from hil.run_plan import plan_experiment                                 # noqa: E402
+from hil.targets.factory import TargetRequest, open_target             # noqa: E402
 
+#: the proposed controller on E1 (ideal, N2 = 100), E2 (both ramps) and E7 (realistic)
+EXPERIMENT_IDS = ("E1", "E2", "E7")
 NUMERICS = ("float", "fixed")
+
+
+def _run(kind: str, numeric: str, plans) -> list:
+    """The plans on a fresh target of that kind (one DUT process), closed at once: no
+    process outlives a test (tests/conftest.py)."""
+    target = open_target(TargetRequest(kind=kind, sil_numeric=numeric))
+    try:
+        return [target.run(plan) for plan in plans]
+    finally:
+        target.close()
+
+
+def _plans(exp_id: str):
+    return plan_experiment(EXPERIMENTS[exp_id], ("aave",))
+
+
+@pytest.fixture(scope="module")
+def e7_pil_fixed():
+    """E7 (= E8's AAVE N2 = 4 setup) on the fixed PIL build, shared by two tests."""
+    return _run("pil", "fixed", _plans("E7"))
 
 
 def test_both_numerics_build_for_the_m4f():
@@ -83,6 +108,32 @@ def test_ident_and_stop_exit_status(numeric):
         pair.close()
 
 
+@pytest.mark.parametrize("numeric", NUMERICS)
+@pytest.mark.parametrize("exp_id", EXPERIMENT_IDS)
+def test_lockstep_switching_equals_sil(e7_pil_fixed, numeric, exp_id):
+    plans = _plans(exp_id)
+    pil_runs = e7_pil_fixed if (exp_id, numeric) == ("E7", "fixed") else \
+        _run("pil", numeric, plans)
+    for plan, on_pil, on_sil in zip(plans, pil_runs, _run("sil", numeric, plans)):
+        assert on_pil.complete and on_sil.complete, on_pil.error or on_sil.error
+        assert on_pil.target == "pil" and on_sil.target == "sil"
+        assert on_pil.dut == on_sil.dut
+        assert on_pil.switching_digest == on_sil.switching_digest, (exp_id, plan.case.label)
+        for key in ("itae_pos", "max_static_error_rad", "mean_horizon"):
+            if key in on_sil.metrics:
+                assert on_pil.metrics[key] == on_sil.metrics[key], key
+
+
+def test_loop_time_in_instructions(e7_pil_fixed):
+    """AAVE N2 = 4 (E7 = E8's setup), fixed build: the loop time the firmware reports is
+    instructions / 170 MHz; instructions per step come back from it."""
+    m = e7_pil_fixed[0].metrics
+    mean = pil.instructions_per_step(m["loop_time_dut_mean_us"])
+    worst = pil.instructions_per_step(m["loop_time_dut_max_us"])
+    assert 500 < mean < worst < 100_000, (mean, worst)
+    assert pil.mcu_time_us(worst) < 100.0, f"{worst:.0f} instructions do not fit 100 µs"
+
+
 def test_missing_tools_give_the_exact_reason(monkeypatch):
     which = pil.shutil.which
     monkeypatch.setattr(pil.shutil, "which",
@@ -96,3 +147,11 @@ def test_missing_tools_give_the_exact_reason(monkeypatch):
     assert pil.unavailable_reason(need_qemu=False) is None
     with pytest.raises(pil.PilUnavailable, match="apt-get install qemu-system-arm"):
         pil.qemu_argv(pil.elf_path("fixed"), "serial:/dev/pts/0")
+
+
+def test_pil_refuses_a_dut_command_and_can():
+    from plant_rt.errors import ConfigError
+    with pytest.raises(ConfigError, match="--target pil runs the reference firmware"):
+        open_target(TargetRequest(kind="pil", dut_cmd="my-fw --link {link}"))
+    with pytest.raises(ConfigError, match="use --link serial"):
+        open_target(TargetRequest(kind="pil", link="can"))

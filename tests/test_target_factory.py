@@ -86,8 +86,8 @@ def test_each_xdist_worker_gets_its_own_can_group_but_a_board_keeps_its_channel(
 
 def test_the_table_of_rungs_is_what_bench_files_and_options_offer():
     assert set(BENCH_TARGET_KINDS) == set(TARGET_KINDS) - {"model"}
-    with pytest.raises(ConfigError, match="choose one of model, emulated, sil, hil"):
-        check_request(TargetRequest(kind="pil"))
+    with pytest.raises(ConfigError, match="choose one of model, emulated, sil, pil, hil"):
+        check_request(TargetRequest(kind="fpga"))
 
 
 def test_a_sil_bench_with_a_command_runs_that_command_as_external_sil(tmp_path):

@@ -91,7 +91,9 @@ def check_request(req: TargetRequest) -> CheckedRequest:
 def open_target(req: TargetRequest | CheckedRequest) -> Target:
     """Check the request (unless already checked) and make its target.
 
-    The SIL firmware is built here (:class:`hil.sil.SilUnavailable` without a compiler).
+    The SIL firmware is built here (:class:`hil.sil.SilUnavailable` without a compiler),
+    the PIL firmware too (:class:`hil.pil.PilUnavailable` without the cross compiler or
+    QEMU).
     """
     checked = req if isinstance(req, CheckedRequest) else check_request(req)
     if checked.kind == "model":
@@ -105,8 +107,24 @@ def open_target(req: TargetRequest | CheckedRequest) -> Target:
         binary = build(checked.request.sil_numeric)
         options = replace(options, dut=replace(
             options.dut, dut_argv=lambda link: dut_argv(binary, link)))
+    if checked.kind == "pil":
+        # the same firmware cross-compiled for a Cortex-M4F, run by QEMU on the pty
+        if options.dut.dut_cmd:
+            raise ConfigError("--target pil runs the reference firmware's PIL build under "
+                              "QEMU; --dut-cmd / [dut] command is for --target emulated or "
+                              "sil")
+        if options.dut.link != "serial":
+            raise ConfigError("--target pil talks to the firmware over its UART: use "
+                              "--link serial (a pty), not --link can")
+        from ..pil import build as pil_build, qemu_argv
+        elf = pil_build(checked.request.sil_numeric, need_qemu=True)
+        options = replace(options, dut=replace(
+            options.dut, dut_argv=lambda link: qemu_argv(elf, link)))
     from .emulated import EmulatedTarget
-    return EmulatedTarget(options)
+    target = EmulatedTarget(options)
+    if checked.kind == "pil":
+        target.name = "pil"
+    return target
 
 
 def emulated_options(bench):
