@@ -6,7 +6,7 @@ Axes: bus voltage {311, 540, 800 V} × encoder {2 500 lines, 17 bit, 20 bit} × 
 speed estimator (difference, window N = 4, low-pass τ = 1 ms, observer bw = 1000 rad/s:
 ControllerParams' defaults). Default grid (CI): E7's cell and one step along each axis
 (311 V; 17 bit; window), 4 points × 3 controllers = 12 runs — measured ≈ 1 s on the model
-target, ≈ 2 min emulated; ``--full``: the whole grid, 36 points, 108 runs (≈ 5 s of
+target, 125–150 s emulated (measured, 2 cores); ``--full``: the whole grid, 36 points, 108 runs (≈ 5 s of
 simulation on the model target; ``--sweep-workers`` runs them in parallel). The report
 draws the gain as a heat map (reports/heatmap.py) with the paper's +15.0 % marked.
 
@@ -20,10 +20,11 @@ estimator), and with the observer at 540 V all three trip.
 
 import pytest
 
-from hil.experiments import E9_E7_CELL
+from hil.experiments import E9_E7_CELL, get_experiment
+from hil.targets.model import run_once
 
 EXP = "E9"
-CONTROLLERS = ("aave", "nmpsc", "aave-rising")        # E7's order: its runs are reused
+CONTROLLERS = ("aave", "nmpsc", "aave-rising")
 PAPER_GAIN = 100 * (1 - 2.323 / 2.734)
 
 
@@ -50,15 +51,23 @@ def test_every_cell_ran(runs):
         assert r.control.sensing == "codes" and r.plant.timing.compute_delay_periods == 1
 
 
-def test_the_e7_cell_equals_e7(runs, hil_session):
-    """The cell with E7's chain (540 V, 2 500 lines, difference) is E7, bit for bit."""
-    e7 = hil_session.run("E7", CONTROLLERS)
+#: metrics of the host's or the link's timing, which differ from run to run
+TIMING = ("host", "dut", "response", "lateness", "late")
+
+
+def test_the_e7_cell_equals_e7(runs):
+    """The cell with E7's chain (540 V, 2 500 lines, difference) is E7, bit for bit: the
+    same plant and controller settings, switching sequence and metrics. E7 is run here
+    in-process (model target, no log: E7's own file logs and measures E7; every target
+    gives the model's record, tests/test_one_recorder.py) — 3 runs, ≈ 0.1 s."""
+    e7 = get_experiment("E7")
     for ctrl in CONTROLLERS:
-        a, b = runs.get(controller=ctrl, point=E9_E7_CELL), e7.get(controller=ctrl)
+        a = runs.get(controller=ctrl, point=E9_E7_CELL)
+        b = run_once(e7, e7.cases[0], e7.points()[0], ctrl)
         assert a.plant == b.plant and a.control == b.control
         assert a.switching_digest == b.switching_digest
         for k in set(a.metrics) | set(b.metrics):
-            if "host" not in k:
+            if not any(t in k for t in TIMING):
                 va, vb = a.metrics.get(k), b.metrics.get(k)
                 assert va == vb or (va != va and vb != vb), (ctrl, k, va, vb)
 
