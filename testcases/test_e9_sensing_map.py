@@ -5,10 +5,11 @@ ITAE than the conventional NMPSC (N = 4) — holds.
 Axes: bus voltage {311, 540, 800 V} × encoder {2 500 lines, 17 bit, 20 bit} × the DUT's
 speed estimator (difference, window N = 4, low-pass τ = 1 ms, observer bw = 1000 rad/s:
 ControllerParams' defaults). Default grid (CI): E7's cell and one step along each axis
-(311 V; 17 bit; window), 4 points × 3 controllers = 12 runs — measured ≈ 1 s on the model
-target, 125–150 s emulated (measured, 2 cores); ``--full``: the whole grid, 36 points, 108 runs (≈ 5 s of
-simulation on the model target; ``--sweep-workers`` runs them in parallel). The report
-draws the gain as a heat map (reports/heatmap.py) with the paper's +15.0 % marked.
+(311 V; 17 bit; window), 4 points × 3 controllers = 12 runs — measured 3.8 s on the model
+target, 125–150 s emulated (2 cores); ``--full``: the whole grid, 36 points, 108 runs
+(≈ 5 s of simulation on the model target, 46 s with logging and ``--sweep-workers 2``).
+The report draws the gain as a heat map (reports/heatmap.py) with the paper's +15.0 %
+marked.
 
 Measured (model, full grid): the literal AAVE beats NMPSC only at 311 V / 2 500 lines /
 difference (+0.3 %), the rising variant at 311 and 540 V with 2 500 lines and the
