@@ -35,12 +35,21 @@ def runs(hil_session):
 
 
 def gains(runs, controller):
-    """point → gain in % over NMPSC (None where either run tripped or stopped)."""
+    """point → gain in % over NMPSC (None where either run tripped or stopped).
+
+    Only the runs of complete cells are read (``runs.get``): a known deviation rests on
+    runs that really ran, and a tripped cell has no gain. The cells are picked by looking
+    at the runs without reading them (``list.__iter__``)."""
+    every = list(list.__iter__(runs))
+    done = {(r.controller, r.point) for r in every if r.complete}
     out = {}
-    for c in [r for r in runs if r.controller == "nmpsc"]:
-        p = runs.get(controller=controller, point=c.point)
-        out[c.point] = (100 * (1 - p.metrics["itae_pos"] / c.metrics["itae_pos"])
-                        if p.complete and c.complete else None)
+    for point in dict.fromkeys(r.point for r in every):
+        if (controller, point) in done and ("nmpsc", point) in done:
+            p, c = runs.get(controller=controller, point=point), \
+                runs.get(controller="nmpsc", point=point)
+            out[point] = 100 * (1 - p.metrics["itae_pos"] / c.metrics["itae_pos"])
+        else:
+            out[point] = None
     return out
 
 
