@@ -239,8 +239,12 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
     rows = [MeasurementRow.of(m, r) for m, r in meas]
     tests = tests_section(list(sessions), rows)
     tests.rejudged = rejudged
-    return {"verdict": verdict([m for m, _ in meas], runs, bad,
-                               None if rejudged else tests),
+    known = {str(s.meta.get("session")) for s in sessions}
+    missing = sorted({str(model.meta(r, "session")) for r in runs
+                      if model.meta(r, "session") and str(model.meta(r, "session")) not in known})
+    # a re-judgement changes measurements; it cannot pass a test that failed or errored,
+    # so pytest's outcomes count in its verdict too
+    return {"verdict": verdict([m for m, _ in meas], runs, bad, tests, missing),
             "incomplete": [{"exp": model.exp_id(r), "what": f"{model.run_label(r)} "
                             f"{model.case(r)}", "reason": r.incomplete_reason or "",
                             "link": file_link(r.path, base)} for r in incomplete],
@@ -506,7 +510,12 @@ def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
     out = Path(out)
     files = collect_mcap(paths)
     runs, bad = load_runs(files)
-    sessions, bad_sessions = load_sessions(collect_sessions(paths))
+    # a run log named on its own brings its session's outcomes along (same folder)
+    from runrecord.session_log import SESSION_LOG_NAME
+    siblings = [Path(f).parent / SESSION_LOG_NAME for f in files]
+    sessions, bad_sessions = load_sessions(collect_sessions(
+        list(paths if not isinstance(paths, (str, os.PathLike)) else [paths])
+        + [p for p in siblings if p.is_file()]))
     bad = bad + bad_sessions
     if rejudge is not None:
         for r in runs:
