@@ -140,9 +140,15 @@ def qemu_argv(elf: Path, link: str) -> list[str]:
             "-serial", path, "-kernel", str(elf)]
 
 
+#: ACTUATION carries the loop time in 0.1 µs, truncated (firmware/src/protocol.c)
+WIRE_STEP_US = 0.1
+
+
 def instructions_per_step(loop_time_us: float) -> float:
-    """The firmware's loop time (instructions / 170 MHz) back in instructions."""
-    return loop_time_us * MCU_HZ / 1e6
+    """The firmware's loop time (instructions / 170 MHz, truncated to the wire's 0.1 µs)
+    back in instructions, plus half a wire step (8.5 instructions) so that the estimate
+    is unbiased; the resolution is 17 instructions per period."""
+    return (loop_time_us + WIRE_STEP_US / 2) * MCU_HZ / 1e6
 
 
 def mcu_time_us(instructions: float, clock_hz: float = MCU_HZ,
