@@ -26,7 +26,7 @@ def test_example_bench_file_loads_with_defaults():
 
 @pytest.mark.parametrize("doc, words", [
     ({"target": {"kind": "fpga"}}, "[target] kind = 'fpga' is not allowed: choose one of "
-                                   "emulated, sil, hil"),
+                                   "emulated, sil, pil, hil"),
     ({"link": {"type": "usb"}}, "[link] type = 'usb' is not allowed"),
     ({"link": {"baud": 9600}}, "unknown key [link] baud; allowed are type, url, baudrate"),
     ({"links": {}}, "unknown table [links]"),
