@@ -44,7 +44,7 @@ def test_n2_override_reaches_the_controller(capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["run", "E9"], "unknown experiment 'E9'"),
+    (["run", "E99"], "unknown experiment 'E99'"),
     (["run", "E1", "--n2", "0"], "--n2 0: must be >= 1 and <= 1000"),
     (["run", "E1", "--kp", "-5"], "--kp -5: must be > 0 1/s"),
     (["run", "E1", "--link", "can"], "--link applies to a target with a DUT"),
