@@ -706,8 +706,11 @@ def test_fuzz_read_run_truncated_log(tmp_path, real_log, record_property):
         TRIED["read_run_truncated"] += 1
         rec = _read(tmp_path, real_log[:n], outcome, "truncated")
         if rec is not None:
-            assert not rec.complete and rec.truncated
+            # cut after its result record (only the summary lost), the run is whole
+            assert rec.truncated and (not rec.complete or rec.cut_after_result)
             assert rec.data.get("theta_rad", []).__len__() <= full
+            if rec.complete:
+                assert rec.data["theta_rad"].size == full
     report(record_property, "read_run_truncated", outcomes=dict(outcome),
            log_bytes=len(real_log))
 
