@@ -40,8 +40,11 @@ from hil.experiments import EXPERIMENTS                                 # noqa: 
 from hil.run_plan import plan_experiment                                 # noqa: E402
 from hil.targets.factory import TargetRequest, open_target             # noqa: E402
 
-#: the proposed controller on E1 (ideal, N2 = 100), E2 (both ramps) and E7 (realistic)
-EXPERIMENT_IDS = ("E1", "E2", "E7")
+#: the proposed controller on E1 (ideal, N2 = 100), E2 (both ramps) and E7 (realistic).
+#: E1 and E2 take 3–5 min each through QEMU's one-byte UART on 2 cores (17 min in all in
+#: CI), so by default only E7 (the bench experiment, realistic sensing) is compared;
+#: PMSM_PIL_FULL=1 compares all three (their digests are in docs/firmware.md)
+EXPERIMENT_IDS = ("E1", "E2", "E7") if os.environ.get("PMSM_PIL_FULL") else ("E7",)
 NUMERICS = ("float", "fixed")
 
 
