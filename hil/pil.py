@@ -30,7 +30,8 @@ from pathlib import Path
 
 from plant_rt.errors import HilError
 
-from .sil import FIRMWARE, NUMERICS, SilBuildError, SilUnavailable, _check_numeric, _lock
+from .sil import (FIRMWARE, NUMERICS, SilBuildError, SilUnavailable, _check_numeric, _lock,
+                  print_builds)
 
 PIL_DIR = FIRMWARE / "pil"
 #: the QEMU machine: an STM32F405 (Cortex-M4F, 168 MHz SysTick clock), USART1 = -serial
@@ -178,17 +179,7 @@ def main(argv=None) -> int:
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     sub.add_parser("run", help="hil run EXP … on the PIL target (--numeric float|fixed)")
     args = ap.parse_args(argv)
-    numerics = NUMERICS if args.numeric == "both" else (args.numeric,)
-    try:
-        for numeric in numerics:
-            print(build(numeric, force=args.force))
-    except SilUnavailable as err:
-        print(f"hil pil: {err}", file=sys.stderr)
-        return 2
-    except HilError as err:
-        print(f"hil pil: error: {err}", file=sys.stderr)
-        return 1
-    return 0
+    return print_builds(build, args.numeric, args.force, "hil pil")
 
 
 if __name__ == "__main__":

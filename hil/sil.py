@@ -161,15 +161,21 @@ def main(argv=None) -> int:
                    help="which numeric build (default: both)")
     b.add_argument("--force", action="store_true", help="rebuild even if up to date")
     args = ap.parse_args(argv)
-    numerics = NUMERICS if args.numeric == "both" else (args.numeric,)
+    return print_builds(build, args.numeric, args.force, "hil sil")
+
+
+def print_builds(build_one, numeric: str, force: bool, prog: str) -> int:
+    """Build ``numeric`` (or ``both``) with ``build_one`` and print the paths; exit 2 when
+    the tools are missing, 1 when a build fails (``hil sil build``, ``hil pil build``)."""
+    numerics = NUMERICS if numeric == "both" else (numeric,)
     try:
-        for numeric in numerics:
-            print(build(numeric, force=args.force))
+        for one in numerics:
+            print(build_one(one, force=force))
     except SilUnavailable as err:
-        print(f"hil sil: {err}", file=sys.stderr)
+        print(f"{prog}: {err}", file=sys.stderr)
         return 2
     except HilError as err:
-        print(f"hil sil: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return 1
     return 0
 
