@@ -47,6 +47,13 @@ def decode_frame(packet: bytes) -> Message:
     return decode(body[0], body[1:])
 
 
+def decode_packet(packet: bytes) -> Message:
+    """What arrived between two delimiters → message (an empty one is a framing error)."""
+    if not packet:
+        raise FrameError("framing error: empty frame (two delimiters in a row)")
+    return decode_frame(packet)
+
+
 class Deframer:
     """Incremental splitter: feed arbitrary byte chunks, get complete packets back.
 
@@ -72,3 +79,9 @@ class Deframer:
                 return packets
             packets.append(bytes(self._buf[:i]))
             del self._buf[: i + 1]
+
+    def take(self) -> bytes:
+        """The bytes of an unfinished packet, removed from the buffer."""
+        data = bytes(self._buf)
+        del self._buf[:]
+        return data

@@ -133,15 +133,36 @@ class Link(ABC):
                 continue
             if msg is None:
                 break
-            if msg.ID not in self._accepts:     # (own echoes never get here: see CanLink)
-                self._count("wrong_direction", "wrong_direction",
-                            f"{type(msg).__name__} is not addressed to the {self.role}")
-                continue
-            self.stats.received += 1
-            return msg
+            if self._admitted(msg):
+                return msg
         if timeout_s:
             self.stats.timeouts += 1
         return None
+
+    def _admitted(self, msg: Message) -> bool:
+        """Is ``msg`` addressed to this side? Counted as received, or as wrong_direction."""
+        if msg.ID not in self._accepts:     # (own echoes never get here: see CanLink)
+            self._count("wrong_direction", "wrong_direction",
+                        f"{type(msg).__name__} is not addressed to the {self.role}")
+            return False
+        self.stats.received += 1
+        return True
+
+    def judge(self, decode, packet) -> Message | None:
+        """One received packet through ``decode`` (the reference decoder), counted as
+        :meth:`recv` counts: the message if it is good and addressed to this side, else
+        None with the error or misdirection counted and kept as an event. For compiled
+        loops that take the good frames themselves and hand over only the rest."""
+        try:
+            msg = decode(packet)
+        except CrcError as err:
+            self._count("crc_errors", "crc", str(err))
+            return None
+        except FrameError as err:
+            kind = "unknown_ids" if isinstance(err, UnknownIdError) else "framing_errors"
+            self._count(kind, kind.rstrip("s"), str(err))
+            return None
+        return msg if self._admitted(msg) else None
 
     def event(self, kind: str, detail: str) -> None:
         """Record an event; past ``max_events`` the oldest is dropped — and counted."""

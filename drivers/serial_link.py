@@ -14,10 +14,14 @@ import time
 import tty
 from collections import deque
 
-from .errors import FrameError, LinkError, require
-from .framing import Deframer, decode_frame, encode_frame
+from .errors import LinkError, require
+from .framing import DELIMITER, Deframer, decode_packet, encode_frame
 from .link import Link
 from .protocol import Message
+
+
+#: most bytes taken per read (a 10 kHz period is 13–104 bytes each way)
+READ_CHUNK = 65536
 
 
 def _serial():
@@ -26,6 +30,10 @@ def _serial():
 
 class SerialLink(Link):
     """COBS/CRC frames over a pyserial port."""
+
+    #: compiled loops may write whole periods of frames they framed themselves
+    #: (:mod:`drivers.wire_kernels`) with :meth:`write_raw`
+    takes_frame_bytes = True
 
     def __init__(self, url: str, baudrate: int = 3_000_000, role: str = "bench", port=None):
         super().__init__(role)
@@ -76,10 +84,25 @@ class SerialLink(Link):
                     continue
                 return None
             self._pending.extend(self._deframer.feed(data))
-        packet = self._pending.popleft()
-        if not packet:
-            raise FrameError("framing error: empty frame (two delimiters in a row)")
-        return decode_frame(packet)
+        return decode_packet(self._pending.popleft())
+
+    # --- for compiled loops (hil/dsp_loop.py, the bench's compiled period path) ---
+    @property
+    def fileno(self) -> int | None:
+        """The port's file descriptor (None for URL handlers without one)."""
+        return self._fileno
+
+    def take_buffered(self) -> bytes:
+        """Bytes received but not yet taken by :meth:`recv`, re-framed as they came, and
+        forgotten here: a compiled loop takes over the link's input from this point."""
+        data = b"".join(p + DELIMITER for p in self._pending) + self._deframer.take()
+        self._pending.clear()
+        return data
+
+    def read_available(self, timeout_s) -> bytes:
+        """Whatever bytes arrive within ``timeout_s`` (None: block until some do); b""
+        on a timeout. Raises LinkError when the port is gone."""
+        return self._read_some(timeout_s)
 
     def _read_some(self, timeout_s) -> bytes:
         """Whatever bytes arrive within ``timeout_s`` (None: block until some do).
@@ -94,7 +117,16 @@ class SerialLink(Link):
                 ready, _, _ = select.select([self._fileno], [], [], timeout_s)
                 if not ready:
                     return b""
-                return self._port.read(max(1, self._port.in_waiting))
+                # straight from the descriptor (it is non-blocking): pyserial's read
+                # would select() again and ask FIONREAD first, ≈ 5 µs per frame
+                try:
+                    data = os.read(self._fileno, READ_CHUNK)
+                except BlockingIOError:
+                    return b""
+                if not data:
+                    raise OSError(0, "the port reports data but returned none "
+                                     "(disconnected?)")
+                return data
             # URL handlers without a file descriptor (loop://, socket:// on some
             # versions): poll with pyserial's own timeout.
             if self._port.timeout != timeout_s:

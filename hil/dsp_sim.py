@@ -22,7 +22,7 @@ import time
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (ACT_OVERRUN, FLAG_TRUTH, PROTOCOL_VERSION, SUPPORTED_VERSIONS,
+from drivers.protocol import (FLAG_TRUTH, PROTOCOL_VERSION, SUPPORTED_VERSIONS,
                               Actuation, Command, Control, Hello, Ident, IdentBuild,
                               IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
                               Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
@@ -31,6 +31,7 @@ from drivers.registry import open_link
 from plant_rt.errors import ConfigError, HilError
 from plant_rt.sample import SampleBuffer
 
+from . import dsp_kernels as K
 from .controllers import layout as CL
 from .controllers import parameters as P
 from .controllers.controller import controller_reset, controller_step
@@ -42,12 +43,17 @@ FIRMWARE_NAME = b"SIMD"
 FIRMWARE_VERSION = (2, 0)
 #: IDENT_BUILD: which build this is (the simulated DSP: the reference controller in Python)
 BUILD_ID = b"py-ref"
-_TRUTH_SLOT = {TruthTheta: "theta_e_rad", TruthOmega: "omega_e_rad_s", TruthId: "i_d_a",
-               TruthIq: "i_q_a"}
+#: TRUTH_* message → its number in the assembly kernels (0 = θ … 3 = i_q)
+_TRUTH_INDEX = {TruthTheta: 0, TruthOmega: 1, TruthId: 2, TruthIq: 3}
 
 
 class SimulatedDsp:
-    """Protocol state machine around the reference controller (no I/O of its own)."""
+    """Protocol state machine around the reference controller (no I/O of its own).
+
+    The period frames go through the compiled assembly kernels of :mod:`hil.dsp_kernels`
+    (the same ones the compiled serial loop calls); the rest — HELLO, CONTROL, PARAM_* —
+    is Python here.
+    """
 
     def __init__(self, control: ControllerParams | None = None, ts_s: float | None = None):
         control = control or ControllerParams()     # power-on: the table's defaults
@@ -57,56 +63,52 @@ class SimulatedDsp:
         self.out = np.zeros(CL.NO)
         self.sample = SampleBuffer()
         self.meas = self.sample.array          # what controller_step reads
-        self.theta_ref = 0.0
-        self.pos_seq = None
-        self.ts_ns = int(round((ts_s or control.ts_s) * 1e9))
-        self.periods = 0
-        self.last_answer: Actuation | None = None
-        self.raw_count = None       # last 32-bit count from the wire
-        self.count = 0              # multi-turn count, unwrapped as firmware does
-        # a sample is complete only as REFERENCE (+ 4 TRUTH) → SENSOR_POS → SENSOR_CUR,
-        # all since the last computed one: REFERENCE and TRUTH carry no sequence number,
-        # so order is what tells a fresh value from a late or reordered one
-        self.truth_expected = False
-        self.have_ref = False
-        self.truth_seen: set = set()
-        self.pos_ok = False
-        self.mismatched_samples = 0
+        #: the sample assembly's state (hil/dsp_kernels.py A_* slots)
+        self.asm = K.new_state(int(round((ts_s or control.ts_s) * 1e9)))
         controller_reset(self.c, self.x)
+
+    @property
+    def periods(self) -> int:
+        """Samples computed since the last RESET."""
+        return int(self.asm[K.A_PERIODS])
+
+    @property
+    def mismatched_samples(self) -> int:
+        return int(self.asm[K.A_MISMATCHED])
+
+    @property
+    def last_answer(self) -> Actuation | None:
+        a = self.asm
+        if a[K.A_LAST_SEQ] == K.NONE:
+            return None
+        return Actuation(seq=int(a[K.A_LAST_SEQ]), state=int(a[K.A_LAST_STATE]),
+                         flags=int(a[K.A_LAST_FLAGS]), horizon=int(a[K.A_LAST_HORIZON]),
+                         loop_time_100ns=int(a[K.A_LAST_LOOP]))
 
     def handle(self, msg):
         """Process one message; returns the reply (or None), or the string "stop"."""
         if isinstance(msg, SensorCur):
-            return self._compute(msg)
-        if isinstance(msg, SensorPos):
-            if self.pos_ok and msg.seq == self.pos_seq:
-                # the same period again (a duplicate, or a re-send after a lost
-                # SENSOR_CUR): keep the sample, but what preceded it belongs to it
-                self.have_ref = False
-                self.truth_seen = set()
+            verdict = K.on_sensor_cur(self.asm, self.meas, msg.seq, msg.adc_a, msg.adc_b,
+                                      msg.vdc_dv)
+            if verdict == K.ANSWER_AGAIN:
+                # the bench re-sent a period (our answer was lost or late): answer again
+                # without running the controller twice, so its state stays exact
+                return self.last_answer
+            if verdict == K.SILENT:
+                # SENSOR_POS, REFERENCE or a TRUTH frame of this period lost or out of
+                # order: stay silent, the bench re-sends the period or counts it late
                 return None
-            self.pos_seq = msg.seq
-            self.pos_ok = self.have_ref and (not self.truth_expected
-                                             or len(self.truth_seen) == len(_TRUTH_SLOT))
-            # REFERENCE/TRUTH are consumed by the SENSOR_POS that follows them: a stray
-            # late frame can then never pass for the next period's
-            self.have_ref = False
-            self.truth_seen = set()
-            if self.raw_count is None:
-                self.count = msg.encoder_count
-            else:   # difference modulo 2**32: the 32-bit counter may wrap
-                self.count += (msg.encoder_count - self.raw_count + 2**31) % 2**32 - 2**31
-            self.raw_count = msg.encoder_count
-            self.sample.set("encoder_count", self.count)
+            self.compute()
+            return self.last_answer
+        if isinstance(msg, SensorPos):
+            K.on_sensor_pos(self.asm, self.meas, msg.seq, msg.encoder_count)
             return None
         if isinstance(msg, Reference):
-            self.theta_ref = msg.theta_ref_rad
-            self.have_ref = True
+            K.on_reference(self.asm, msg.theta_ref_rad)
             return None
-        slot = _TRUTH_SLOT.get(type(msg))
-        if slot is not None:
-            self.sample.set(slot, msg.value)
-            self.truth_seen.add(slot)
+        which = _TRUTH_INDEX.get(type(msg))
+        if which is not None:
+            K.on_truth(self.asm, self.meas, which, msg.value)
             return None
         if isinstance(msg, ParamSet):
             return self._set(msg)
@@ -119,8 +121,8 @@ class SimulatedDsp:
             if msg.version not in SUPPORTED_VERSIONS:
                 log.error("bench speaks protocol %d, this firmware %d", msg.version,
                           PROTOCOL_VERSION)
-            self.ts_ns = msg.ts_ns
-            self.truth_expected = bool(msg.flags & FLAG_TRUTH)
+            self.asm[K.A_TS_NS] = msg.ts_ns
+            self.asm[K.A_TRUTH_EXPECTED] = 1.0 if msg.flags & FLAG_TRUTH else 0.0
             return (Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
                           fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME),
                     IdentCaps(param_mask=(1 << len(P.PARAMETERS)) - 1,
@@ -131,6 +133,14 @@ class SimulatedDsp:
                 return "stop"
             self._reset()
         return None
+
+    def compute(self) -> None:
+        """One controller period on the assembled sample; the DSP's loop time is the
+        controller step's own (what an ISR measures from sample to actuation)."""
+        t0 = time.perf_counter_ns()
+        state = controller_step(self.c, self.x, self.asm[K.A_THETA_REF], self.meas, self.out)
+        dt_ns = time.perf_counter_ns() - t0
+        K.answered(self.asm, state, self.out[CL.O_HORIZON], dt_ns)
 
     def _set(self, msg: ParamSet):
         """PARAM_SET: validate with the table's rule, apply at once (the controller is
@@ -159,37 +169,7 @@ class SimulatedDsp:
         """CONTROL RESET (and every accepted PARAM_SET): the power-on state of the
         controller and of the sample assembly, with the settings held."""
         controller_reset(self.c, self.x)
-        self.pos_seq = None
-        self.periods = 0
-        self.last_answer = None
-        self.raw_count = None
-        self.have_ref = False
-        self.truth_seen = set()
-        self.pos_ok = False
-
-    def _compute(self, msg: SensorCur):
-        if self.last_answer is not None and msg.seq == self.last_answer.seq:
-            # the bench re-sent a period (our answer was lost or late): answer again
-            # without running the controller twice, so its state stays exact
-            self.pos_ok = False
-            return self.last_answer
-        if msg.seq != self.pos_seq or not self.pos_ok:
-            # SENSOR_POS, REFERENCE or a TRUTH frame of this period lost or out of order:
-            # stay silent, the bench re-sends the period (lockstep) or counts it late
-            self.mismatched_samples += 1
-            self.pos_ok = False
-            return None
-        self.pos_ok = False
-        self.sample.set_currents(msg.adc_a, msg.adc_b, msg.vdc_dv / 10.0)
-        t0 = time.perf_counter_ns()
-        state = controller_step(self.c, self.x, self.theta_ref, self.meas, self.out)
-        dt_ns = time.perf_counter_ns() - t0
-        self.periods += 1
-        self.last_answer = Actuation(seq=msg.seq, state=int(state),
-                                     flags=ACT_OVERRUN if dt_ns > self.ts_ns else 0,
-                                     horizon=int(self.out[CL.O_HORIZON]),
-                                     loop_time_100ns=min(dt_ns // 100, 0xFFFF))
-        return self.last_answer
+        K.reset(self.asm)
 
 
 def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
@@ -222,26 +202,49 @@ def controller_from_json(text: str) -> ControllerParams:
     return ControllerParams.from_dict(doc)
 
 
+def warm_up(codec: str) -> None:
+    """Compile (or load from numba's cache) every kernel a period uses, before the first
+    frame: else the first real sample pays it (≈ 3 ms: dozens of late periods)."""
+    sample = (Reference(0.0), SensorPos(seq=0),
+              SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
+    warm = SimulatedDsp()
+    for msg in sample:
+        warm.handle(msg)
+    if codec == "compiled":
+        from drivers.framing import encode_frame
+        from .dsp_loop import CompiledDspLoop
+        CompiledDspLoop(SimulatedDsp()).feed(b"".join(encode_frame(m) for m in sample))
+
+
+#: how the DSP takes its frames: the compiled serial loop (hil/dsp_loop.py) or the
+#: readable path (a message object per frame, :func:`serve`)
+CODECS = ("compiled", "reference")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="hil dsp-sim", description=__doc__.split("\n\n")[0])
     ap.add_argument("--link", required=True, help="serial:/dev/pts/N or can:INTERFACE:CHANNEL")
     ap.add_argument("--idle-timeout", type=float, default=30.0,
                     help="exit after this many seconds without a frame (default 30)")
+    ap.add_argument("--codec", choices=CODECS, default="compiled",
+                    help="compiled (default): period frames handled in numba on a serial "
+                         "link; reference: every frame a message object (the readable "
+                         "path, any link)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="dsp-sim: %(message)s")
     try:
         # compile (or load from cache) before the first frame arrives; the settings come
         # over the wire (PARAM_SET): power-on are the table's defaults
-        warm = SimulatedDsp()
-        warm.handle(Reference(0.0))
-        warm.handle(SensorPos(seq=0))
-        warm.handle(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
+        warm_up(args.codec)
         dsp = SimulatedDsp()
         link = open_link(args.link, role="dut")
     except HilError as err:
         print(f"dsp-sim: error: {err}", file=sys.stderr)
         return 2
     try:
+        if args.codec == "compiled" and getattr(link, "fileno", None) is not None:
+            from .dsp_loop import serve_compiled
+            return serve_compiled(link, dsp, args.idle_timeout)
         return serve(link, dsp, args.idle_timeout)
     except LinkError as err:
         print(f"dsp-sim: link lost: {err}", file=sys.stderr)

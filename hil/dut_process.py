@@ -50,6 +50,9 @@ class DutOptions:
     #: DUT link spec → argv: the bench's own builds of a DUT program (the SIL firmware,
     #: hil/sil.py); None: ``dut_cmd``, else the simulated DSP
     dut_argv: object = None
+    #: the simulated DSP's frame handling (``hil dsp-sim --codec``): "compiled" on a
+    #: serial link, or "reference" (a message object per frame)
+    dsp_codec: str = "compiled"
 
 
 class DutSession:
@@ -110,7 +113,8 @@ class DutSession:
                     "docs/protocol.md), a DUT command carries no settings; remove it")
             cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link))
         else:
-            cmd = [sys.executable, "-m", "hil.dsp_sim", "--link", dut_link]
+            cmd = [sys.executable, "-m", "hil.dsp_sim", "--link", dut_link,
+                   "--codec", self.options.dsp_codec]
         self._stderr = tempfile.TemporaryFile()
         self.cmd = cmd
         try:

@@ -28,6 +28,7 @@ from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, SEQ_MODU
                               TruthTheta, seq16)
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
+from plant_rt.layout import TRIP_REASONS
 from plant_rt.sample import Sample
 
 from ..dut_process import DutOptions, DutSession
@@ -58,11 +59,23 @@ class EmulatedOptions:
     #: runs, as a board would be (the factory's targets: CLI and pytest sessions); False:
     #: a fresh DUT process per run (scripts and tests that call ``run`` alone)
     keep_dut: bool = False
+    #: "compiled": on a serial link the period's sample is recorded and framed in numba
+    #: and written at once (hil/targets/period_kernels.py); "reference": message objects
+    #: and the recorder called from Python — the readable path, the one a CAN link and
+    #: fault injection always take. Same frames, same numbers.
+    codec: str = "compiled"
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
             raise ConfigError(f"timing = {self.timing!r} is not allowed: choose one of "
                               f"{', '.join(TIMINGS)}")
+        if self.codec not in CODECS:
+            raise ConfigError(f"codec = {self.codec!r} is not allowed: choose one of "
+                              f"{', '.join(CODECS)}")
+
+
+#: how the bench frames a period (EmulatedOptions.codec)
+CODECS = ("compiled", "reference")
 
 
 def _int32(count: float) -> int:
@@ -88,6 +101,77 @@ class _Sender:
         msgs.append(SensorCur(seq=seq, adc_a=int(s.adc_a), adc_b=int(s.adc_b),
                               vdc_dv=int(round(s.vdc_v * 10))))
         self.link.send_batch(msgs)
+
+
+class _ReferencePath:
+    """The readable per-period path: the recorder's kernels called one by one from
+    Python, the sample sent as message objects (any link)."""
+
+    def __init__(self, run: "_Run", link, truth: bool):
+        self.run = run
+        self.sender = _Sender(link, truth)
+        self.meas = None
+
+    def record(self, k: int) -> None:
+        """Record the start of period k (true state, the sample's view)."""
+        self.meas = _record(self.run, k)
+
+    def send(self, k: int) -> None:
+        """Send period k's sample (again, on a lockstep retry)."""
+        self.sender.send(k, self.run.theta_ref[k], self.meas)
+
+    def apply(self, k: int, act: Actuation | None, state: int) -> bool:
+        """Step the plant with ``state``; False when it tripped (the run ends)."""
+        return _apply(self.run, k, act, state)
+
+
+class _CompiledPath(_ReferencePath):
+    """The same work in two kernel calls and one write per period (serial links):
+    hil/targets/period_kernels.py."""
+
+    def __init__(self, run: "_Run", link, truth: bool):
+        super().__init__(run, link, truth)
+        from .period_kernels import PERIOD_TX_BYTES
+        self.link = link
+        self.truth = truth
+        self.frames = 7 if truth else 3
+        self.tx = np.zeros(PERIOD_TX_BYTES, dtype=np.uint8)
+        self.raw = np.zeros(16, dtype=np.uint8)
+        self.f64 = np.zeros(1)
+        self.n = 0
+
+    def record(self, k: int) -> None:
+        from .period_kernels import begin_period
+        run, emu = self.run, self.run.emu
+        self.meas = emu.sample_buf
+        self.n = begin_period(run.rec[k], emu.state, emu.params, emu.sample_buf, run.view,
+                              run.c, run.theta_ref[k], run.load_t, run.load_v, k,
+                              self.truth, self.tx, self.raw, self.f64)
+
+    def send(self, k: int) -> None:
+        if self.n < 0:                       # a field that does not fit: say which
+            return super().send(k)
+        self.link.write_raw(self.tx[:self.n].data)
+        self.link.stats.sent += self.frames
+
+    def apply(self, k: int, act: Actuation | None, state: int) -> bool:
+        from .period_kernels import end_period
+        run, emu = self.run, self.run.emu
+        trip = end_period(run.rec[k], emu.state, emu.params, state,
+                          act.horizon if act is not None else np.nan,
+                          act.loop_time_us if act is not None else np.nan,
+                          run.load_t, run.load_v, emu.sample_buf)
+        if trip:
+            run.trip = PlantTrip(TRIP_REASONS[trip], emu.time_s, emu.period).reason
+            return False
+        return True
+
+
+def _period_path(run: "_Run", link, truth: bool) -> _ReferencePath:
+    """The compiled path where the link takes frame bytes and the run asks for it."""
+    if run.options.codec == "compiled" and getattr(link, "takes_frame_bytes", False):
+        return _CompiledPath(run, link, truth)
+    return _ReferencePath(run, link, truth)
 
 
 #: lockstep runs write their log every this many periods: a killed run keeps its data
@@ -193,14 +277,15 @@ class EmulatedTarget:
                 dut.link = FaultyLink(dut.link, tx=tx, rx=rx, seed=seed)
             run.dut = dut
             run.emu = PlantEmulator(plan.plant, plan.load)
-            run.sender = _Sender(dut.link, truth)
+            run.path = _period_path(run, dut.link, truth)
             loop = _lockstep if options.timing == "lockstep" else _realtime
             t_wall = time.perf_counter()
             done = loop(run)
             if run.shared_bus and options.timing == "lockstep":
                 _drain(run, done - 1)
             if run.trip:   # tell the DUT, as the drive's fault line would
-                run.sender.send(done, theta_ref[done - 1], run.emu.sample(), SENSE_TRIPPED)
+                _Sender(dut.link, truth).send(done, theta_ref[done - 1], run.emu.sample(),
+                                              SENSE_TRIPPED)
             run.link_stats = _link_stats(dut.link)
             run.events = _events(dut.link)
             if options.faults is not None:
@@ -325,7 +410,7 @@ class _Run:
     view: np.ndarray = field(default_factory=new_view)
     dut: DutSession | None = None
     emu: PlantEmulator | None = None
-    sender: "_Sender | None" = None
+    path: "_ReferencePath | None" = None
     dut_ident: str | None = None
     dut_build: str | None = None
     dut_settings: dict | None = None
@@ -397,18 +482,18 @@ def _guarded(loop):
 
 @_guarded
 def _lockstep(run: _Run) -> int:
-    dut, emu, sender, options = run.dut, run.emu, run.sender, run.options
+    dut, emu, path, options = run.dut, run.emu, run.path, run.options
     link = dut.link
     n = run.theta_ref.size
     ts = emu.config.ts_s
     for k in range(n):
         if k and k % LIVE_LOG_PERIODS == 0:
             run.flush(k)
-        meas = _record(run, k)
+        path.record(k)
         act = None
         for attempt in range(options.retries + 1):
             t_sent = time.perf_counter()
-            sender.send(k, run.theta_ref[k], meas)
+            path.send(k)
             deadline = t_sent + options.response_timeout_s
             while act is None:
                 remaining = deadline - time.perf_counter()
@@ -434,7 +519,7 @@ def _lockstep(run: _Run) -> int:
                            f"{k} (last good seq {seq16(k - 1) if k else 'none'}) after "
                            f"{options.retries + 1} attempts of {options.response_timeout_s:g} s; "
                            f"{k * ts:.4f} s of the run done{dut.stderr_tail()}")
-        if not _apply(run, k, act, act.state):
+        if not path.apply(k, act, act.state):
             return k + 1
     return n
 
@@ -446,7 +531,7 @@ def _spin_until(t_ns: int) -> None:
 
 @_guarded
 def _realtime(run: _Run) -> int:
-    dut, emu, sender, options, rec = run.dut, run.emu, run.sender, run.options, run.rec
+    dut, emu, path, options, rec = run.dut, run.emu, run.path, run.options, run.rec
     link = dut.link
     n = run.theta_ref.size
     ts = emu.config.ts_s
@@ -458,13 +543,14 @@ def _realtime(run: _Run) -> int:
     scratch = _Run(plan=run.plan, options=options, theta_ref=run.theta_ref,
                    rec=new_record(1), c=run.c, emu=PlantEmulator(emu.config, emu.load),
                    load_t=run.load_t, load_v=run.load_v)
-    _record(scratch, 0)
-    _apply(scratch, 0, None, 0)
+    warm = type(path)(scratch, None, path.sender.truth)
+    warm.record(0)
+    warm.apply(0, None, 0)
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
-    meas = _record(run, 0)
+    path.record(0)
     sent_ns = time.perf_counter_ns()
-    sender.send(0, run.theta_ref[0], meas)
+    path.send(0)
     for k in range(n):
         deadline = t0 + (k + 1) * ts_ns
         act = None
@@ -501,12 +587,12 @@ def _realtime(run: _Run) -> int:
             state = held
         else:
             state = held = act.state
-        if not _apply(run, k, act, state):
+        if not path.apply(k, act, state):
             return k + 1
         if k + 1 < n:
-            meas = _record(run, k + 1)
+            path.record(k + 1)
             sent_ns = time.perf_counter_ns()
-            sender.send(k + 1, run.theta_ref[k + 1], meas)
+            path.send(k + 1)
     return n
 
 

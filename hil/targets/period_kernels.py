@@ -1,0 +1,89 @@
+"""The bench's per-period work on a serial link, compiled: two kernel calls per period.
+
+``begin_period`` records the start of period k (the plant's true state and the sample's
+decoded view, :mod:`hil.recorder`), takes the sample and frames it — REFERENCE,
+TRUTH_* (ideal sensing), SENSOR_POS, SENSOR_CUR — into one buffer for one ``write``.
+``end_period`` steps the plant with the DUT's answer and records it. Same kernels, same
+arithmetic as the readable path of :mod:`hil.targets.emulated` (``_Sender`` + the
+recorder called from Python), which stays the reference: tests/test_wire_kernels.py
+checks that both write the same bytes and record the same numbers.
+
+A sample field that does not fit its wire field (a NaN count, an ADC code past 16 bits)
+makes ``begin_period`` return −1: the caller then sends through the reference path,
+which raises the error with its wording.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from drivers.protocol import MsgId
+from drivers.wire_kernels import put_f64, put_frame, put_u
+from plant_rt import layout as PL
+from plant_rt.kernel import plant_sample, plant_step
+
+from ..recorder import R_LOOP_TIME_DUT, record_answer, record_plant, record_sample
+
+_REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
+_POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)
+_TRUTH_SLOTS = (PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ)
+#: bytes of one period's frames, at most (7 frames × 13 bytes)
+PERIOD_TX_BYTES = 7 * 13
+
+
+@njit(cache=True, nogil=True)
+def _fits_u16(x):
+    return np.isfinite(x) and 0 <= int(x) <= 0xFFFF
+
+
+@njit(cache=True, nogil=True)
+def frame_sample(tx, k, theta_ref_k, meas, truth, status, raw, f64):
+    """The frames of period k's sample into tx[0:]; their byte count, or −1 when a
+    value does not fit its field (the reference path then says which)."""
+    count = meas[PL.M_ENC_COUNT]
+    vdc_dv = np.rint(meas[PL.M_VDC] * 10.0) if np.isfinite(meas[PL.M_VDC]) else -1.0
+    if not (np.isfinite(count) and _fits_u16(meas[PL.M_ADC_A]) and
+            _fits_u16(meas[PL.M_ADC_B]) and 0.0 <= vdc_dv <= 65535.0):
+        return -1
+    seq = k % 65536
+    raw[0] = _REFERENCE
+    put_f64(raw, 1, theta_ref_k, f64)
+    pos = put_frame(tx, 0, raw)
+    if truth:
+        for i in range(4):
+            raw[0] = _TRUTH0 + i
+            put_f64(raw, 1, meas[_TRUTH_SLOTS[i]], f64)
+            pos = put_frame(tx, pos, raw)
+    raw[0] = _POS
+    put_u(raw, 1, seq, 2)
+    put_u(raw, 3, np.int64(count) % (np.int64(1) << 32), 4)    # the 32-bit counter
+    put_u(raw, 7, status, 1)
+    put_u(raw, 8, 0, 1)
+    pos = put_frame(tx, pos, raw)
+    raw[0] = _CUR
+    put_u(raw, 1, seq, 2)
+    put_u(raw, 3, int(meas[PL.M_ADC_A]), 2)
+    put_u(raw, 5, int(meas[PL.M_ADC_B]), 2)
+    put_u(raw, 7, int(vdc_dv), 2)
+    return put_frame(tx, pos, raw)
+
+
+@njit(cache=True, nogil=True)
+def begin_period(row, state, prm, meas, view, c, theta_ref_k, load_t, load_v, k, truth,
+                 tx, raw, f64):
+    """Record the start of period k, take its sample, frame it; bytes to write (or −1)."""
+    record_plant(row, state, theta_ref_k, load_t, load_v)
+    plant_sample(state, prm, meas)
+    record_sample(row, view, c, theta_ref_k, meas)
+    return frame_sample(tx, k, theta_ref_k, meas, truth, 0, raw, f64)
+
+
+@njit(cache=True, nogil=True)
+def end_period(row, state, prm, chosen, horizon, loop_time_us, load_t, load_v, meas):
+    """Step the plant with ``chosen`` (the answer, or the held state), record the answer;
+    the plant's trip code (0: none)."""
+    row[R_LOOP_TIME_DUT] = loop_time_us
+    trip = plant_step(state, prm, chosen, load_t, load_v, meas)
+    record_answer(row, chosen, horizon, state[PL.S_APPLIED])
+    return trip

@@ -1,0 +1,303 @@
+"""The compiled per-period paths against the readable reference, byte for byte.
+
+Three pairs, each fed the same input:
+
+* frames: :func:`drivers.wire_kernels.put_frame` / ``unframe`` against
+  :func:`drivers.framing.encode_frame` / ``decode_packet`` (good frames, bad CRC, bad
+  COBS, wrong lengths);
+* the bench's period: :func:`hil.targets.period_kernels.begin_period` against the
+  recorder kernels + ``_Sender`` (the bytes written and the record row);
+* the simulated DSP: :class:`hil.dsp_loop.CompiledDspLoop` fed bytes against
+  :meth:`SimulatedDsp.handle` fed messages, over streams with lost, duplicated,
+  reordered and corrupted frames and settings changes in between.
+
+End to end (two processes, a pty): E1 and E7 in lockstep give the same record with
+either codec on both ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import numpy as np
+import pytest
+
+from drivers.framing import Deframer, decode_packet, encode_frame
+from drivers.errors import FrameError
+from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, Actuation, Command, Control, Hello,
+                              ParamGet, ParamSet, Reference, SensorCur, SensorPos, TruthId,
+                              TruthIq, TruthOmega, TruthTheta)
+from drivers.wire_kernels import FRAME_OK, ByteQueue, put_frame, unframe
+from hil.controllers import parameters as P
+from hil.controllers.params import ControllerParams
+from hil.dsp_loop import CompiledDspLoop
+from hil.dsp_sim import SimulatedDsp
+from hil.recorder import LINK_COLUMNS, new_record
+from hil.targets.emulated import _CompiledPath, _ReferencePath, _Run, EmulatedOptions
+from plant_rt import layout as PL
+
+
+def _raw(msg) -> np.ndarray:
+    raw = np.zeros(16, dtype=np.uint8)
+    raw[0] = msg.ID
+    raw[1:9] = np.frombuffer(msg.pack(), dtype=np.uint8)
+    return raw
+
+
+def _period_messages(rng: random.Random):
+    seq = rng.randrange(65536)
+    return [Reference(rng.uniform(-1e4, 1e4)), TruthTheta(rng.uniform(-10, 10)),
+            TruthOmega(rng.choice([0.0, -0.0, 1e-300, rng.uniform(-3e3, 3e3)])),
+            TruthId(rng.uniform(-50, 50)), TruthIq(rng.uniform(-50, 50)),
+            SensorPos(seq=seq, encoder_count=rng.randrange(-2**31, 2**31),
+                      status=rng.randrange(2)),
+            SensorCur(seq=seq, adc_a=rng.randrange(65536), adc_b=rng.randrange(65536),
+                      vdc_dv=rng.randrange(65536)),
+            Actuation(seq=seq, state=rng.randrange(8), flags=rng.randrange(4),
+                      horizon=rng.randrange(65536), loop_time_100ns=rng.randrange(65536))]
+
+
+def test_put_frame_writes_what_encode_frame_writes():
+    rng = random.Random(1)
+    buf = np.zeros(64, dtype=np.uint8)
+    for _ in range(300):
+        for msg in _period_messages(rng) + [Hello(), Control(command=Command.STOP)]:
+            end = put_frame(buf, 0, _raw(msg))
+            assert buf[:end].tobytes() == encode_frame(msg), msg
+
+
+def test_unframe_takes_good_frames_and_leaves_every_bad_one_to_the_reference():
+    rng = random.Random(2)
+    raw = np.zeros(16, dtype=np.uint8)
+    for _ in range(2000):
+        msg = rng.choice(_period_messages(rng))
+        packet = bytearray(encode_frame(msg)[:-1])
+        how = rng.choice(["good", "flip", "cut", "extend", "zero", "empty"])
+        if how == "flip":
+            packet[rng.randrange(len(packet))] ^= 1 << rng.randrange(8)
+        elif how == "cut":
+            del packet[rng.randrange(len(packet)):]
+        elif how == "extend":
+            packet += bytes([rng.randrange(1, 256)])
+        elif how == "zero":
+            packet[rng.randrange(len(packet))] = 0
+        elif how == "empty":
+            packet = bytearray()
+        src = np.frombuffer(bytes(packet) + b"\xff", dtype=np.uint8)
+        verdict = unframe(src, 0, len(packet), raw)
+        try:
+            ref = decode_packet(bytes(packet))
+        except (FrameError, ValueError):
+            ref = None
+        if verdict == FRAME_OK:
+            assert ref is not None and raw[0] == ref.ID and \
+                raw[1:9].tobytes() == ref.pack(), (how, packet.hex())
+        else:      # left to the reference: it must be one the reference refuses
+            assert ref is None, (how, packet.hex())
+
+
+def test_byte_queue_keeps_bytes_across_pushes_and_drops_overlong_runs():
+    q = ByteQueue(capacity=32)
+    data = b"".join(encode_frame(Reference(float(i))) for i in range(20))
+    for i in range(0, len(data), 7):
+        q.push(data[i:i + 7])
+    assert q.buf[q.start:q.end].tobytes() == data          # grew, nothing lost
+    q = ByteQueue()
+    q.push(b"\x01" * 100)
+    q.trim(64)
+    assert q.overruns == 1 and q.start == q.end
+
+
+# ------------------------------------------------------------------ the bench's period
+
+class _Capture:
+    """A link that keeps what it is given: message objects or raw bytes."""
+
+    takes_frame_bytes = True
+
+    def __init__(self):
+        self.data = bytearray()
+        from drivers.link import LinkStats
+        self.stats = LinkStats()
+
+    def send_batch(self, msgs):
+        self.data += b"".join(encode_frame(m) for m in msgs)
+        self.stats.sent += len(msgs)
+
+    def write_raw(self, data):
+        self.data += bytes(data)
+
+
+def _bench_run(exp_id: str, controller: str = "aave"):
+    from hil.experiments import EXPERIMENTS
+    from hil.run_plan import plan_run
+    from plant_rt.emulator import PlantEmulator
+    exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.02)
+    plan = plan_run(exp, exp.cases[0], exp.points()[0], controller)
+    load_t, load_v = plan.load.arrays()
+    run = _Run(plan=plan, options=EmulatedOptions(), theta_ref=plan.theta_ref(),
+               rec=new_record(plan.periods), c=plan.control.as_array(), load_t=load_t,
+               load_v=load_v)
+    run.emu = PlantEmulator(plan.plant, plan.load)
+    return run, plan.control.sensing == "ideal"
+
+
+@pytest.mark.parametrize("exp_id", ["E1", "E7"])
+def test_bench_period_kernels_write_and_record_what_the_reference_does(exp_id):
+    """Same frames on the wire, same record rows, same plant state, period by period,
+    with answers that sweep all eight switching states."""
+    runs, links = [], []
+    for path_type in (_ReferencePath, _CompiledPath):
+        run, truth = _bench_run(exp_id)
+        link = _Capture()
+        path = path_type(run, link, truth)
+        for k in range(run.theta_ref.size):
+            path.record(k)
+            path.send(k)
+            path.send(k)                   # a lockstep retry sends the same bytes
+            act = Actuation(seq=k % 65536, state=(3 * k) % 8, horizon=k % 9,
+                            loop_time_100ns=k % 50) if k % 5 else None
+            assert path.apply(k, act, act.state if act else 0)
+        runs.append(run)
+        links.append(link)
+    assert links[0].data == links[1].data
+    assert links[0].stats.sent == links[1].stats.sent
+    np.testing.assert_array_equal(runs[0].rec, runs[1].rec)
+    np.testing.assert_array_equal(runs[0].emu.state, runs[1].emu.state)
+
+
+def test_a_sample_that_does_not_fit_its_field_is_left_to_the_reference_path():
+    """−1 from the kernel; the reference path then raises, in its own words."""
+    from hil.targets.emulated import _Sender
+    from hil.targets.period_kernels import frame_sample
+    tx, raw, f64 = np.zeros(91, dtype=np.uint8), np.zeros(16, dtype=np.uint8), np.zeros(1)
+    meas = np.zeros(PL.NM)
+    meas[PL.M_VDC] = 540.0
+    assert frame_sample(tx, 0, 0.0, meas, False, 0, raw, f64) == 3 * 13
+    for slot, value in ((PL.M_ADC_A, 70000.0), (PL.M_ADC_B, -3.0),
+                        (PL.M_ENC_COUNT, np.nan), (PL.M_VDC, 7000.0), (PL.M_VDC, np.inf)):
+        bad = meas.copy()
+        bad[slot] = value
+        assert frame_sample(tx, 0, 0.0, bad, False, 0, raw, f64) == -1, (slot, value)
+        with pytest.raises((FrameError, ValueError, OverflowError)):
+            _Sender(_Capture(), False).send(0, 0.0, bad)
+
+
+# ------------------------------------------------------------------ the simulated DSP
+
+def _dsp_stream(rng: random.Random, sensing: str, periods: int):
+    """Messages of a session with faults: the order a bench and a bad link produce."""
+    truth = sensing == "ideal"
+    msgs = [Hello(flags=FLAG_LOCKSTEP | (FLAG_TRUTH if truth else 0)),
+            Control(command=Command.RESET)]
+    count = rng.randrange(-2**31, 2**31)
+    for k in range(periods):
+        seq = k % 65536
+        count = (count + rng.randrange(-40, 40) + 2**31) % 2**32 - 2**31
+        group = [Reference(rng.uniform(-50, 50))]
+        if truth:
+            group += [TruthTheta(rng.uniform(-3, 3)), TruthOmega(rng.uniform(-900, 900)),
+                      TruthId(rng.uniform(-5, 5)), TruthIq(rng.uniform(-5, 5))]
+        group += [SensorPos(seq=seq, encoder_count=count),
+                  SensorCur(seq=seq, adc_a=rng.randrange(1500, 2600),
+                            adc_b=rng.randrange(1500, 2600), vdc_dv=5400)]
+        fault = rng.random()
+        if fault < 0.05:
+            group.pop(rng.randrange(len(group)))                      # one frame lost
+        elif fault < 0.10:
+            group += group                                            # re-sent period
+        elif fault < 0.13:
+            i = rng.randrange(len(group) - 1)
+            group[i], group[i + 1] = group[i + 1], group[i]           # reordered
+        elif fault < 0.15:
+            msgs.append(Control(command=Command.RESET))
+        elif fault < 0.17:
+            p = P.BY_NAME["lambda_i"]
+            msgs.append(ParamSet(pid=p.pid, value=P.encode_value(p, rng.uniform(0, 2))))
+            msgs.append(ParamGet(pid=p.pid))
+        msgs += group
+    return msgs
+
+
+def _wire(msgs, rng: random.Random) -> bytes:
+    """The messages as bytes, a few corrupted, with garbage between some."""
+    out = bytearray()
+    for m in msgs:
+        frame = bytearray(encode_frame(m))
+        r = rng.random()
+        if r < 0.02:
+            frame[rng.randrange(len(frame) - 1)] ^= 0x10                 # bad CRC / COBS
+        elif r < 0.03:
+            out += b"\x07\x13\x37\xff\x00"                               # garbage
+        out += frame
+    return bytes(out)
+
+
+@pytest.mark.parametrize("sensing,seed", [("codes", 3), ("ideal", 4), ("codes", 5)])
+def test_compiled_dsp_loop_answers_exactly_as_the_reference_dsp(sensing, seed):
+    rng = random.Random(seed)
+    data = _wire(_dsp_stream(rng, sensing, 600), rng)
+    control = ControllerParams(sensing=sensing)
+
+    ref = SimulatedDsp(control)
+    expected = bytearray()
+    deframer = Deframer()
+    for packet in deframer.feed(data):
+        try:
+            msg = decode_packet(packet)
+        except (FrameError, ValueError):
+            continue
+        reply = ref.handle(msg)
+        if reply is None or reply == "stop":
+            continue
+        for m in reply if isinstance(reply, tuple) else (reply,):
+            expected += encode_frame(m)
+
+    fast = CompiledDspLoop(SimulatedDsp(control))
+    got = bytearray()
+    i = 0
+    while i < len(data):                      # arbitrary read sizes, frames split
+        n = rng.choice([1, 5, 13, 39, 91, 400])
+        got += fast.feed(data[i:i + n])
+        i += n
+    answers = _answers_without_loop_time(got)
+    assert answers == _answers_without_loop_time(expected)
+    assert len(got) == len(expected)
+    assert sum(isinstance(a, tuple) for a in answers) > 400      # most periods answered
+    keep = [s for s in range(ref.asm.size) if s != 13]        # A_LAST_LOOP: a measurement
+    np.testing.assert_array_equal(fast.dsp.asm[keep], ref.asm[keep])
+    np.testing.assert_array_equal(fast.dsp.x, ref.x)
+
+
+def _answers_without_loop_time(data: bytes) -> list:
+    """Decoded replies with the measured loop time (and the overrun flag it sets) out."""
+    out = []
+    for packet in Deframer().feed(bytes(data)):
+        msg = decode_packet(packet)
+        if isinstance(msg, Actuation):
+            msg = (msg.seq, msg.state, msg.horizon)
+        out.append(msg)
+    return out
+
+
+# ------------------------------------------------------------------ end to end
+
+@pytest.mark.parametrize("exp_id", ["E1", "E7"])
+def test_both_codecs_give_the_same_run_over_a_pty(exp_id):
+    from hil.dut_process import DutOptions
+    from hil.experiments import EXPERIMENTS
+    from hil.targets.emulated import run_emulated
+    exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.05)
+    results = []
+    for codec in ("reference", "compiled"):
+        opts = EmulatedOptions(codec=codec, dut=DutOptions(dsp_codec=codec))
+        r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave", options=opts)
+        assert r.complete, r.error
+        results.append(r)
+    a, b = results
+    for name, values in a.data.items():
+        if name in LINK_COLUMNS:
+            continue
+        np.testing.assert_array_equal(values, b.data[name], err_msg=name)
+    assert a.link_stats["received"] == b.link_stats["received"]
