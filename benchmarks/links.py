@@ -71,25 +71,39 @@ def _max(a: np.ndarray) -> float:
     return float(a.max()) if a.size else math.nan
 
 
-def _dut_options(link: str):
+def _dut_options(link: str, codec: str = "compiled", dut: str = "dsp"):
+    """``dut``: "dsp" (the simulated DSP process) or "sil" (the C firmware's host build)."""
     from hil.dut_process import DutOptions
+    argv = None
+    if dut == "sil":
+        from hil import sil
+        binary = sil.build("float")
+        argv = lambda spec, spin_us: sil.dut_argv(binary, spec, spin_us)   # noqa: E731
     if link == "can":
-        return DutOptions(link="can", can_interface="udp_multicast", can_channel=CAN_GROUP)
-    return DutOptions(link="serial")
+        return DutOptions(link="can", can_interface="udp_multicast", can_channel=CAN_GROUP,
+                          dsp_codec=codec, dut_argv=argv)
+    return DutOptions(link=link, dsp_codec=codec, dut_argv=argv)
 
 
-def lockstep_row(link: str, exp_id: str, duration_s: float) -> dict:
-    from hil.targets.emulated import EmulatedOptions, run_emulated
+def _options(link: str, timing: str, codec: str, dut: str, **kw):
+    from hil.targets.emulated import EmulatedOptions
+    return EmulatedOptions(dut=_dut_options(link, codec, dut), timing=timing, codec=codec, **kw)
+
+
+def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compiled",
+                 dut: str = "dsp") -> dict:
+    from hil.targets.emulated import run_emulated
     from hil.experiments import EXPERIMENTS
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=duration_s)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER,
-                     options=EmulatedOptions(dut=_dut_options(link), timing="lockstep"))
+                     options=_options(link, "lockstep", codec, dut))
     total_s = time.perf_counter() - t0
     rt = r.data.get("response_us", np.zeros(0))
     lt = r.data.get("loop_time_dut_us", np.zeros(0))
     stats = r.link_stats or {}
-    return {"link": link, "exp": exp_id, "sensing": exp.sensing, "planned": r.periods_planned,
+    return {"link": link, "codec": codec, "dut": dut, "exp": exp_id, "sensing": exp.sensing,
+            "planned": r.periods_planned,
             "periods": r.periods_done, "wall_s": r.host_wall_s, "total_s": total_s,
             "rate": r.periods_done / r.host_wall_s if r.host_wall_s > 0 else math.nan,
             "rt_p50": _pct(rt, 50), "rt_p99": _pct(rt, 99), "rt_max": _max(rt),
@@ -98,7 +112,7 @@ def lockstep_row(link: str, exp_id: str, duration_s: float) -> dict:
             "error": r.error, "trip": r.trip}
 
 
-def realtime_row(link: str, seconds: float) -> dict:
+def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = "dsp") -> dict:
     from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
@@ -109,7 +123,7 @@ def realtime_row(link: str, seconds: float) -> dict:
     # (the option's name has changed over time: set whichever this checkout has)
     names = {f.name for f in dataclasses.fields(EmulatedOptions)}
     patience = {k: n + 1 for k in ("max_silent_periods", "max_consecutive_late") if k in names}
-    opts = EmulatedOptions(dut=_dut_options(link), timing="realtime", **patience)
+    opts = _options(link, "realtime", codec, dut, **patience)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER, plant=plant, options=opts)
     total_s = time.perf_counter() - t0
@@ -124,7 +138,8 @@ def realtime_row(link: str, seconds: float) -> dict:
         edges = np.diff(np.concatenate(([0], late.astype(np.int8), [0])))
         longest = int(np.max(np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]))
     stats = r.link_stats or {}
-    return {"link": link, "seconds": seconds, "planned": r.periods_planned,
+    return {"link": link, "codec": codec, "dut": dut, "seconds": seconds,
+            "planned": r.periods_planned,
             "periods": r.periods_done, "wall_s": r.host_wall_s, "total_s": total_s,
             "late": int(late.sum()), "late_frac": float(late.mean()) if late.size else math.nan,
             "longest_late": longest,

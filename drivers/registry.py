@@ -13,6 +13,7 @@ process the bench starts itself. Backends are imported only when used.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Callable
 
@@ -43,15 +44,33 @@ class ChildLink:
     dut_spec: str
     #: the pty pair of a serial child (``close_slave`` once the DUT has opened it)
     pty: object = None
+    #: a descriptor the DUT process inherits (socket: its end of the pair); ours is
+    #: closed once the process has started
+    child_fd: int | None = None
+
+    @property
+    def pass_fds(self) -> tuple:
+        return () if self.child_fd is None else (self.child_fd,)
 
     def dut_has_opened(self) -> None:
-        """From now on a read error means the DUT is gone (pty: drop our slave copy)."""
+        """From now on a read error means the DUT is gone (drop our copy of its end)."""
         if self.pty is not None:
             self.pty.close_slave()
+        self._close_child_fd()
+
+    def _close_child_fd(self) -> None:
+        if self.child_fd is not None:
+            import os
+            try:
+                os.close(self.child_fd)
+            except OSError:
+                pass
+            self.child_fd = None
 
     def close(self) -> None:
         if self.pty is not None:
             self.pty.close()
+        self._close_child_fd()
 
 
 @dataclass(frozen=True)
@@ -104,6 +123,44 @@ def _can_child(interface: str, channel: str) -> ChildLink:
     return ChildLink(_open_can(spec, "bench"), str(spec))
 
 
+def _parse_socket(text: str, rest: str, rate: int | None) -> LinkSpec:
+    kind, _, number = rest.partition(":")
+    if kind != "fd" or not number.isdigit() or rate is not None:
+        raise ConfigError(f"link {text!r}: a socket link is socket:fd:N, the descriptor a "
+                          "DUT process inherits from the bench that started it")
+    return LinkSpec("socket", rest)
+
+
+def _open_socket(spec: LinkSpec, role: str) -> Link:
+    from .serial_link import SerialLink, _FdPort
+    fd = int(spec.target.partition(":")[2])
+    try:
+        os.set_blocking(fd, False)
+    except OSError as err:
+        raise ConfigError(f"link {spec}: descriptor {fd} is not open here ({err}): a "
+                          "socket link is only for a DUT process the bench starts") from None
+    return SerialLink(str(spec), role=role, port=_FdPort(fd))
+
+
+def _socket_child(interface: str, channel: str) -> ChildLink:
+    """A Unix-domain stream socket pair: the same COBS frames as a pty, without the
+    pty's line discipline and its kernel work queue (≈ 40 µs less per round trip here,
+    docs/performance.md). For DUT processes on this machine only."""
+    import socket
+    from .serial_link import SerialLink, _FdPort
+    ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
+    bench_fd, dut_fd = ours.detach(), theirs.detach()
+    os.set_blocking(bench_fd, False)
+    os.set_inheritable(dut_fd, True)
+    link = SerialLink(f"socket:fd:{bench_fd}", role="bench", port=_FdPort(bench_fd))
+    return ChildLink(link, f"socket:fd:{dut_fd}", child_fd=dut_fd)
+
+
+def _socket_table(table: dict) -> LinkSpec:
+    raise ConfigError("[link] type = \"socket\" connects only a DUT process the bench "
+                      "starts itself (--link socket); a board is reached over serial or can")
+
+
 TRANSPORTS: dict[str, Transport] = {t.kind: t for t in (
     Transport("serial", "serial:URL[@BAUD]", "serial:/dev/ttyUSB0@3000000", _parse_serial,
               _open_serial, _serial_child,
@@ -112,6 +169,8 @@ TRANSPORTS: dict[str, Transport] = {t.kind: t for t in (
               _parse_can, _open_can, _can_child,
               lambda t: LinkSpec("can", t["channel"], interface=t["interface"],
                                  rate=t.get("bitrate"))),
+    Transport("socket", "socket:fd:N", "socket:fd:5", _parse_socket, _open_socket,
+              _socket_child, _socket_table),
 )}
 KINDS = tuple(TRANSPORTS)
 

@@ -34,6 +34,9 @@ class SerialLink(Link):
     #: compiled loops may write whole periods of frames they framed themselves
     #: (:mod:`drivers.wire_kernels`) with :meth:`write_raw`
     takes_frame_bytes = True
+    #: poll this long for bytes before blocking in select() (0: block at once); the
+    #: descriptor must be non-blocking (ptys from :class:`PtyPair` and pyserial's are)
+    spin_s = 0.0
 
     def __init__(self, url: str, baudrate: int = 3_000_000, role: str = "bench", port=None):
         super().__init__(role)
@@ -114,6 +117,10 @@ class SerialLink(Link):
         serial = _serial()
         try:
             if self._fileno is not None:
+                if self.spin_s > 0 and timeout_s != 0:
+                    data, timeout_s = self._spin_read(timeout_s)
+                    if data:
+                        return data
                 ready, _, _ = select.select([self._fileno], [], [], timeout_s)
                 if not ready:
                     return b""
@@ -136,6 +143,28 @@ class SerialLink(Link):
             raise LinkError(f"{self.name}: read failed: {err} — the DUT closed the port "
                             "or died") from err
 
+    def _spin_read(self, timeout_s):
+        """Poll the (non-blocking) descriptor for up to ``spin_s``: (bytes, the time-out
+        left for select). On a VM a process woken from select() costs 50–100 µs more than
+        one that was polling (tests/../docs/performance.md)."""
+        t_end = time.perf_counter() + (self.spin_s if timeout_s is None
+                                       else min(self.spin_s, timeout_s))
+        fd = self._fileno
+        while True:
+            try:
+                data = os.read(fd, READ_CHUNK)
+            except BlockingIOError:
+                data = b""
+            if data:
+                return data, timeout_s
+            # (a tty in raw mode with VMIN = 0 reads b"" when empty: not an end of file;
+            # a vanished pty peer raises EIO)
+            if time.perf_counter() >= t_end:
+                break
+        if timeout_s is None:
+            return b"", None
+        return b"", max(0.0, timeout_s - self.spin_s)
+
     def _shutdown(self) -> None:
         try:
             self._port.close()
@@ -155,6 +184,7 @@ class PtyPair:
         self.master_fd, self.slave_fd = os.openpty()
         tty.setraw(self.master_fd)
         tty.setraw(self.slave_fd)
+        os.set_blocking(self.master_fd, False)     # SerialLink.spin_s polls it
         self.slave_path = os.ttyname(self.slave_fd)
 
     def close_slave(self) -> None:
@@ -214,7 +244,13 @@ class _FdPort:
     def write(self, data: bytes) -> int:
         view = memoryview(data)
         while view:
-            n = os.write(self.fd, view)
+            try:
+                n = os.write(self.fd, view)
+            except BlockingIOError:              # the pty's buffer is full: wait for room
+                if not select.select([], [self.fd], [], 1.0)[1]:
+                    raise OSError(0, "write blocked for 1 s: the other end is not "
+                                     "reading") from None
+                continue
             view = view[n:]
         return len(data)
 

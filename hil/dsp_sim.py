@@ -230,7 +230,13 @@ def main(argv=None) -> int:
                     help="compiled (default): period frames handled in numba on a serial "
                          "link; reference: every frame a message object (the readable "
                          "path, any link)")
+    ap.add_argument("--spin-us", type=float, default=0.0,
+                    help="poll the link this many µs for the next frame before blocking "
+                         "(default 0: block at once; a lockstep bench sets it, see "
+                         "docs/performance.md)")
     args = ap.parse_args(argv)
+    if not 0 <= args.spin_us <= 1e6:
+        ap.error(f"--spin-us {args.spin_us:g}: must be 0 … 1000000")
     logging.basicConfig(level=logging.INFO, format="dsp-sim: %(message)s")
     try:
         # compile (or load from cache) before the first frame arrives; the settings come
@@ -238,6 +244,8 @@ def main(argv=None) -> int:
         warm_up(args.codec)
         dsp = SimulatedDsp()
         link = open_link(args.link, role="dut")
+        if hasattr(link, "spin_s"):
+            link.spin_s = args.spin_us * 1e-6
     except HilError as err:
         print(f"dsp-sim: error: {err}", file=sys.stderr)
         return 2

@@ -47,12 +47,16 @@ class DutOptions:
     expect_name: str | None = None             # e.g. "SIMD": refuse another firmware
     #: a real board (target hil): open this link, start no process
     link_spec: object = None
-    #: DUT link spec → argv: the bench's own builds of a DUT program (the SIL firmware,
-    #: hil/sil.py); None: ``dut_cmd``, else the simulated DSP
+    #: (DUT link spec, spin_us) → argv: the bench's own builds of a DUT program (the SIL
+    #: firmware, hil/sil.py); None: ``dut_cmd``, else the simulated DSP
     dut_argv: object = None
     #: the simulated DSP's frame handling (``hil dsp-sim --codec``): "compiled" on a
     #: serial link, or "reference" (a message object per frame)
     dsp_codec: str = "compiled"
+    #: our own DUT programs (the simulated DSP, the firmware's host build) poll their link
+    #: this long for the next frame before blocking (``--spin-us``); 0: block at once.
+    #: The emulated target sets it from its timing (EmulatedOptions.spin_us)
+    spin_us: float = 0.0
 
 
 class DutSession:
@@ -104,7 +108,7 @@ class DutSession:
         self.link = self._child.link
         dut_link = self._child.dut_spec
         if self.options.dut_argv is not None:
-            cmd = list(self.options.dut_argv(dut_link))
+            cmd = list(self.options.dut_argv(dut_link, self.options.spin_us))
         elif self.options.dut_cmd:
             if "{controller_json}" in self.options.dut_cmd:
                 raise BenchSetupError(
@@ -114,13 +118,15 @@ class DutSession:
             cmd = shlex.split(self.options.dut_cmd.replace("{link}", dut_link))
         else:
             cmd = [sys.executable, "-m", "hil.dsp_sim", "--link", dut_link,
-                   "--codec", self.options.dsp_codec]
+                   "--codec", self.options.dsp_codec,
+                   "--spin-us", f"{self.options.spin_us:g}"]
         self._stderr = tempfile.TemporaryFile()
         self.cmd = cmd
         try:
             self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL,
                                          stdout=subprocess.DEVNULL, stderr=self._stderr,
-                                         start_new_session=True)
+                                         start_new_session=True,
+                                         pass_fds=self._child.pass_fds)
         except OSError as err:
             raise BenchSetupError(f"cannot start the DUT {cmd[0]!r}: {err}") from err
         self.started_s = time.monotonic()

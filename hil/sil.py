@@ -12,7 +12,7 @@ takes every setting over the wire (protocol v2 PARAM_SET, written by the bench b
 each run), so the same test cases run against the C code::
 
     binary = build("fixed")
-    DutOptions(dut_argv=lambda link: dut_argv(binary, link))
+    DutOptions(dut_argv=lambda link, spin_us: dut_argv(binary, link, spin_us))
 
 No compiler → :class:`SilUnavailable` ("no C compiler found: install gcc …"), which
 the SIL tests turn into a skip with that reason.
@@ -145,10 +145,11 @@ def build(numeric: str = "float", force: bool = False) -> Path:
     return out
 
 
-def dut_argv(binary: Path, link: str) -> list[str]:
-    """The firmware's command line: its link and nothing else (settings come over the
-    wire, docs/protocol.md)."""
-    return [str(binary), "--link", str(link)]
+def dut_argv(binary: Path, link: str, spin_us: float = 0.0) -> list[str]:
+    """The firmware's command line: its link (and how long it polls it before blocking);
+    no settings — they come over the wire, docs/protocol.md."""
+    spin = ["--spin-us", f"{spin_us:g}"] if spin_us > 0 else []
+    return [str(binary), "--link", str(link), *spin]
 
 
 def main(argv=None) -> int:

@@ -61,7 +61,7 @@ def test_simulated_dsp_one_process_reset_between_runs():
 def test_sil_firmware_one_process_reset_between_runs(numeric):
     binary = sil.build(numeric)
     options = EmulatedOptions(keep_dut=True, dut=DutOptions(
-        dut_argv=lambda link: sil.dut_argv(binary, link)))
+        dut_argv=lambda link, spin_us: sil.dut_argv(binary, link, spin_us)))
     if numeric == "float":
         _one_session(EmulatedTarget(options))
     else:          # Q24: not bit-exact to the model, but RESET must still reset exactly

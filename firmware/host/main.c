@@ -2,6 +2,7 @@
  * main.c - the host (SIL) main of the reference firmware: the only file with OS calls.
  *
  *   pmsm_fw --link serial:/dev/pts/N [--idle-timeout S]
+ *   pmsm_fw --link socket:fd:N [--idle-timeout S]     (a socket the bench passed down)
  *   pmsm_fw --replay FILE [--replay-out FILE]
  *
  * The firmware starts with its power-on defaults (ctl_default_config: the paper's AAVE
@@ -59,7 +60,7 @@ typedef struct {
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: %s --link serial:/dev/pts/N [--idle-timeout S]\n"
+            "usage: %s --link serial:/dev/pts/N|socket:fd:N [--idle-timeout S] [--spin-us U]\n"
             "       %s --replay FILE [--replay-out FILE]\n"
             "Reference controller firmware (%s %d.%d, %s build, id %s), DUT side of protocol "
             "%d.\n"
@@ -67,6 +68,7 @@ static void usage(FILE *f)
             "every setting over the wire (PARAM_SET, docs/protocol.md).\n"
             "  --idle-timeout S   exit (status 4) after S s without a byte (default 30; 0: "
             "never)\n"
+            "  --spin-us U        poll the link U us for bytes before blocking (default 0)\n"
             "exit status: 0 CONTROL STOP, 2 bad arguments, 3 cannot open the port, "
             "4 idle, 5 port lost\n",
             prog, prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME, PFW_BUILD_ID,
@@ -206,20 +208,38 @@ static speed_t baud_constant(long baud)
     return 0;
 }
 
+static int serve_fd(pfw_t *p, host_t *h, int fd, const char *path, double idle_s);
+
 static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
 {
     char path[512];
     const char *at;
     struct termios tio;
-    unsigned char buf[1024];
-    pm_byte bytes[1024];
     long baud = 0;
     size_t len;
     int fd;
     if (strncmp(link, "can:", 4) == 0) {
         fprintf(stderr, "%s: error: --link %s: the host build speaks serial only "
-                "(serial:/dev/pts/N or serial:/dev/ttyUSB0[@BAUD])\n", prog, link);
+                "(serial:/dev/pts/N, serial:/dev/ttyUSB0[@BAUD] or socket:fd:N)\n", prog, link);
         return EXIT_USAGE;
+    }
+    if (strncmp(link, "socket:fd:", 10) == 0) {
+        /* a socket the bench passed down (--link socket): already open, not a tty */
+        char *end;
+        long n = strtol(link + 10, &end, 10);
+        if (*end != '\0' || n < 0 || n > 65535) {
+            fprintf(stderr, "%s: error: --link %s: socket:fd:N needs a descriptor number\n",
+                    prog, link);
+            return EXIT_USAGE;
+        }
+        fd = (int)n;
+        if (fcntl(fd, F_GETFD) < 0) {
+            fprintf(stderr, "%s: error: --link %s: descriptor %d is not open: %s\n", prog,
+                    link, fd, strerror(errno));
+            return EXIT_OPEN;
+        }
+        snprintf(path, sizeof path, "%s", link);
+        return serve_fd(p, h, fd, path, idle_s);
     }
     if (strncmp(link, "serial:", 7) == 0)
         link += 7;
@@ -261,13 +281,64 @@ static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
             return EXIT_OPEN;
         }
     }   /* not a tty (a FIFO, a socket): use it as it is */
+    return serve_fd(p, h, fd, path, idle_s);
+}
+
+/* answer frames on fd until CONTROL STOP, the idle time-out or the link's loss */
+/* --spin-us: poll this long for bytes before blocking in select(). A VM wakes a
+ * process blocked in select() 50-100 us late; a lockstep bench sets it (a real-time
+ * bench does not: there only the bench spins, docs/performance.md). */
+static double spin_us = 0.0;
+
+static long long mono_ns(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
+}
+
+/* bytes read within spin_us (> 0), end of file (0), or none yet (-1, errno EAGAIN) */
+static ssize_t spin_read(int fd, unsigned char *buf, size_t cap)
+{
+    long long end = mono_ns() + (long long)(spin_us * 1e3);
+    ssize_t n;
+    do {
+        n = read(fd, buf, cap);
+        if (n >= 0 || (errno != EAGAIN && errno != EINTR))
+            return n;
+    } while (mono_ns() < end);
+    errno = EAGAIN;
+    return -1;
+}
+
+static int serve_fd(pfw_t *p, host_t *h, int fd, const char *path, double idle_s)
+{
+    unsigned char buf[1024];
+    pm_byte bytes[1024];
     h->fd = fd;
+    if (spin_us > 0 && fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) | O_NONBLOCK) != 0) {
+        fprintf(stderr, "%s: error: cannot make %s non-blocking for --spin-us: %s\n", prog,
+                path, strerror(errno));
+        return EXIT_OPEN;
+    }
     for (;;) {
         fd_set rd;
         struct timeval tv, *tvp = NULL;
-        ssize_t n;
+        ssize_t n = -1;
         int r;
         size_t k;
+        if (spin_us > 0) {
+            n = spin_read(fd, buf, sizeof buf);
+            if (n < 0 && errno != EAGAIN) {
+                fprintf(stderr, "%s: link lost: read on %s: %s\n", prog, path,
+                        strerror(errno));
+                print_stats(p, "link lost");
+                close(fd);
+                return EXIT_LOST;
+            }
+        }
+        if (n >= 0)
+            goto got;
         FD_ZERO(&rd);
         FD_SET(fd, &rd);
         if (idle_s > 0) {
@@ -294,6 +365,7 @@ static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
         n = read(fd, buf, sizeof buf);
         if (n < 0 && (errno == EINTR || errno == EAGAIN))
             continue;
+    got:
         if (n <= 0) {
             fprintf(stderr, "%s: link lost: read on %s: %s\n", prog, path,
                     n == 0 ? "end of file (the bench closed the port)" : strerror(errno));
@@ -353,6 +425,11 @@ int main(int argc, char **argv)
         }
         if (strcmp(opt, "--link") == 0) {
             link = val;
+            continue;
+        }
+        if (strcmp(opt, "--spin-us") == 0) {
+            if (parse_double(val, &spin_us) != 0 || spin_us < 0 || spin_us > 1e6)
+                return bad_arg(opt, val, "must be microseconds 0 ... 1000000");
             continue;
         }
         if (strcmp(opt, "--replay") == 0) {

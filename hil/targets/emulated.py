@@ -16,9 +16,10 @@ Two timing modes (docs/architecture.md):
 
 from __future__ import annotations
 
+import gc
 import time
 import weakref
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -64,11 +65,18 @@ class EmulatedOptions:
     #: and the recorder called from Python — the readable path, the one a CAN link and
     #: fault injection always take. Same frames, same numbers.
     codec: str = "compiled"
+    #: how long both ends poll the link for the next frame before blocking in select():
+    #: a process woken from select() runs 50–100 µs later on a VM than one that polled
+    #: (docs/performance.md). None: LOCKSTEP_SPIN_US in lockstep, 0 in real time (there
+    #: the bench spins on its clock anyway and only one process may spin)
+    spin_us: float | None = None
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
             raise ConfigError(f"timing = {self.timing!r} is not allowed: choose one of "
                               f"{', '.join(TIMINGS)}")
+        if self.spin_us is not None and not 0 <= self.spin_us <= 1e6:
+            raise ConfigError(f"spin_us = {self.spin_us!r} is not allowed: 0 … 1e6 µs")
         if self.codec not in CODECS:
             raise ConfigError(f"codec = {self.codec!r} is not allowed: choose one of "
                               f"{', '.join(CODECS)}")
@@ -76,6 +84,10 @@ class EmulatedOptions:
 
 #: how the bench frames a period (EmulatedOptions.codec)
 CODECS = ("compiled", "reference")
+#: lockstep: how long each end polls for the other's frame before blocking (a lockstep
+#: answer takes ≈ 20 µs over a socket, ≈ 120 µs over a pty; the next sample follows an
+#: answer after the bench's ≈ 15 µs of work)
+LOCKSTEP_SPIN_US = 300.0
 
 
 def _int32(count: float) -> int:
@@ -189,7 +201,13 @@ class EmulatedTarget:
     _duts: list          # the session's DutSession, if any (a list: shared with the finalizer)
 
     def __init__(self, options: EmulatedOptions | None = None):
-        self.options = options or EmulatedOptions()
+        options = options or EmulatedOptions()
+        if options.spin_us is None:
+            options = replace(options, spin_us=LOCKSTEP_SPIN_US
+                              if options.timing == "lockstep" else 0.0)
+        if options.dut.spin_us != options.spin_us:
+            options = replace(options, dut=replace(options.dut, spin_us=options.spin_us))
+        self.options = options
         self._duts = []
         self.name = _target_name(self.options.dut)
         self.timing = self.options.timing
@@ -236,6 +254,9 @@ class EmulatedTarget:
                 raise
         if self.options.keep_dut:
             self._dut = dut
+        if hasattr(dut.link, "spin_s"):      # (a real-time loop polls on its own)
+            dut.link.spin_s = self.options.spin_us * 1e-6 if self.timing == "lockstep" \
+                else 0.0
         return dut
 
     def run(self, plan: RunPlan, log=None) -> RunResult:
@@ -471,12 +492,23 @@ def _drain(run: _Run, k: int) -> None:
 
 
 def _guarded(loop):
-    """Run a timing loop; a LinkError becomes a DutError naming period, seq and time."""
+    """Run a timing loop; a LinkError becomes a DutError naming period, seq and time.
+
+    Python's cyclic garbage collector is off while the loop runs: a full collection
+    walks every object of the process (numba's and numpy's included) and stalled the
+    loop for 3–70 ms at a time, hundreds of late periods each. The loop makes no
+    reference cycles; what it allocates is freed by reference counting as before.
+    """
     def wrapper(run: _Run) -> int:
+        collecting = gc.isenabled()
+        gc.disable()
         try:
             return loop(run)
         except LinkError as err:
             raise _lost(run.dut, run.emu.period, run.emu.config.ts_s, err) from err
+        finally:
+            if collecting:
+                gc.enable()
     return wrapper
 
 

@@ -106,7 +106,7 @@ def open_target(req: TargetRequest | CheckedRequest) -> Target:
         from ..sil import build, dut_argv
         binary = build(checked.request.sil_numeric)
         options = replace(options, dut=replace(
-            options.dut, dut_argv=lambda link: dut_argv(binary, link)))
+            options.dut, dut_argv=lambda link, spin_us: dut_argv(binary, link, spin_us)))
     if checked.kind == "pil":
         # the same firmware cross-compiled for a Cortex-M4F, run by QEMU on the pty
         if options.dut.dut_cmd:
@@ -118,8 +118,10 @@ def open_target(req: TargetRequest | CheckedRequest) -> Target:
                               "--link serial (a pty), not --link can")
         from ..pil import build as pil_build, qemu_argv
         elf = pil_build(checked.request.sil_numeric, need_qemu=True)
-        options = replace(options, dut=replace(
-            options.dut, dut_argv=lambda link: qemu_argv(elf, link)))
+        # (QEMU has no polling knob; and a bench polling for QEMU's answer only takes
+        # the second core from it)
+        options = replace(options, spin_us=0.0, dut=replace(
+            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link)))
     from .emulated import EmulatedTarget
     target = EmulatedTarget(options)
     if checked.kind == "pil":
