@@ -96,6 +96,10 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
     timing = get("timing", "mode", "lockstep")
     _choice(where, "timing", "mode", timing, TIMINGS)
     url = get("link", "url")
+    if kind == "hil" and link_type == "socket":
+        raise ConfigError(f"{where}: [link] type = \"socket\" connects only a DUT process "
+                          "the bench starts itself (target emulated or sil); a board is "
+                          "reached over serial or can")
     if kind == "hil" and link_type == "serial" and not url:
         raise ConfigError(f"{where}: [link] url is required for target 'hil' on serial "
                           "(e.g. url = \"/dev/ttyUSB0\")")

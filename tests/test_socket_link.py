@@ -1,0 +1,107 @@
+"""The local socket link (``--link socket``) and the polling waits of lockstep runs.
+
+Both change only how fast the bytes move: the same COBS frames as over a pty, so a
+lockstep run gives the same record over either link, with or without polling, with the
+simulated DSP and with the C firmware.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from drivers.registry import open_child_link, open_link, parse_link_spec
+from hil.bench_config import parse_bench
+from hil.dut_process import DutOptions
+from hil.experiments import EXPERIMENTS
+from hil.recorder import LINK_COLUMNS
+from hil.targets.emulated import LOCKSTEP_SPIN_US, EmulatedOptions, EmulatedTarget, run_emulated
+from plant_rt.errors import ConfigError
+
+
+def test_a_socket_child_link_hands_the_dut_an_inherited_descriptor():
+    child = open_child_link("socket")
+    try:
+        assert child.dut_spec.startswith("socket:fd:") and child.pass_fds
+        dut = open_link(child.dut_spec, role="dut")       # what the DUT process does
+        child.link.write_raw(b"\x01\x02\x00")
+        assert dut.read_available(1.0) == b"\x01\x02\x00"
+        dut.shutdown()
+        child.dut_has_opened()
+        assert child.pass_fds == ()
+    finally:
+        child.link.shutdown()
+        child.close()
+
+
+@pytest.mark.parametrize("text", ["socket:/tmp/dut.sock", "socket:fd:x", "socket:fd:5@9600"])
+def test_a_bad_socket_spec_says_what_a_socket_link_is(text):
+    with pytest.raises(ConfigError, match="socket:fd:N, the descriptor a DUT process inherits"):
+        parse_link_spec(text)
+
+
+def test_a_socket_link_on_a_descriptor_that_is_not_open_is_refused():
+    with pytest.raises(ConfigError, match="descriptor 987 is not open here"):
+        open_link("socket:fd:987", role="dut")
+
+
+def test_a_bench_file_cannot_name_a_socket_link():
+    with pytest.raises(ConfigError, match="connects only a DUT process the bench starts"):
+        parse_bench({"target": {"kind": "hil"}, "link": {"type": "socket"}}, "b.toml")
+
+
+def _sil_argv():
+    from hil import sil
+    if sil.compiler() is None:
+        pytest.skip("no C compiler (cc/gcc) on PATH: the firmware's host build cannot be made")
+    binary = sil.build("float")
+    return lambda link, spin_us: sil.dut_argv(binary, link, spin_us)
+
+
+@pytest.mark.parametrize("dut", ["dsp", "sil"])
+@pytest.mark.parametrize("exp_id", ["E1", "E7"])
+def test_lockstep_runs_are_the_same_over_pty_and_socket_polling_or_not(dut, exp_id):
+    argv = _sil_argv() if dut == "sil" else None
+    exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.05)
+    runs = {}
+    for link, spin in (("serial", 0.0), ("serial", None), ("socket", 0.0), ("socket", None)):
+        opts = EmulatedOptions(spin_us=spin, dut=DutOptions(link=link, dut_argv=argv))
+        r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave", options=opts)
+        assert r.complete, r.error
+        runs[link, spin] = r
+    ref = runs["serial", 0.0]
+    for key, r in runs.items():
+        for name, values in ref.data.items():
+            if name not in LINK_COLUMNS:
+                np.testing.assert_array_equal(values, r.data[name], err_msg=f"{key} {name}")
+
+
+def test_lockstep_polls_and_real_time_does_not():
+    lock = EmulatedTarget(EmulatedOptions(timing="lockstep"))
+    rt = EmulatedTarget(EmulatedOptions(timing="realtime"))
+    assert lock.options.spin_us == lock.options.dut.spin_us == LOCKSTEP_SPIN_US
+    assert rt.options.spin_us == rt.options.dut.spin_us == 0.0
+    with pytest.raises(ConfigError, match="spin_us = -1"):
+        EmulatedOptions(spin_us=-1)
+
+
+def test_a_real_time_run_over_a_socket_counts_its_late_periods():
+    exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
+    opts = EmulatedOptions(timing="realtime", dut=DutOptions(link="socket"))
+    r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave", options=opts)
+    assert r.periods_done == 500 and r.error is None
+    assert int(r.data["late"].sum()) == r.link_stats["late"]
+
+
+@pytest.mark.parametrize("value", ["-1", "x", "2e6"])
+def test_the_dut_programs_refuse_a_bad_spin_time(value):
+    out = subprocess.run([sys.executable, "-m", "hil.dsp_sim", "--link", "serial:loop://",
+                          "--spin-us", value], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--spin-us" in out.stderr
+    argv = _sil_argv()("serial:/dev/null", 0.0) + ["--spin-us", value]
+    out = subprocess.run(argv, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and f"--spin-us {value}" in out.stderr, out.stderr
