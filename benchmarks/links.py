@@ -112,18 +112,20 @@ def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compil
             "error": r.error, "trip": r.trip}
 
 
-def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = "dsp") -> dict:
+def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = "dsp",
+                 fs_hz: float = 10_000.0, dut_spin_us: float = 0.0) -> dict:
     from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)
-    plant = PlantConfig(protection=ProtectionParams(max_current_a=NO_TRIP_CURRENT_A))
+    plant = PlantConfig(ts_s=1.0 / fs_hz,
+                        protection=ProtectionParams(max_current_a=NO_TRIP_CURRENT_A))
     n = int(round(seconds / plant.ts_s))
     # never give up on a streak of late or unanswered periods: the point is to count them
     # (the option's name has changed over time: set whichever this checkout has)
     names = {f.name for f in dataclasses.fields(EmulatedOptions)}
     patience = {k: n + 1 for k in ("max_silent_periods", "max_consecutive_late") if k in names}
-    opts = _options(link, "realtime", codec, dut, **patience)
+    opts = _options(link, "realtime", codec, dut, spin_us=dut_spin_us, **patience)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER, plant=plant, options=opts)
     total_s = time.perf_counter() - t0
@@ -138,7 +140,8 @@ def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = 
         edges = np.diff(np.concatenate(([0], late.astype(np.int8), [0])))
         longest = int(np.max(np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]))
     stats = r.link_stats or {}
-    return {"link": link, "codec": codec, "dut": dut, "seconds": seconds,
+    return {"link": link, "codec": codec, "dut": dut, "seconds": seconds, "fs_hz": fs_hz,
+            "dut_spin_us": dut_spin_us,
             "planned": r.periods_planned,
             "periods": r.periods_done, "wall_s": r.host_wall_s, "total_s": total_s,
             "late": int(late.sum()), "late_frac": float(late.mean()) if late.size else math.nan,
