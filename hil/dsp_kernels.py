@@ -16,12 +16,15 @@ from a late or reordered one (docs/protocol.md). The state lives in one float64 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from drivers.protocol import ACT_OVERRUN, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_f64, get_i32, get_u,
                                   put_frame, put_u, unframe)
 from plant_rt import layout as PL
+
+from .controllers import layout as CL
+from .controllers.controller import controller_step
 
 # --- assembly state slots ---
 A_THETA_REF, A_HAVE_REF, A_TRUTH_EXPECTED, A_TRUTH_SEEN, A_POS_OK, A_POS_SEQ = range(6)
@@ -37,7 +40,7 @@ TRUTH_SLOTS = np.array([PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ], dtype=np.
 # on_sensor_cur verdicts
 SILENT, ANSWER_AGAIN, COMPUTE = 0, 1, 2
 # feed results
-NEED_BYTES, FOR_PYTHON, SAMPLE_READY = 0, 1, 2
+NEED_BYTES, FOR_PYTHON = 0, 1
 
 _REFERENCE, _TRUTH0, _POS, _CUR = (int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA),
                                    int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR))
@@ -146,16 +149,29 @@ def put_answer(asm, tx, pos, raw):
     return put_frame(tx, pos, raw)
 
 
-@njit(cache=True, nogil=True)
-def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts):
-    """Take the period frames in rx[start:end] until a sample is ready to compute, a
-    packet needs Python, or no whole packet is left.
+#: clock_gettime(2) by name (CLOCK_MONOTONIC: the clock of time.perf_counter_ns), so the
+#: kernel times the controller step as the reference path does, and stays cacheable
+_clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.intp))
+CLOCK_MONOTONIC = 1
 
-    Returns (result, start, packet_end, tx_n): SAMPLE_READY (rx consumed up to
-    ``start``), FOR_PYTHON (the packet rx[start:packet_end] is not a good period frame:
-    decode, count and handle it with the reference code, then go on after its
-    delimiter) or NEED_BYTES. ``counts[0]`` += frames taken, ``counts[1]`` += frames
-    put into tx.
+
+@njit(cache=True, nogil=True)
+def monotonic_ns(ts):
+    """time.perf_counter_ns() inside a kernel; ``ts`` is an int64[2] scratch array."""
+    _clock_gettime(CLOCK_MONOTONIC, ts.ctypes.data)
+    return ts[0] * 1_000_000_000 + ts[1]
+
+
+@njit(cache=True, nogil=True)
+def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock):
+    """Take the frames in rx[start:end]: assemble samples, run the controller on each
+    complete one (timed around the step, as the reference path times it) and frame
+    its ACTUATION into tx — until a packet needs Python or no whole packet is left.
+
+    Returns (result, start, packet_end, tx_n): FOR_PYTHON (the packet
+    rx[start:packet_end] is not a good period frame: decode, count and handle it with
+    the reference code, then go on after its delimiter) or NEED_BYTES. ``counts[0]`` +=
+    frames taken, ``counts[1]`` += frames put into tx.
     """
     while True:
         d = find_delimiter(rx, start, end)
@@ -175,11 +191,13 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts):
                                     get_u(raw, 5, 2), get_u(raw, 7, 2))
             counts[0] += 1
             start = d + 1
-            if verdict == ANSWER_AGAIN:
+            if verdict == COMPUTE:
+                t0 = monotonic_ns(clock)
+                state = controller_step(c, x, asm[A_THETA_REF], meas, out)
+                answered(asm, state, out[CL.O_HORIZON], monotonic_ns(clock) - t0)
+            if verdict != SILENT:
                 tx_n = put_answer(asm, tx, tx_n, raw)
                 counts[1] += 1
-            elif verdict == COMPUTE:
-                return SAMPLE_READY, start, start, tx_n
             continue
         else:
             return FOR_PYTHON, start, d, tx_n

@@ -3,9 +3,9 @@
 :func:`hil.dsp_sim.serve` decodes every frame into a message object and handles it in
 Python — tens of microseconds per period, most of a 100 µs period at 10 kHz. Here the
 period frames (REFERENCE, TRUTH_*, SENSOR_POS, SENSOR_CUR) are split, checked and
-assembled in numba (:func:`hil.dsp_kernels.feed`), the controller runs on the sample
-(timed as in the reference path), and the answer is framed into a buffer and written
-once. Everything else — HELLO, CONTROL, PARAM_*, a bad CRC, garbage — goes through the
+assembled, the controller runs on the sample (timed around its step, as in the
+reference path) and the answer is framed, all in one numba call
+(:func:`hil.dsp_kernels.feed`); the answers are written once. Everything else — HELLO, CONTROL, PARAM_*, a bad CRC, garbage — goes through the
 reference decoder and :meth:`SimulatedDsp.handle`, counted by the link as ``recv``
 counts it: the two paths share the state machine, so they answer alike
 (tests/test_dsp_loop.py feeds both the same bytes).
@@ -34,6 +34,7 @@ class CompiledDspLoop:
         self.raw = np.zeros(16, dtype=np.uint8)
         self.f64 = np.zeros(1)
         self.counts = np.zeros(2, dtype=np.int64)     # frames taken, frames answered
+        self.clock = np.zeros(2, dtype=np.int64)      # timespec scratch for the kernel
         self.stopped = False
 
     def feed(self, data: bytes) -> bytes:
@@ -45,12 +46,8 @@ class CompiledDspLoop:
         while not self.stopped:
             result, rx.start, end, tx_n = K.feed(rx.buf, rx.start, rx.end, dsp.asm, dsp.meas,
                                                  self.raw, self.f64, self.tx, tx_n,
-                                                 self.counts)
-            if result == K.SAMPLE_READY:
-                dsp.compute()
-                tx_n = K.put_answer(dsp.asm, self.tx, tx_n, self.raw)
-                self.counts[1] += 1
-                continue
+                                                 self.counts, dsp.c, dsp.x, dsp.out,
+                                                 self.clock)
             if result == K.NEED_BYTES:
                 rx.trim(MAX_PACKET)
                 break
