@@ -25,7 +25,7 @@ _SCHEMA = {
              "bitrate": int},
     "dut": {"command": str, "expect_name": str, "startup_timeout_s": (int, float)},
     "timing": {"mode": str, "fs_hz": (int, float), "response_timeout_s": (int, float),
-               "retries": int, "late_fraction_max": (int, float)},
+               "retries": int, "late_fraction_max": (int, float), "cpu": int},
     "station": {"operator": str, "name": str},
 }
 
@@ -52,6 +52,8 @@ class BenchConfig:
     response_timeout_s: float = 1.0
     retries: int = 2
     late_fraction_max: float = DEFAULT_LATE_FRACTION_MAX
+    #: real time: the CPU the bench loop and the DUT process it starts share (None: any)
+    cpu: int | None = None
     operator: str | None = None       # [station] operator: who ran the session
     station: str | None = None        # [station] name: which bench
 
@@ -117,6 +119,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         retries=get("timing", "retries", 2),
         late_fraction_max=float(get("timing", "late_fraction_max",
                                     DEFAULT_LATE_FRACTION_MAX)),
+        cpu=get("timing", "cpu"),
         operator=get("station", "operator") or None, station=get("station", "name") or None)
     for table, key, value, lo, hi in (
             ("link", "baudrate", cfg.baudrate, 300, 100_000_000),
@@ -135,6 +138,12 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
                           f"{PlantConfig.ts_s * 1e6:g} µs), and the bench paces and labels "
                           f"runs by it; fs_hz only states it for the link budget — set "
                           f"{paper_fs_hz:g} or leave it out")
+    if cfg.cpu is not None:
+        from .targets.emulated import check_cpu
+        try:
+            check_cpu(cfg.cpu)
+        except ConfigError as err:
+            raise ConfigError(f"{where}: [timing] {err}") from None
     if cfg.can_bitrate is not None and not 10_000 <= cfg.can_bitrate <= 8_000_000:
         raise ConfigError(f"{where}: [link] bitrate = {cfg.can_bitrate} is out of range: "
                           "must be 10000 … 8000000")

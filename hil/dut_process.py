@@ -57,6 +57,8 @@ class DutOptions:
     #: this long for the next frame before blocking (``--spin-us``); 0: block at once.
     #: The emulated target sets it from its timing (EmulatedOptions.spin_us)
     spin_us: float = 0.0
+    #: run the DUT process on this CPU only (EmulatedOptions.cpu); None: anywhere
+    cpu: int | None = None
 
 
 class DutSession:
@@ -129,6 +131,12 @@ class DutSession:
                                          pass_fds=self._child.pass_fds)
         except OSError as err:
             raise BenchSetupError(f"cannot start the DUT {cmd[0]!r}: {err}") from err
+        if self.options.cpu is not None:
+            try:
+                os.sched_setaffinity(self.proc.pid, {self.options.cpu})
+            except OSError as err:
+                raise BenchSetupError(f"cannot pin the DUT to CPU {self.options.cpu}: "
+                                      f"{err}") from err
         self.started_s = time.monotonic()
 
     def _handshake(self) -> None:

@@ -105,3 +105,28 @@ def test_the_dut_programs_refuse_a_bad_spin_time(value):
     argv = _sil_argv()("serial:/dev/null", 0.0) + ["--spin-us", value]
     out = subprocess.run(argv, capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and f"--spin-us {value}" in out.stderr, out.stderr
+
+
+def test_a_real_time_run_can_share_one_cpu_with_its_dut_and_gives_the_others_back():
+    import os
+    from hil.run_plan import plan_run
+    cpu = sorted(os.sched_getaffinity(0))[0]
+    before = os.sched_getaffinity(0)
+    exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.02)
+    target = EmulatedTarget(EmulatedOptions(timing="realtime", cpu=cpu, keep_dut=True,
+                                            dut=DutOptions(link="socket")))
+    try:
+        r = target.run(plan_run(exp, exp.cases[0], exp.points()[0], "aave"))
+        assert r.error is None
+        assert os.sched_getaffinity(target._dut.proc.pid) == {cpu}
+        assert os.sched_getaffinity(0) == before           # the bench thread: restored
+    finally:
+        target.close()
+    assert EmulatedTarget(EmulatedOptions(timing="lockstep", cpu=cpu)).options.dut.cpu is None
+
+
+def test_a_cpu_this_process_cannot_use_is_refused_naming_the_ones_it_can():
+    with pytest.raises(ConfigError, match="cpu = 4096 is not a CPU this process may run on"):
+        EmulatedOptions(cpu=4096)
+    with pytest.raises(ConfigError, match=r"b.toml: \[timing\] cpu = 4096"):
+        parse_bench({"timing": {"mode": "realtime", "cpu": 4096}}, "b.toml")

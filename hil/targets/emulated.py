@@ -17,6 +17,7 @@ Two timing modes (docs/architecture.md):
 from __future__ import annotations
 
 import gc
+import os
 import time
 import weakref
 from dataclasses import dataclass, field, replace
@@ -70,6 +71,11 @@ class EmulatedOptions:
     #: (docs/performance.md). None: LOCKSTEP_SPIN_US in lockstep, 0 in real time (there
     #: the bench spins on its clock anyway and only one process may spin)
     spin_us: float | None = None
+    #: real time: run the bench loop and the DUT process it starts on this one CPU (the
+    #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 19 % to
+    #: 0.3–3 % late periods: a DUT woken on its own idle core answers 50–100 µs later
+    #: (docs/performance.md). None: no pinning. Lockstep runs never pin (both ends poll).
+    cpu: int | None = None
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
@@ -77,6 +83,8 @@ class EmulatedOptions:
                               f"{', '.join(TIMINGS)}")
         if self.spin_us is not None and not 0 <= self.spin_us <= 1e6:
             raise ConfigError(f"spin_us = {self.spin_us!r} is not allowed: 0 … 1e6 µs")
+        if self.cpu is not None:
+            check_cpu(self.cpu)
         if self.codec not in CODECS:
             raise ConfigError(f"codec = {self.codec!r} is not allowed: choose one of "
                               f"{', '.join(CODECS)}")
@@ -88,6 +96,14 @@ CODECS = ("compiled", "reference")
 #: answer takes ≈ 20 µs over a socket, ≈ 120 µs over a pty; the next sample follows an
 #: answer after the bench's ≈ 15 µs of work)
 LOCKSTEP_SPIN_US = 300.0
+
+
+def check_cpu(cpu) -> None:
+    """A CPU this process may run on, or ConfigError naming the ones it may."""
+    allowed = sorted(os.sched_getaffinity(0))
+    if isinstance(cpu, bool) or not isinstance(cpu, int) or cpu not in allowed:
+        raise ConfigError(f"cpu = {cpu!r} is not a CPU this process may run on: choose one "
+                          f"of {', '.join(map(str, allowed))}")
 
 
 def _int32(count: float) -> int:
@@ -170,7 +186,7 @@ class _CompiledPath(_ReferencePath):
         from .period_kernels import end_period
         run, emu = self.run, self.run.emu
         trip = end_period(run.rec[k], emu.state, emu.params, state,
-                          act.horizon if act is not None else np.nan,
+                          float(act.horizon) if act is not None else np.nan,
                           act.loop_time_us if act is not None else np.nan,
                           run.load_t, run.load_v, emu.sample_buf)
         if trip:
@@ -207,6 +223,9 @@ class EmulatedTarget:
                               if options.timing == "lockstep" else 0.0)
         if options.dut.spin_us != options.spin_us:
             options = replace(options, dut=replace(options.dut, spin_us=options.spin_us))
+        cpu = options.cpu if options.timing == "realtime" else None
+        if options.dut.cpu != cpu:
+            options = replace(options, dut=replace(options.dut, cpu=cpu))
         self.options = options
         self._duts = []
         self.name = _target_name(self.options.dut)
@@ -403,7 +422,8 @@ def _apply(run: "_Run", k: int, act: Actuation | None, state: int) -> bool:
         run.emu.step(state)
     except PlantTrip as trip:
         run.trip = trip.reason
-    record_answer(row, state, act.horizon if act is not None else np.nan,
+    # (always a float: an int would make numba compile a second version mid-run)
+    record_answer(row, state, float(act.horizon) if act is not None else np.nan,
                   run.emu.applied_state)
     return run.trip is None
 
@@ -561,6 +581,22 @@ def _spin_until(t_ns: int) -> None:
         pass
 
 
+def _pinned(loop):
+    """Run a real-time loop on ``options.cpu`` (this thread only; restored after)."""
+    def wrapper(run: _Run) -> int:
+        cpu = run.options.cpu
+        if cpu is None:
+            return loop(run)
+        before = os.sched_getaffinity(0)
+        os.sched_setaffinity(0, {cpu})
+        try:
+            return loop(run)
+        finally:
+            os.sched_setaffinity(0, before)
+    return wrapper
+
+
+@_pinned
 @_guarded
 def _realtime(run: _Run) -> int:
     dut, emu, path, options, rec = run.dut, run.emu, run.path, run.options, run.rec
@@ -593,7 +629,8 @@ def _realtime(run: _Run) -> int:
                 if msg.seq == seq16(k) and act is None:
                     silent = 0                   # late or not, the DUT is alive
                     act = msg
-                    run.answers[msg.seq] = (k, msg)
+                    if run.shared_bus:           # (a growing dict: resizes take ms)
+                        run.answers[msg.seq] = (k, msg)
                     rec[k, R_RESPONSE] = (now - sent_ns) / 1e3
                 elif not _foreign(run, k, msg):
                     silent = 0

@@ -139,7 +139,8 @@ def emulated_options(bench):
     # one DUT process (or board link) per session, CONTROL RESET between runs
     return EmulatedOptions(dut=dut, timing=bench.timing,
                            response_timeout_s=bench.response_timeout_s, retries=bench.retries,
-                           late_fraction_max=bench.late_fraction_max, keep_dut=True)
+                           late_fraction_max=bench.late_fraction_max, cpu=bench.cpu,
+                           keep_dut=True)
 
 
 def _check_budget(bench) -> None:
