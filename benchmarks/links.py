@@ -91,13 +91,13 @@ def _options(link: str, timing: str, codec: str, dut: str, **kw):
 
 
 def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compiled",
-                 dut: str = "dsp") -> dict:
+                 dut: str = "dsp", spin_us: float | None = None) -> dict:
     from hil.targets.emulated import run_emulated
     from hil.experiments import EXPERIMENTS
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=duration_s)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER,
-                     options=_options(link, "lockstep", codec, dut))
+                     options=_options(link, "lockstep", codec, dut, spin_us=spin_us))
     total_s = time.perf_counter() - t0
     rt = r.data.get("response_us", np.zeros(0))
     lt = r.data.get("loop_time_dut_us", np.zeros(0))
@@ -113,19 +113,21 @@ def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compil
 
 
 def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = "dsp",
-                 fs_hz: float = 10_000.0, dut_spin_us: float = 0.0) -> dict:
+                 fs_hz: float = 10_000.0, dut_spin_us: float = 0.0, cpu: int | None = None,
+                 substeps: int | None = None) -> dict:
     from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)
+    extra = {} if substeps is None else {"substeps": substeps}
     plant = PlantConfig(ts_s=1.0 / fs_hz,
-                        protection=ProtectionParams(max_current_a=NO_TRIP_CURRENT_A))
+                        protection=ProtectionParams(max_current_a=NO_TRIP_CURRENT_A), **extra)
     n = int(round(seconds / plant.ts_s))
     # never give up on a streak of late or unanswered periods: the point is to count them
     # (the option's name has changed over time: set whichever this checkout has)
     names = {f.name for f in dataclasses.fields(EmulatedOptions)}
     patience = {k: n + 1 for k in ("max_silent_periods", "max_consecutive_late") if k in names}
-    opts = _options(link, "realtime", codec, dut, spin_us=dut_spin_us, **patience)
+    opts = _options(link, "realtime", codec, dut, spin_us=dut_spin_us, cpu=cpu, **patience)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER, plant=plant, options=opts)
     total_s = time.perf_counter() - t0
@@ -141,7 +143,7 @@ def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = 
         longest = int(np.max(np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]))
     stats = r.link_stats or {}
     return {"link": link, "codec": codec, "dut": dut, "seconds": seconds, "fs_hz": fs_hz,
-            "dut_spin_us": dut_spin_us,
+            "dut_spin_us": dut_spin_us, "cpu": cpu, "substeps": plant.substeps,
             "planned": r.periods_planned,
             "periods": r.periods_done, "wall_s": r.host_wall_s, "total_s": total_s,
             "late": int(late.sum()), "late_frac": float(late.mean()) if late.size else math.nan,

@@ -45,6 +45,9 @@ class CanLink(Link):
 
     #: a bus other sessions may share: frames of theirs are told apart (foreign_frames)
     shared_bus = True
+    #: poll the bus this long for a frame before blocking in python-can's recv (as
+    #: :attr:`SerialLink.spin_s`)
+    spin_s = 0.0
 
     def __init__(self, interface: str, channel: str, bitrate: int | None = None,
                  base_id: int = DEFAULT_BASE_ID, role: str = "bench", fd: bool = False):
@@ -148,6 +151,17 @@ class CanLink(Link):
     def _recv_frame(self, timeout_s):
         can = _can()
         try:
+            if self.spin_s > 0 and timeout_s != 0:
+                t_end = time.perf_counter() + (self.spin_s if timeout_s is None
+                                               else min(self.spin_s, timeout_s))
+                while True:
+                    frame = self._bus.recv(timeout=0.0)
+                    if frame is not None:
+                        return frame
+                    if time.perf_counter() >= t_end:
+                        break
+                if timeout_s is not None:
+                    timeout_s = max(0.0, timeout_s - self.spin_s)
             return self._bus.recv(timeout=timeout_s)
         except (can.CanError, OSError) as err:
             raise LinkError(f"{self.name}: receive failed: {err}") from err

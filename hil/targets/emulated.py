@@ -576,9 +576,14 @@ def _lockstep(run: _Run) -> int:
     return n
 
 
-def _spin_until(t_ns: int) -> None:
+def _spin_until(t_ns: int, give_way=None) -> None:
     while time.perf_counter_ns() < t_ns:
-        pass
+        if give_way is not None:
+            give_way()
+
+
+def _no_wait() -> None:
+    pass
 
 
 def _pinned(loop):
@@ -619,10 +624,15 @@ def _realtime(run: _Run) -> int:
     path.record(0)
     sent_ns = time.perf_counter_ns()
     path.send(0)
+    # sharing its CPU with the DUT, the loop hands the CPU over whenever the DUT can run
+    # (sched_yield): else the scheduler may let a woken DUT wait for the rest of the
+    # bench's time slice — milliseconds, dozens of late periods
+    give_way = os.sched_yield if options.cpu is not None else _no_wait
     for k in range(n):
         deadline = t0 + (k + 1) * ts_ns
         act = None
         while True:
+            give_way()
             msg = link.recv(0.0)
             now = time.perf_counter_ns()
             if isinstance(msg, Actuation):
@@ -639,7 +649,7 @@ def _realtime(run: _Run) -> int:
             if now >= deadline:
                 break
             if act is not None:
-                _spin_until(deadline)
+                _spin_until(deadline, give_way)
                 break
         rec[k, R_BENCH_LATENESS] = (time.perf_counter_ns() - deadline) / 1e3
         if act is None:
