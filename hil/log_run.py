@@ -90,8 +90,8 @@ def result_meta(r: RunResult) -> dict:
             "periods": r.periods_done, "periods_planned": r.periods_planned,
             "metrics": r.metrics, "link_stats": r.link_stats,
             "switching_digest": r.switching_digest, "host_wall_s": r.host_wall_s,
-            "inconclusive": list(r.inconclusive), "dut_build": r.dut_build,
-            "dut_settings": r.dut_settings}
+            "inconclusive": list(r.inconclusive), "late_fraction_max": r.late_fraction_max,
+            "dut_build": r.dut_build, "dut_settings": r.dut_settings}
 
 
 def with_derived(data: dict) -> dict:

@@ -42,6 +42,8 @@ class RunResult:
     events: tuple = ()                          # {"time_s", "kind", "detail"} (link events)
     #: why the bench cannot stand behind this run (hil.bench_contract); empty when it can
     inconclusive: tuple = ()
+    #: real time: the share of late periods above which the run is INCONCLUSIVE
+    late_fraction_max: float | None = None
 
     @property
     def complete(self) -> bool:
@@ -70,5 +72,7 @@ class RunResult:
                 "error": self.error, "target": self.target, "timing": self.timing,
                 "link": self.link, "dut": self.dut, "dut_build": self.dut_build,
                 "dut_settings": self.dut_settings, "link_stats": self.link_stats,
-                "inconclusive": list(self.inconclusive), "periods": self.periods_done, "periods_planned": self.periods_planned,
+                "inconclusive": list(self.inconclusive),
+                "late_fraction_max": self.late_fraction_max,
+                "periods": self.periods_done, "periods_planned": self.periods_planned,
                 "switching_digest": self.switching_digest, "metrics": self.metrics}

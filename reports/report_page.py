@@ -37,6 +37,7 @@ from .paper import paper_table
 from .render import (badge, file_link, fragment, generated_now, relpath, render,
                      section_error, stylesheet)
 from .tests_section import tests_section
+from .timing_section import timing_rows
 from .verdict import MeasurementRow, Verdict, inconclusive_reasons, verdict
 
 DEFAULT_TITLE = "PMSM HIL acceptance report"
@@ -401,6 +402,7 @@ class Section:
     heatmap: object = None                      # reports/heatmap.py Plots, or None
     events: list = field(default_factory=list)
     checks: list = field(default_factory=list)  # attachments.CheckPlot of failed checks
+    timing: list = field(default_factory=list)  # timing_section.TimingRow (real time)
 
 
 def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
@@ -432,7 +434,7 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
         origin=model.show_origin(runs), runs=runs_table(runs, base, hints),
         paper=paper_table(runs, hints),
         time_series=hints.plot_kind(exp, runs) == TIME_SERIES, events=events_of(runs),
-        checks=failed_checks(runs))
+        checks=failed_checks(runs), timing=timing_rows(runs))
     cases = list(dict.fromkeys(model.case(r) for r in runs))
     if s.time_series:
         for case in cases:

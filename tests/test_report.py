@@ -565,3 +565,27 @@ def test_far_from_paper_rows_are_marked_in_the_tables(tmp_path):
     # the experiment's own measurement table marks it too
     e1 = page.split('id="E1"', 1)[1].split("<section", 1)[0]
     assert e1.count("far-from-paper") == 1
+
+
+def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
+    """The timing table: late periods against the limit, the longest streak, the
+    bench's own lateness, response and DUT loop time; none for lockstep runs."""
+    from hil.log_run import write_run_log
+    from hil.targets.emulated import EmulatedOptions, run_emulated
+    exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
+    case, point = exp.cases[0], exp.points()[0]
+    rt = run_emulated(exp, case, point, "aave",
+                      options=EmulatedOptions(timing="realtime", late_fraction_max=0.0))
+    lock = run_emulated(exp, case, point, "nmpsc")
+    for r, name in ((rt, "rt.mcap"), (lock, "lock.mcap")):
+        write_run_log(r, exp, tmp_path / name).finish()
+    html = build_report([tmp_path], tmp_path / "r.html").read_text()
+    section = html[html.index("Real-time timing"):html.index("Paper values beside ours")]
+    late = int(rt.data["late"].sum())
+    rows = re.findall(r"<tr><td>([^<]*)</td>", section)
+    assert rows == ["aave sine"], rows                  # the lockstep run has no row
+    assert f'<td class="num">{rt.periods_done}</td><td class="num">{late}</td>' in section
+    if late:                                            # a limit of 0: any late is over
+        assert "over the limit" in section
+    from reports.timing_section import longest_streak
+    assert longest_streak([0, 1, 1, 0, 1, 1, 1, 0]) == 3 and longest_streak([0, 0]) == 0

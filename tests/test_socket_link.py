@@ -130,3 +130,25 @@ def test_a_cpu_this_process_cannot_use_is_refused_naming_the_ones_it_can():
         EmulatedOptions(cpu=4096)
     with pytest.raises(ConfigError, match=r"b.toml: \[timing\] cpu = 4096"):
         parse_bench({"timing": {"mode": "realtime", "cpu": 4096}}, "b.toml")
+
+
+@pytest.mark.parametrize("dut", ["dsp", "sil"])
+def test_real_time_applies_what_lockstep_applies_until_a_period_is_late(dut):
+    """Same plant, same DUT, same answers: the paced run differs from the lockstep run
+    only from its first late period on (a held state). At 1 kHz late periods are rare,
+    so the comparison covers most of the run; no time is asserted."""
+    from plant_rt.params import PlantConfig
+    argv = _sil_argv() if dut == "sil" else None
+    exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.3)
+    plant = PlantConfig(ts_s=1e-3)
+    runs = {}
+    for timing in ("lockstep", "realtime"):
+        opts = EmulatedOptions(timing=timing, dut=DutOptions(link="socket", dut_argv=argv))
+        runs[timing] = run_emulated(exp, exp.cases[0], exp.points()[0], "aave", plant=plant,
+                                    options=opts)
+    ls, rt = runs["lockstep"].data, runs["realtime"].data
+    late = np.nonzero(rt["late"])[0]
+    upto = int(late[0]) if late.size else rt["late"].size
+    assert upto >= 10, f"period {upto} of a 1 kHz run was already late"
+    np.testing.assert_array_equal(rt["applied_state"][:upto], ls["applied_state"][:upto])
+    np.testing.assert_array_equal(rt["theta_rad"][:upto], ls["theta_rad"][:upto])

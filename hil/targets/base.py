@@ -63,6 +63,8 @@ def result_of(plan: RunPlan, data: dict, *, periods: int, trip: str | None, host
                      host_wall_s=host_wall_s, metrics=metrics, target=target, timing=timing,
                      link=link, dut=dut, dut_build=dut_build, dut_settings=dut_settings,
                      link_stats=link_stats, error=error,
-                     events=tuple(events), inconclusive=contract_breaches(
+                     events=tuple(events),
+                     late_fraction_max=late_fraction_max if timing == "realtime" else None,
+                     inconclusive=contract_breaches(
                          link_stats, periods=periods, timing=timing,
                          late_fraction_max=late_fraction_max))
