@@ -38,7 +38,8 @@ DEFAULT_LATE_FRACTION_MAX = 0.01
 class BenchConfig:
     path: str
     target: str = "emulated"
-    link_type: str = "serial"
+    #: None: the target's default (:func:`default_link`)
+    link_type: str | None = None
     url: str | None = None            # hil: the port of the board (serial)
     baudrate: int = 12_000_000
     can_interface: str = "udp_multicast"
@@ -61,7 +62,7 @@ class BenchConfig:
         """The bench-side link of a real board (hil); None for a spawned DUT."""
         if self.target != "hil":
             return None
-        return transport(self.link_type).from_table({
+        return transport(self.link_type or "serial").from_table({
             "url": self.url, "baudrate": self.baudrate, "interface": self.can_interface,
             "channel": self.can_channel, "bitrate": self.can_bitrate})
 
@@ -71,6 +72,17 @@ def load_bench(path: str | Path) -> BenchConfig:
     where = str(Path(path))
     doc = read_toml(path, "bench file", " (copy bench.example.toml and edit it)")
     return parse_bench(doc, where)
+
+
+def default_link(target: str, dut_command: str | None) -> str:
+    """The link when neither the bench file nor ``--link`` names one.
+
+    Our own DUT programs (the simulated DSP, the reference firmware's host build) get
+    the local socket: the same COBS frames as a pty, lockstep 2.5–3× faster
+    (docs/performance.md). A program of the user's (``[dut] command``) gets a pty, which
+    any serial code opens; a board (hil) and QEMU (pil) are reached over serial.
+    """
+    return "socket" if target in ("emulated", "sil") and not dut_command else "serial"
 
 
 def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
@@ -93,8 +105,9 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
     get = lambda t, k, d=None: doc.get(t, {}).get(k, d)  # noqa: E731
     kind = get("target", "kind", "emulated")
     _choice(where, "target", "kind", kind, BENCH_TARGET_KINDS)
-    link_type = get("link", "type", "serial")
-    _choice(where, "link", "type", link_type, LINK_TYPES)
+    link_type = get("link", "type")
+    if link_type is not None:
+        _choice(where, "link", "type", link_type, LINK_TYPES)
     timing = get("timing", "mode", "lockstep")
     _choice(where, "timing", "mode", timing, TIMINGS)
     url = get("link", "url")
@@ -102,7 +115,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         raise ConfigError(f"{where}: [link] type = \"socket\" connects only a DUT process "
                           "the bench starts itself (target emulated or sil); a board is "
                           "reached over serial or can")
-    if kind == "hil" and link_type == "serial" and not url:
+    if kind == "hil" and (link_type or "serial") == "serial" and not url:
         raise ConfigError(f"{where}: [link] url is required for target 'hil' on serial "
                           "(e.g. url = \"/dev/ttyUSB0\")")
     cfg = BenchConfig(

@@ -68,7 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"{text}; {ControllerParams.setting_range(field)}")
     run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
     run.add_argument("--link", choices=LINK_KINDS,
-                     help="emulated target: transport to the DSP process (default serial: pty)")
+                     help="emulated/sil target: transport to the DUT process (default "
+                          "socket, a local socket pair; serial: a pty; can: python-can; "
+                          "a --dut-cmd program gets serial)")
     run.add_argument("--timing", choices=("lockstep", "realtime"),
                      help="emulated target: lockstep (exact) or realtime (paced at fs)")
     run.add_argument("--dut-cmd", help="emulated target: run this program as the DUT instead "

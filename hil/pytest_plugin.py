@@ -92,7 +92,9 @@ def pytest_addoption(parser):
                 help="where the controller runs (default: emulated): " + " | ".join(TARGETS))
     g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
                 help="--target sil / pil: the firmware's numeric type (default float)")
-    g.addoption("--link", choices=LINK_KINDS, help="emulated/hil transport")
+    g.addoption("--link", choices=LINK_KINDS,
+                help="transport to the DUT (emulated/sil default: socket, a local socket "
+                     "pair; serial: a pty; can; a --dut-cmd program and a board: serial)")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/SESSION/report.html; "

@@ -17,11 +17,24 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_example_bench_file_loads_with_defaults():
     cfg = load_bench(ROOT / "bench.example.toml")
-    assert cfg.target == "emulated" and cfg.link_type == "serial" and cfg.timing == "lockstep"
+    assert cfg.target == "emulated" and cfg.link_type is None and cfg.timing == "lockstep"
     assert cfg.expect_name == "SIMD" and cfg.fs_hz == 10_000
     target = open_target(TargetRequest(bench=str(ROOT / "bench.example.toml")))
     assert target.name == "emulated" and target.timing == "lockstep"
     assert target.options.dut.expect_name == "SIMD" and target.options.dut.link_spec is None
+    assert target.link == "socket"       # our own DUT program: the local socket
+
+
+@pytest.mark.parametrize("kind, command, link, expected", [
+    ("emulated", None, None, "socket"), ("sil", None, None, "socket"),
+    ("emulated", "my-firmware --port {link}", None, "serial"),
+    ("sil", "my-firmware --port {link}", None, "serial"),
+    ("emulated", None, "serial", "serial"), ("emulated", None, "can", "can")])
+def test_the_default_link_is_the_socket_only_for_our_own_dut_programs(kind, command, link,
+                                                                      expected):
+    from hil.targets.factory import check_request
+    checked = check_request(TargetRequest(kind=kind, dut_cmd=command, link=link))
+    assert checked.bench.link_type == expected
 
 
 @pytest.mark.parametrize("doc, words", [

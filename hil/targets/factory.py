@@ -83,6 +83,9 @@ def check_request(req: TargetRequest) -> CheckedRequest:
         from drivers.can_channels import session_group
         changes["can_channel"] = session_group(req.worker_index)
     bench = replace(bench, **changes)
+    if bench.link_type is None:
+        from ..bench_config import default_link
+        bench = replace(bench, link_type=default_link(kind, bench.dut_command))
     if bench.timing == "realtime":
         _check_budget(bench)
     return CheckedRequest(req, kind, bench)
