@@ -58,6 +58,7 @@ if str(REPO) not in sys.path:
 
 GOAL_LATE = 0.001
 RATES_HZ = (10_000, 5_000, 2_000, 1_000, 500)
+SUBSTEPS = (10, 100, 400, 1000, 2000)
 
 
 def _f(x, fmt=".0f"):
@@ -114,6 +115,11 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
     # the bench's frames go to a `cat` that throws them away: another process, so that
     # reading them takes nothing from this one (a thread would hold the GIL)
     sink = subprocess.Popen(["cat"], stdin=theirs.fileno(), stdout=subprocess.DEVNULL)
+    cpus = sorted(os.sched_getaffinity(0))
+    before = os.sched_getaffinity(0)
+    if len(cpus) > 1:                      # the bench on one CPU, the sink on another
+        os.sched_setaffinity(sink.pid, {cpus[-1]})
+        os.sched_setaffinity(0, {cpus[0]})
     fd = ours.detach()
     os.set_blocking(fd, False)
     link = SerialLink(f"socket:fd:{fd}", port=_FdPort(fd))
@@ -131,8 +137,11 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
         stamps[k] = time.perf_counter_ns()
         record(k)
     run.path.record = stamped
-    done = em._lockstep(run)
-    stamps[done] = time.perf_counter_ns()
+    try:
+        done = em._lockstep(run)
+        stamps[done] = time.perf_counter_ns()
+    finally:
+        os.sched_setaffinity(0, before)
     link.shutdown()
     theirs.close()
     sink.wait(timeout=10)
@@ -252,16 +261,19 @@ def can_section(lockstep_s: float, realtime_s: float, cpu: int):
 # ---------------------------------------------------------------------------------------
 
 def cold_start() -> list[dict]:
+    """``hil run E1`` on the model and the emulated target, each with its own empty
+    numba cache, then again with the cache filled."""
     rows = []
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        for label in ("first run (empty numba cache)", "second run (cache filled)"):
-            cmd = [sys.executable, "-c", "import sys; from hil.cli import main; "
-                   "sys.exit(main(['run', 'E1']))"]
-            t0 = time.perf_counter()
-            p = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
-            rows.append({"what": label, "s": time.perf_counter() - t0, "rc": p.returncode,
-                         "tail": (p.stdout + p.stderr)[-300:]})
+    for target in ("model", "emulated"):
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+            for label in ("first run, empty numba cache", "second run, cache filled"):
+                cmd = [sys.executable, "-c", "import sys; from hil.cli import main; "
+                       f"sys.exit(main(['run', 'E1', '--target', '{target}']))"]
+                t0 = time.perf_counter()
+                p = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+                rows.append({"what": f"{target}: {label}", "s": time.perf_counter() - t0,
+                             "rc": p.returncode, "tail": (p.stdout + p.stderr)[-300:]})
     return rows
 
 
@@ -361,7 +373,7 @@ def main(argv=None) -> int:
     print(f"6. plant sub-steps per period in real time at 10 kHz (C firmware, socket, CPU "
           f"{cpu}, {rate_s:g} s each; 100 = 1 µs resolution)")
     rows = [links.realtime_row("socket", rate_s, "compiled", "sil", cpu=cpu, substeps=s)
-            for s in (10, 100, 400)]
+            for s in SUBSTEPS]
     table(["sub-steps", "late %", "lateness p50 µs", "p99", "RTT p50 µs"],
           [[str(r["substeps"]), f"{100 * r['late_frac']:.3f}", _f(r["bl_p50"], ".1f"),
             _f(r["bl_p99"]), _f(r["rt_p50"])] for r in rows], "rrrrr")
@@ -387,7 +399,7 @@ def main(argv=None) -> int:
 
     if args.cold_start:
         rule()
-        print("8. cold start: `hil run E1` (model target) in a fresh process")
+        print("8. cold start: `hil run E1` in a fresh process (the E1 runs included)")
         for r in cold_start():
             print(f"  {r['what']}: {r['s']:.1f} s (exit {r['rc']})")
 

@@ -25,7 +25,7 @@ _SCHEMA = {
              "bitrate": int},
     "dut": {"command": str, "expect_name": str, "startup_timeout_s": (int, float)},
     "timing": {"mode": str, "fs_hz": (int, float), "response_timeout_s": (int, float),
-               "retries": int, "late_fraction_max": (int, float), "cpu": int},
+               "retries": int, "late_fraction_max": (int, float), "cpu": (int, str)},
     "station": {"operator": str, "name": str},
 }
 
@@ -53,8 +53,9 @@ class BenchConfig:
     response_timeout_s: float = 1.0
     retries: int = 2
     late_fraction_max: float = DEFAULT_LATE_FRACTION_MAX
-    #: real time: the CPU the bench loop and the DUT process it starts share (None: any)
-    cpu: int | None = None
+    #: real time: the CPU the bench loop and the DUT process it starts share ("auto": one
+    #: no other session holds; "none": no pinning)
+    cpu: int | str | None = "auto"
     operator: str | None = None       # [station] operator: who ran the session
     station: str | None = None        # [station] name: which bench
 
@@ -72,6 +73,13 @@ def load_bench(path: str | Path) -> BenchConfig:
     where = str(Path(path))
     doc = read_toml(path, "bench file", " (copy bench.example.toml and edit it)")
     return parse_bench(doc, where)
+
+
+def _cpu_setting(value):
+    """[timing] cpu: a CPU number, "auto" or "none" (→ None); "bad" for anything else."""
+    if isinstance(value, str):
+        return {"auto": "auto", "none": None}.get(value, "bad")
+    return value
 
 
 def default_link(target: str, dut_command: str | None) -> str:
@@ -132,7 +140,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         retries=get("timing", "retries", 2),
         late_fraction_max=float(get("timing", "late_fraction_max",
                                     DEFAULT_LATE_FRACTION_MAX)),
-        cpu=get("timing", "cpu"),
+        cpu=_cpu_setting(get("timing", "cpu", "auto")),
         operator=get("station", "operator") or None, station=get("station", "name") or None)
     for table, key, value, lo, hi in (
             ("link", "baudrate", cfg.baudrate, 300, 100_000_000),
@@ -151,7 +159,10 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
                           f"{PlantConfig.ts_s * 1e6:g} µs), and the bench paces and labels "
                           f"runs by it; fs_hz only states it for the link budget — set "
                           f"{paper_fs_hz:g} or leave it out")
-    if cfg.cpu is not None:
+    if cfg.cpu == "bad":
+        raise ConfigError(f"{where}: [timing] cpu = {get('timing', 'cpu')!r} is not "
+                          "allowed: a CPU number, \"auto\" (default) or \"none\"")
+    if isinstance(cfg.cpu, int):
         from .targets.emulated import check_cpu
         try:
             check_cpu(cfg.cpu)

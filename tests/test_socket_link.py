@@ -152,3 +152,40 @@ def test_real_time_applies_what_lockstep_applies_until_a_period_is_late(dut):
     assert upto >= 10, f"period {upto} of a 1 kHz run was already late"
     np.testing.assert_array_equal(rt["applied_state"][:upto], ls["applied_state"][:upto])
     np.testing.assert_array_equal(rt["theta_rad"][:upto], ls["theta_rad"][:upto])
+
+
+def test_real_time_sessions_on_one_host_claim_different_cpus_and_give_them_back(tmp_path,
+                                                                              monkeypatch):
+    import os
+    from hil import cpu_claim
+    monkeypatch.setattr(cpu_claim, "lock_dir", lambda: tmp_path)
+    cpus = sorted(os.sched_getaffinity(0))
+    first = EmulatedTarget(EmulatedOptions(timing="realtime"))
+    assert first.options.cpu == first.options.dut.cpu == cpus[-1]
+    assert "bench and DUT on CPU" in first.describe()
+    second = EmulatedTarget(EmulatedOptions(timing="realtime"))
+    if len(cpus) > 1:
+        assert second.options.cpu == cpus[-2]
+    others = [cpu_claim.claim_cpu(tmp_path) for _ in cpus]
+    third = EmulatedTarget(EmulatedOptions(timing="realtime"))
+    assert third.options.cpu is None            # every CPU held: the loop runs unpinned
+    first.close()
+    again = EmulatedTarget(EmulatedOptions(timing="realtime"))
+    assert again.options.cpu == cpus[-1]        # given back at close
+    for t in (second, third, again):
+        t.close()
+    for c in others:
+        if c is not None:
+            c.release()
+    board = EmulatedTarget(EmulatedOptions(timing="realtime", dut=DutOptions(
+        link_spec=parse_link_spec("serial:/dev/ttyUSB0"))))
+    assert board.options.cpu is None            # no DUT process: nothing to share with
+
+
+@pytest.mark.parametrize("value, expected", [("auto", "auto"), ("none", None), (0, 0)])
+def test_the_bench_file_cpu_setting(value, expected):
+    cfg = parse_bench({"timing": {"mode": "realtime", "cpu": value}}, "b.toml")
+    assert cfg.cpu == expected
+    with pytest.raises(ConfigError, match=r'b.toml: \[timing\] cpu = .fast. is not allowed: '
+                                          r'a CPU number, "auto" \(default\) or "none"'):
+        parse_bench({"timing": {"cpu": "fast"}}, "b.toml")

@@ -72,10 +72,12 @@ class EmulatedOptions:
     #: the bench spins on its clock anyway and only one process may spin)
     spin_us: float | None = None
     #: real time: run the bench loop and the DUT process it starts on this one CPU (the
-    #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 19 % to
-    #: 0.3–3 % late periods: a DUT woken on its own idle core answers 50–100 µs later
-    #: (docs/performance.md). None: no pinning. Lockstep runs never pin (both ends poll).
-    cpu: int | None = None
+    #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 14–27 % to
+    #: 0.03–0.3 % late periods: a DUT woken on its own idle core answers 50–100 µs later
+    #: (docs/performance.md). "auto": a CPU no other session on this host holds
+    #: (hil/cpu_claim.py), for a DUT process the bench starts; None: no pinning.
+    #: Lockstep runs never pin (both ends poll).
+    cpu: int | str | None = "auto"
 
     def __post_init__(self):
         if self.timing not in TIMINGS:
@@ -83,7 +85,7 @@ class EmulatedOptions:
                               f"{', '.join(TIMINGS)}")
         if self.spin_us is not None and not 0 <= self.spin_us <= 1e6:
             raise ConfigError(f"spin_us = {self.spin_us!r} is not allowed: 0 … 1e6 µs")
-        if self.cpu is not None:
+        if self.cpu is not None and self.cpu != "auto":
             check_cpu(self.cpu)
         if self.codec not in CODECS:
             raise ConfigError(f"codec = {self.codec!r} is not allowed: choose one of "
@@ -223,7 +225,17 @@ class EmulatedTarget:
                               if options.timing == "lockstep" else 0.0)
         if options.dut.spin_us != options.spin_us:
             options = replace(options, dut=replace(options.dut, spin_us=options.spin_us))
+        self._claims = []         # the CPU claim, if any (a list: shared with the finalizer)
         cpu = options.cpu if options.timing == "realtime" else None
+        if cpu == "auto":
+            cpu = None
+            if options.dut.link_spec is None:       # a DUT process this bench starts
+                from ..cpu_claim import claim_cpu
+                claim = claim_cpu()
+                if claim is not None:
+                    self._claims.append(claim)
+                    cpu = claim.cpu
+        options = replace(options, cpu=cpu)
         if options.dut.cpu != cpu:
             options = replace(options, dut=replace(options.dut, cpu=cpu))
         self.options = options
@@ -232,10 +244,12 @@ class EmulatedTarget:
         self.timing = self.options.timing
         self.link = self.options.dut.link
         # a script that never calls close(): its session's DUT still gets STOP at exit
-        self._finalizer = weakref.finalize(self, _close_dut, self._duts)
+        self._finalizer = weakref.finalize(self, _close_dut, self._duts, self._claims)
 
     def describe(self) -> str:
-        return f"target {self.name}, link {self.link}, timing {self.timing}"
+        cpu = self.options.cpu
+        shared = f", bench and DUT on CPU {cpu}" if cpu is not None else ""
+        return f"target {self.name}, link {self.link}, timing {self.timing}{shared}"
 
     @property
     def _dut(self) -> DutSession | None:
@@ -246,8 +260,11 @@ class EmulatedTarget:
         self._duts[:] = [dut] if dut is not None else []
 
     def close(self) -> None:
-        """End the DUT session (CONTROL STOP, the process waited for or killed)."""
+        """End the DUT session (CONTROL STOP, the process waited for or killed) and give
+        the claimed CPU back."""
         self._drop_dut(stop=True)
+        while self._claims:
+            self._claims.pop().release()
 
     def _drop_dut(self, stop: bool = False) -> None:
         dut, self._dut = self._dut, None
@@ -362,10 +379,12 @@ class EmulatedTarget:
                          dut_build=run.dut_build, dut_settings=run.dut_settings)
 
 
-def _close_dut(duts: list) -> None:
+def _close_dut(duts: list, claims: list) -> None:
     """(weakref.finalize / interpreter exit) the DUT of a target nobody closed."""
     while duts:
         duts.pop().close(stop=True)
+    while claims:
+        claims.pop().release()
 
 
 def _quiet(link) -> None:
