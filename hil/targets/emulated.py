@@ -161,7 +161,8 @@ class _CompiledPath(_ReferencePath):
 
     def __init__(self, run: "_Run", link, truth: bool):
         super().__init__(run, link, truth)
-        from .period_kernels import PERIOD_TX_BYTES
+        from .period_kernels import PERIOD_TX_BYTES, begin_period, end_period
+        self._begin, self._end = begin_period, end_period
         self.link = link
         self.truth = truth
         self.frames = 7 if truth else 3
@@ -171,10 +172,9 @@ class _CompiledPath(_ReferencePath):
         self.n = 0
 
     def record(self, k: int) -> None:
-        from .period_kernels import begin_period
         run, emu = self.run, self.run.emu
         self.meas = emu.sample_buf
-        self.n = begin_period(run.rec[k], emu.state, emu.params, emu.sample_buf, run.view,
+        self.n = self._begin(run.rec[k], emu.state, emu.params, emu.sample_buf, run.view,
                               run.c, run.theta_ref[k], run.load_t, run.load_v, k,
                               self.truth, self.tx, self.raw, self.f64)
 
@@ -185,9 +185,8 @@ class _CompiledPath(_ReferencePath):
         self.link.stats.sent += self.frames
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
-        from .period_kernels import end_period
         run, emu = self.run, self.run.emu
-        trip = end_period(run.rec[k], emu.state, emu.params, state,
+        trip = self._end(run.rec[k], emu.state, emu.params, state,
                           float(act.horizon) if act is not None else np.nan,
                           act.loop_time_us if act is not None else np.nan,
                           run.load_t, run.load_v, emu.sample_buf)
