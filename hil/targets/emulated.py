@@ -533,9 +533,9 @@ def _guarded(loop):
     """Run a timing loop; a LinkError becomes a DutError naming period, seq and time.
 
     Python's cyclic garbage collector is off while the loop runs: a full collection
-    walks every object of the process (numba's and numpy's included) and stalled the
-    loop for 3–70 ms at a time, hundreds of late periods each. The loop makes no
-    reference cycles; what it allocates is freed by reference counting as before.
+    walks every object of the process (numba's and numpy's included) and must not land
+    inside a paced period. The loop makes no reference cycles; what it allocates is
+    freed by reference counting as before.
     """
     def wrapper(run: _Run) -> int:
         collecting = gc.isenabled()
