@@ -3,7 +3,7 @@ it, no other session's loop does.
 
 Why share at all: on the 2-core machines we measured, a DUT blocked in select() on its
 own idle core answered 50–100 µs late (the core has to be woken), while a DUT woken on
-the bench's core runs at once when the bench yields — 10 kHz went from 14–27 % to
+the bench's core runs at once when the bench yields — 10 kHz went from 11–27 % to
 0.03–0.3 % late periods (docs/performance.md). Why one per session: two spinning
 real-time loops on one CPU would take turns with each other's deadlines. A CPU is
 claimed by an ``flock`` on ``<tempdir>/pmsm-hil-cpu/cpu<N>.lock`` for as long as the

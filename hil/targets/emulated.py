@@ -72,7 +72,7 @@ class EmulatedOptions:
     #: the bench spins on its clock anyway and only one process may spin)
     spin_us: float | None = None
     #: real time: run the bench loop and the DUT process it starts on this one CPU (the
-    #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 14–27 % to
+    #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 11–27 % to
     #: 0.03–0.3 % late periods: a DUT woken on its own idle core answers 50–100 µs later
     #: (docs/performance.md). "auto": a CPU no other session on this host holds
     #: (hil/cpu_claim.py), for a DUT process the bench starts; None: no pinning.
