@@ -40,7 +40,9 @@ TRUTH_SLOTS = np.array([PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ], dtype=np.
 # on_sensor_cur verdicts
 SILENT, ANSWER_AGAIN, COMPUTE = 0, 1, 2
 # feed results
-NEED_BYTES, FOR_PYTHON = 0, 1
+NEED_BYTES, FOR_PYTHON, TX_FULL = 0, 1, 2
+#: bytes of one frame on the wire (an ACTUATION put into tx)
+_FRAME_BYTES = 13
 
 _REFERENCE, _TRUTH0, _POS, _CUR = (int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA),
                                    int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR))
@@ -170,10 +172,13 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock
 
     Returns (result, start, packet_end, tx_n): FOR_PYTHON (the packet
     rx[start:packet_end] is not a good period frame: decode, count and handle it with
-    the reference code, then go on after its delimiter) or NEED_BYTES. ``counts[0]`` +=
+    the reference code, then go on after its delimiter), TX_FULL (take tx[:tx_n] and
+    call again with tx_n = 0) or NEED_BYTES. ``counts[0]`` +=
     frames taken, ``counts[1]`` += frames put into tx.
     """
     while True:
+        if tx_n + _FRAME_BYTES > tx.size:       # (numba checks no bounds: stop in time)
+            return TX_FULL, start, start, tx_n
         d = find_delimiter(rx, start, end)
         if d < 0:
             return NEED_BYTES, start, start, tx_n

@@ -13,6 +13,8 @@ counts it: the two paths share the state machine, so they answer alike
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 
 from drivers.errors import FrameError
@@ -51,6 +53,10 @@ class CompiledDspLoop:
             if result == K.NEED_BYTES:
                 rx.trim(MAX_PACKET)
                 break
+            if result == K.TX_FULL:
+                out.append(self.tx[:tx_n].tobytes())
+                tx_n = 0
+                continue
             packet = rx.buf[rx.start:end].tobytes()      # FOR_PYTHON
             rx.start = end + 1
             reply = self._reference(packet)
@@ -97,7 +103,6 @@ class CompiledDspLoop:
 def serve_compiled(link, dsp, idle_timeout_s: float | None = None) -> int:
     """:func:`hil.dsp_sim.serve` on a serial link, with the compiled period path. Same
     exit codes: 0 after STOP, 4 on the idle time-out (link loss raises LinkError)."""
-    import logging
     log = logging.getLogger("hil.dsp_sim")
     loop = CompiledDspLoop(dsp, link)
     pending = link.take_buffered()

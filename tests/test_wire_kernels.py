@@ -301,3 +301,18 @@ def test_both_codecs_give_the_same_run_over_a_pty(exp_id):
             continue
         np.testing.assert_array_equal(values, b.data[name], err_msg=name)
     assert a.link_stats["received"] == b.link_stats["received"]
+
+
+def test_a_burst_of_re_sent_periods_larger_than_the_answer_buffer_is_answered_in_full():
+    """Every SENSOR_CUR of a re-sent period is answered again: 6 000 of them in one read
+    are 78 000 answer bytes, more than the loop's 64 KiB answer buffer."""
+    dsp = SimulatedDsp(ControllerParams(sensing="codes"))
+    loop = CompiledDspLoop(dsp)
+    one = b"".join(encode_frame(m) for m in (
+        Hello(flags=FLAG_LOCKSTEP), Reference(0.1), SensorPos(seq=0, encoder_count=5),
+        SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400)))
+    first = _answers_without_loop_time(loop.feed(one))
+    again = encode_frame(SensorCur(seq=0, adc_a=2048, adc_b=2048, vdc_dv=5400))
+    out = loop.feed(again * 6000)
+    answers = _answers_without_loop_time(out)
+    assert len(out) == 6000 * 13 and answers == [first[-1]] * 6000
