@@ -60,7 +60,6 @@ class ChildLink:
 
     def _close_child_fd(self) -> None:
         if self.child_fd is not None:
-            import os
             try:
                 os.close(self.child_fd)
             except OSError:
@@ -144,8 +143,9 @@ def _open_socket(spec: LinkSpec, role: str) -> Link:
 
 def _socket_child(interface: str, channel: str) -> ChildLink:
     """A Unix-domain stream socket pair: the same COBS frames as a pty, without the
-    pty's line discipline and its kernel work queue (≈ 40 µs less per round trip here,
-    docs/performance.md). For DUT processes on this machine only."""
+    pty's line discipline and its kernel work queue (a polled round trip here: 16 µs
+    against 80–100 µs over a pty, docs/performance.md). For DUT processes on this
+    machine only."""
     import socket
     from .serial_link import SerialLink, _FdPort
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)

@@ -146,7 +146,7 @@ class SerialLink(Link):
     def _spin_read(self, timeout_s):
         """Poll the (non-blocking) descriptor for up to ``spin_s``: (bytes, the time-out
         left for select). On a VM a process woken from select() costs 50–100 µs more than
-        one that was polling (tests/../docs/performance.md)."""
+        one that was polling (docs/performance.md)."""
         t_end = time.perf_counter() + (self.spin_s if timeout_s is None
                                        else min(self.spin_s, timeout_s))
         fd = self._fileno
