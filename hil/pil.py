@@ -30,8 +30,8 @@ from pathlib import Path
 
 from plant_rt.errors import HilError
 
-from .sil import (FIRMWARE, NUMERICS, SilBuildError, SilUnavailable, _check_numeric, _lock,
-                  print_builds)
+from .sil import (FIRMWARE, NUMERICS, SilUnavailable, _check_numeric, _lock,
+                  _run_build, _stale, print_builds)
 
 PIL_DIR = FIRMWARE / "pil"
 #: the QEMU machine: an STM32F405 (Cortex-M4F, 168 MHz SysTick clock), USART1 = -serial
@@ -106,19 +106,11 @@ def build(numeric: str = "float", force: bool = False, need_qemu: bool = False) 
         raise PilUnavailable(why)
     out = elf_path(numeric)
     with _lock(out.parent):
-        if not force and out.exists() and not any(
-                f.stat().st_mtime > out.stat().st_mtime for f in _inputs()):
+        if not force and not _stale(out, _inputs()):
             return out
         cmd = ["make", "--no-print-directory", "-C", str(PIL_DIR), f"BUILD={out.parent}"] \
             + (["-B"] if force else []) + [str(out)]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        except (OSError, subprocess.TimeoutExpired) as err:
-            raise SilBuildError(f"cannot run make: {err}") from err
-        if proc.returncode != 0 or not out.exists():
-            tail = (proc.stdout + proc.stderr).strip()[-3000:]
-            raise SilBuildError(f"building the {numeric} PIL firmware failed (exit "
-                                f"{proc.returncode}): {' '.join(cmd)}\n{tail}")
+        _run_build(cmd, out, f"{numeric} PIL firmware")
     return out
 
 

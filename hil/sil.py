@@ -86,11 +86,25 @@ def _inputs() -> list[Path]:
     return files
 
 
-def _stale(binary: Path) -> bool:
+def _stale(binary: Path, inputs: list[Path]) -> bool:
+    """Missing, or older than one of the files it is built from."""
     if not binary.exists():
         return True
     built = binary.stat().st_mtime
-    return any(f.stat().st_mtime > built for f in _inputs())
+    return any(f.stat().st_mtime > built for f in inputs)
+
+
+def _run_build(cmd: list[str], out: Path, what: str) -> None:
+    """Run one build command; SilBuildError with the tool's output when ``out`` is not
+    made (the host build and the PIL build fail alike)."""
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        raise SilBuildError(f"cannot run {cmd[0]}: {err}") from err
+    if proc.returncode != 0 or not out.exists():
+        tail = (proc.stdout + proc.stderr).strip()[-3000:]
+        raise SilBuildError(f"building the {what} failed (exit {proc.returncode}): "
+                            f"{' '.join(cmd)}\n{tail}")
 
 
 @contextlib.contextmanager
@@ -125,7 +139,7 @@ def build(numeric: str = "float", force: bool = False) -> Path:
         raise SilUnavailable(NO_COMPILER)
     out = binary_path(numeric)
     with _lock(out.parent):
-        if not force and not _stale(out):
+        if not force and not _stale(out, _inputs()):
             return out
         make = shutil.which("make")
         if make:
@@ -134,14 +148,7 @@ def build(numeric: str = "float", force: bool = False) -> Path:
         else:
             cmd = [cc, *_CFLAGS, *_DEFINES[numeric], "-I", str(FIRMWARE / "src"), "-o",
                    str(out), *(str(FIRMWARE / s) for s in _SOURCES), *_LIBS[numeric]]
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-        except (OSError, subprocess.TimeoutExpired) as err:
-            raise SilBuildError(f"cannot run {cmd[0]}: {err}") from err
-        if proc.returncode != 0 or not out.exists():
-            tail = (proc.stdout + proc.stderr).strip()[-3000:]
-            raise SilBuildError(f"building the {numeric} firmware failed (exit "
-                                f"{proc.returncode}): {' '.join(cmd)}\n{tail}")
+        _run_build(cmd, out, f"{numeric} firmware")
     return out
 
 
