@@ -136,11 +136,8 @@ def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = 
     bl = d.get("bench_lateness_us", np.zeros(0))
     rt = d.get("response_us", np.zeros(0))[~late] if late.size else np.zeros(0)
     lt = d.get("loop_time_dut_us", np.zeros(0))
-    # longest run of consecutive late periods
-    longest = 0
-    if late.any():
-        edges = np.diff(np.concatenate(([0], late.astype(np.int8), [0])))
-        longest = int(np.max(np.nonzero(edges == -1)[0] - np.nonzero(edges == 1)[0]))
+    from reports.timing_section import longest_streak
+    longest = longest_streak(late)
     stats = r.link_stats or {}
     return {"link": link, "codec": codec, "dut": dut, "seconds": seconds, "fs_hz": fs_hz,
             "dut_spin_us": dut_spin_us, "cpu": cpu, "substeps": plant.substeps,
@@ -163,8 +160,10 @@ def _can_child(spec: dict) -> int:
     return 0
 
 
-def run_can_in_netns(spec: dict) -> tuple[dict | None, str | None, bool]:
-    """Run the CAN part in a private network namespace with a multicast route on lo.
+def run_can_in_netns(spec: dict, script: str | None = None
+                     ) -> tuple[dict | None, str | None, bool]:
+    """Run the CAN part in a private network namespace with a multicast route on lo:
+    ``script --can-child SPEC`` (default this file) prints its result as JSON.
 
     Returns (result, reason, crashed): result None with a reason where it was skipped
     (no namespace possible) or failed (crashed = True).
@@ -181,7 +180,7 @@ def run_can_in_netns(spec: dict) -> tuple[dict | None, str | None, bool]:
     env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + ([env["PYTHONPATH"]]
                                                          if env.get("PYTHONPATH") else []))
     child = " ".join(shlex.quote(a) for a in
-                     [sys.executable, str(Path(__file__).resolve()), "--can-child",
+                     [sys.executable, script or str(Path(__file__).resolve()), "--can-child",
                       json.dumps(spec)])
     shell = f"ip link set lo up && ip route add 239.0.0.0/8 dev lo && exec {child}"
     try:

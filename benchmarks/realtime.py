@@ -245,15 +245,8 @@ def _can_child(spec: dict) -> int:
 
 
 def can_section(lockstep_s: float, realtime_s: float, cpu: int):
-    here = Path(__file__).resolve()
     spec = {"lockstep_s": lockstep_s, "realtime_s": realtime_s, "cpu": cpu}
-    # links.run_can_in_netns re-runs a script with --can-child: point it at this one
-    saved = links.__file__
-    try:
-        links.__file__ = str(here)
-        return links.run_can_in_netns(spec)
-    finally:
-        links.__file__ = saved
+    return links.run_can_in_netns(spec, script=str(Path(__file__).resolve()))
 
 
 # ---------------------------------------------------------------------------------------

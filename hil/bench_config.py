@@ -163,7 +163,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         raise ConfigError(f"{where}: [timing] cpu = {get('timing', 'cpu')!r} is not "
                           "allowed: a CPU number, \"auto\" (default) or \"none\"")
     if isinstance(cfg.cpu, int):
-        from .targets.emulated import check_cpu
+        from .cpu_claim import check_cpu
         try:
             check_cpu(cfg.cpu)
         except ConfigError as err:

@@ -18,6 +18,8 @@ import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from plant_rt.errors import ConfigError
+
 LOCK_DIR_NAME = "pmsm-hil-cpu"
 
 
@@ -40,6 +42,14 @@ class CpuClaim:
     @property
     def held(self) -> bool:
         return self._fd is not None
+
+
+def check_cpu(cpu) -> None:
+    """A CPU this process may run on, or ConfigError naming the ones it may."""
+    allowed = sorted(os.sched_getaffinity(0))
+    if isinstance(cpu, bool) or not isinstance(cpu, int) or cpu not in allowed:
+        raise ConfigError(f"cpu = {cpu!r} is not a CPU this process may run on: choose one "
+                          f"of {', '.join(map(str, allowed))}")
 
 
 def claim_cpu(folder: Path | None = None) -> CpuClaim | None:

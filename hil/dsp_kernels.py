@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, types
 
+from drivers.framing import WIRE_BYTES
 from drivers.protocol import ACT_OVERRUN, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_f64, get_i32, get_u,
                                   put_frame, put_u, unframe)
@@ -41,8 +42,6 @@ TRUTH_SLOTS = np.array([PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ], dtype=np.
 SILENT, ANSWER_AGAIN, COMPUTE = 0, 1, 2
 # feed results
 NEED_BYTES, FOR_PYTHON, TX_FULL = 0, 1, 2
-#: bytes of one frame on the wire (an ACTUATION put into tx)
-_FRAME_BYTES = 13
 
 _REFERENCE, _TRUTH0, _POS, _CUR = (int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA),
                                    int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR))
@@ -177,7 +176,7 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock
     frames taken, ``counts[1]`` += frames put into tx.
     """
     while True:
-        if tx_n + _FRAME_BYTES > tx.size:       # (numba checks no bounds: stop in time)
+        if tx_n + WIRE_BYTES > tx.size:         # (numba checks no bounds: stop in time)
             return TX_FULL, start, start, tx_n
         d = find_delimiter(rx, start, end)
         if d < 0:

@@ -33,6 +33,7 @@ from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.layout import TRIP_REASONS
 from plant_rt.sample import Sample
 
+from ..cpu_claim import check_cpu
 from ..dut_process import DutOptions, DutSession
 from ..errors import BenchSetupError, DutCannotConfigure, DutConfigMismatch, DutError
 from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE,
@@ -98,14 +99,6 @@ CODECS = ("compiled", "reference")
 #: answer takes ≈ 20 µs over a socket, ≈ 120 µs over a pty; the next sample follows an
 #: answer after the bench's ≈ 15 µs of work)
 LOCKSTEP_SPIN_US = 300.0
-
-
-def check_cpu(cpu) -> None:
-    """A CPU this process may run on, or ConfigError naming the ones it may."""
-    allowed = sorted(os.sched_getaffinity(0))
-    if isinstance(cpu, bool) or not isinstance(cpu, int) or cpu not in allowed:
-        raise ConfigError(f"cpu = {cpu!r} is not a CPU this process may run on: choose one "
-                          f"of {', '.join(map(str, allowed))}")
 
 
 def _int32(count: float) -> int:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from drivers.framing import WIRE_BYTES
 from drivers.protocol import MsgId
 from drivers.wire_kernels import put_f64, put_frame, put_u
 from plant_rt import layout as PL
@@ -28,8 +29,8 @@ from ..recorder import R_LOOP_TIME_DUT, record_answer, record_plant, record_samp
 _REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
 _POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)
 _TRUTH_SLOTS = (PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ)
-#: bytes of one period's frames, at most (7 frames × 13 bytes)
-PERIOD_TX_BYTES = 7 * 13
+#: bytes of one period's frames, at most (7 frames)
+PERIOD_TX_BYTES = 7 * WIRE_BYTES
 
 
 @njit(cache=True, nogil=True)
