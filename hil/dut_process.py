@@ -64,12 +64,11 @@ class DutOptions:
 class DutSession:
     """A running DUT with an open, handshaken link (``.link``) and its ``.ident``."""
 
-    def __init__(self, options: DutOptions, control: ControllerParams, ts_s: float, flags: int):
+    def __init__(self, options: DutOptions, ts_s: float, flags: int):
         if options.link not in TRANSPORTS:
             raise DutError(f"link {options.link!r} is not supported: use "
                            f"{' or '.join(repr(k) for k in TRANSPORTS)}")
         self.options = options
-        self.control = control
         self.ts_s = ts_s
         self.flags = flags
         self.proc = None

@@ -506,11 +506,6 @@ class HilSession:
             path = path.with_name(path.stem.rsplit("__", 1)[0] + f"__{n}.mcap")
         return path
 
-    def log_of(self, result):
-        """The open log of a run (None once its tests are done and it is finished)."""
-        log = self.logs.get(id(result))
-        return None if log is None or log.finished else log
-
     def finish_logs_of(self, test_file: str) -> None:
         """The tests of ``test_file`` are done: finish the logs of the runs it made, so
         they are complete on disk (a later SIGKILL of the session cannot touch them)."""

@@ -271,7 +271,7 @@ class EmulatedTarget:
             self._drop_dut()
             dut = None
         if dut is None:
-            dut = DutSession(self.options.dut, plan.control, plan.ts_s, flags)
+            dut = DutSession(self.options.dut, plan.ts_s, flags)
             dut.__enter__()              # start + handshake; closes itself if that fails
         else:
             try:
