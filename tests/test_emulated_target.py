@@ -19,6 +19,7 @@ from hil.dut_process import DutOptions
 from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
+from plant_rt.params import PlantConfig, ProtectionParams
 
 from helpers import child_processes, run_in_netns
 
@@ -30,11 +31,16 @@ def short(exp, seconds):
     return dataclasses.replace(exp, duration_s=seconds)
 
 
-def run(exp, controller="aave", **opts):
+def run(exp, controller="aave", plant=None, **opts):
     dut = DutOptions(**{k: v for k, v in opts.items() if k in DutOptions.__dataclass_fields__})
     rest = {k: v for k, v in opts.items() if k not in DutOptions.__dataclass_fields__}
-    return run_emulated(exp, exp.cases[0], exp.points()[0], controller,
+    return run_emulated(exp, exp.cases[0], exp.points()[0], controller, plant=plant,
                         options=EmulatedOptions(dut=dut, **rest))
+
+
+#: 1 kHz with the protections off (the 10 kHz controller is not tuned for it)
+SLOW_PLANT = PlantConfig(ts_s=1e-3, protection=ProtectionParams(max_current_a=1e6,
+                                                                max_speed_rpm=1e6))
 
 
 def fake(*flags):
@@ -72,6 +78,7 @@ CAN_SCRIPT = r"""
 import json
 from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
+from plant_rt.params import PlantConfig, ProtectionParams
 from hil.targets.emulated import run_emulated, EmulatedOptions
 from hil.dut_process import DutOptions
 E1 = EXPERIMENTS["E1"]
@@ -169,13 +176,15 @@ def test_wrong_firmware_name_is_refused():
 
 
 def test_realtime_mode_counts_late_periods_and_holds_the_state():
-    """Paced at 10 kHz; late periods (this machine cannot always answer in 100 µs over
-    a pty from Python) hold the previous state, and every one is counted."""
+    """Paced at 10 kHz against a DUT late by 0.3 ms every third period (the simulated
+    DSP alone is on time on an idle host): late periods hold the previous state, and
+    every one is counted."""
     exp = short(E7, 0.2)
-    r = run(exp, "aave", timing="realtime")
+    r = run(exp, "aave", timing="realtime", dut_cmd=fake("--late-every 3 --late-s 0.0003"))
     assert r.error is None
     d = r.data
     late = d["late"]
+    assert late.sum() >= r.periods_done // 10, int(late.sum())
     assert r.metrics["late_periods"] == int(late.sum()) == r.link_stats["late"]
     k = np.nonzero(late)[0]
     k = k[k > 0]
@@ -209,10 +218,14 @@ def test_ctrl_c_leaves_no_dsp_process_behind():
 
 
 def test_realtime_detects_a_dut_that_goes_silent():
-    exp = short(E7, 1.0)
+    """At 1 kHz (protections off), so that a Python DUT sharing its CPU with the bench
+    answers its 50 periods early on any host: at 10 kHz a slow one can trickle those
+    answers out over the whole run, each resetting the silence count."""
+    exp = short(E7, 2.0)
     t0 = time.monotonic()
-    r = run(exp, "aave", timing="realtime", max_silent_periods=500,
+    r = run(exp, "aave", plant=SLOW_PLANT, timing="realtime", max_silent_periods=500,
             dut_cmd=fake("--silent-after 50"))
     assert time.monotonic() - t0 < 20
-    assert "no actuation at all for 500 periods" in r.error
-    assert r.periods_done < exp.duration_s / 1e-4
+    assert r.error is not None and "no actuation at all for 500 periods" in r.error, \
+        (r.error, r.trip, r.periods_done, r.link_stats)
+    assert r.periods_done < exp.duration_s / SLOW_PLANT.ts_s

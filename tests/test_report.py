@@ -14,6 +14,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -571,11 +572,16 @@ def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     """The timing table: late periods against the limit, the longest streak, the
     bench's own lateness, response and DUT loop time; none for lockstep runs."""
     from hil.log_run import write_run_log
+    from hil.dut_process import DutOptions
     from hil.targets.emulated import EmulatedOptions, run_emulated
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
     case, point = exp.cases[0], exp.points()[0]
+    fake = Path(__file__).parent / "fake_dut.py"       # late every 3rd period, any host
+    late_dut = DutOptions(dut_cmd=f"{sys.executable} {fake} --link {{link}} "
+                              "--late-every 3 --late-s 0.0003")
     rt = run_emulated(exp, case, point, "aave",
-                      options=EmulatedOptions(timing="realtime", late_fraction_max=0.0))
+                      options=EmulatedOptions(timing="realtime", late_fraction_max=0.0,
+                                              dut=late_dut))
     lock = run_emulated(exp, case, point, "nmpsc")
     for r, name in ((rt, "rt.mcap"), (lock, "lock.mcap")):
         write_run_log(r, exp, tmp_path / name).finish()
@@ -585,7 +591,6 @@ def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     rows = re.findall(r"<tr><td>([^<]*)</td>", section)
     assert rows == ["aave sine"], rows                  # the lockstep run has no row
     assert f'<td class="num">{rt.periods_done}</td><td class="num">{late}</td>' in section
-    if late:                                            # a limit of 0: any late is over
-        assert "over the limit" in section
+    assert late and "over the limit" in section          # a limit of 0: any late is over
     from reports.timing_section import longest_streak
     assert longest_streak([0, 1, 1, 0, 1, 1, 1, 0]) == 3 and longest_streak([0, 0]) == 0

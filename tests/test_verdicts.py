@@ -5,6 +5,7 @@ and emulated targets.
 """
 
 import re
+import sys
 import textwrap
 from pathlib import Path
 
@@ -168,9 +169,13 @@ def test_a_thresholds_entry_no_test_uses_fails_the_session(pytester, tmp_path):
         assert result.ret == pytest.ExitCode.OK, pick
 
 
+#: a DUT late by 0.5 ms in every second period: late whatever the host's speed (the
+#: simulated DSP itself now holds 10 kHz on an idle host, so it cannot stand in for one)
 REALTIME_BENCH = """
 [target]
 kind = "emulated"
+[dut]
+command = '{python} {fake} --link {{link}} --late-every 2 --late-s 0.0005'
 [timing]
 mode = "realtime"
 late_fraction_max = {limit}
@@ -180,10 +185,9 @@ late_fraction_max = {limit}
 @pytest.mark.parametrize("limit, inconclusive", [(0.0, True), (1.0, False)])
 def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tmp_path,
                                                                     limit, inconclusive):
-    """The simulated DSP over a pty is late in most 100 µs periods on a shared host
-    (docs/performance): above [timing] late_fraction_max the test is INCONCLUSIVE in
-    pytest's summary and the report, the session exits non-zero; with the limit at 100 %
-    the same run is judged."""
+    """A DUT late in every second 100 µs period: above [timing] late_fraction_max the
+    test is INCONCLUSIVE in pytest's summary and the report, the session exits non-zero;
+    with the limit at 100 % the same run is judged."""
     pytester.makepyfile(test_rt="""
         import dataclasses
         from hil.experiments import EXPERIMENTS
@@ -197,7 +201,8 @@ def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tm
             assert m.passed or not m.passed      # judged either way: PASS or FAIL
     """)
     bench = tmp_path / "rt.toml"
-    bench.write_text(REALTIME_BENCH.format(limit=limit))
+    bench.write_text(REALTIME_BENCH.format(limit=limit, python=sys.executable,
+                                           fake=Path(__file__).parent / "fake_dut.py"))
     limits = tmp_path / "limits.toml"
     limits.write_text(WIDE_ITAE)
     result, runs = _run(pytester, tmp_path, "--bench", str(bench), thresholds=limits)
