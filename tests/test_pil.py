@@ -23,6 +23,7 @@ from __future__ import annotations
 import os
 import subprocess
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
@@ -63,9 +64,16 @@ def _plans(exp_id: str):
 
 
 @pytest.fixture(scope="module")
-def e7_pil_fixed():
-    """E7 (= E8's AAVE N2 = 4 setup) on the fixed PIL build, shared by two tests."""
-    return _run("pil", "fixed", _plans("E7"))
+def e7_pil():
+    """E7 (= E8's AAVE N2 = 4 setup) on both PIL builds, numeric → runs; shared by the
+    tests. The two QEMUs run at once, one bench thread each: a lockstep period here is
+    ≈ 1.8 ms of QEMU's one-byte UART, the bench thread mostly waits in select(), so the
+    pair takes ≈ 75 s instead of ≈ 110 s one after the other (2 cores)."""
+    for numeric in NUMERICS:            # build first: one make at a time in firmware/pil
+        pil.build(numeric)
+    with ThreadPoolExecutor(max_workers=len(NUMERICS)) as pool:
+        runs = {n: pool.submit(_run, "pil", n, _plans("E7")) for n in NUMERICS}
+        return {n: f.result() for n, f in runs.items()}
 
 
 def test_both_numerics_build_for_the_m4f():
@@ -113,10 +121,9 @@ def test_ident_and_stop_exit_status(numeric):
 
 @pytest.mark.parametrize("numeric", NUMERICS)
 @pytest.mark.parametrize("exp_id", EXPERIMENT_IDS)
-def test_lockstep_switching_equals_sil(e7_pil_fixed, numeric, exp_id):
+def test_lockstep_switching_equals_sil(e7_pil, numeric, exp_id):
     plans = _plans(exp_id)
-    pil_runs = e7_pil_fixed if (exp_id, numeric) == ("E7", "fixed") else \
-        _run("pil", numeric, plans)
+    pil_runs = e7_pil[numeric] if exp_id == "E7" else _run("pil", numeric, plans)
     for plan, on_pil, on_sil in zip(plans, pil_runs, _run("sil", numeric, plans)):
         assert on_pil.complete and on_sil.complete, on_pil.error or on_sil.error
         assert on_pil.target == "pil" and on_sil.target == "sil"
@@ -127,10 +134,10 @@ def test_lockstep_switching_equals_sil(e7_pil_fixed, numeric, exp_id):
                 assert on_pil.metrics[key] == on_sil.metrics[key], key
 
 
-def test_loop_time_in_instructions(e7_pil_fixed):
+def test_loop_time_in_instructions(e7_pil):
     """AAVE N2 = 4 (E7 = E8's setup), fixed build: the loop time the firmware reports is
     instructions / 170 MHz; instructions per step come back from it."""
-    m = e7_pil_fixed[0].metrics
+    m = e7_pil["fixed"][0].metrics
     mean = pil.instructions_per_step(m["loop_time_dut_mean_us"])
     worst = pil.instructions_per_step(m["loop_time_dut_max_us"])
     assert 500 < mean < worst < 100_000, (mean, worst)
