@@ -1,12 +1,23 @@
-"""Shared fixtures: every test must leave no child process behind."""
+"""Shared fixtures: every test must leave no child process behind.
+
+Every process the tests start (pytester sessions, DUT programs, the CLI) shares this
+session's numba cache: pytester points ``HOME`` at a fresh directory per test, and the
+default cache lives under ``~/.cache`` (plant_rt/numba_cache.py), so without
+``NUMBA_CACHE_DIR`` each pytester session compiled every kernel again (9 s instead
+of 0.7 s per session, minutes over the suite).
+"""
 
 pytest_plugins = ["pytester"]
 
+import os
 import time
 
 import pytest
 
 from helpers import child_processes
+from plant_rt.numba_cache import cache_dir
+
+os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir().parent))
 
 
 def child_pids() -> set[int]:
