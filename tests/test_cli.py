@@ -113,15 +113,16 @@ def test_help_and_examples_stand_alone():
 
 
 def test_a_run_the_bench_cannot_stand_behind_is_inconclusive_with_its_own_exit_status(capsys):
-    """A DUT that answers every second period 1 ms late: half the periods are late, far
-    above the default 1 % of the bench file's [timing] late_fraction_max, so the run is
-    INCONCLUSIVE (exit 4), not ok, not INCOMPLETE — even when the late periods trip it."""
+    """A DUT that answers every second period 0.2 ms late: it falls behind, most periods
+    are late, far above the default 1 % of the bench file's [timing] late_fraction_max,
+    so the run is INCONCLUSIVE (exit 4), not ok, not INCOMPLETE — even when the late
+    periods trip it."""
     from pathlib import Path
     from hil.cli import EXIT_INCONCLUSIVE
     fake = Path(__file__).resolve().parent / "fake_dut.py"
     code = main(["run", "E1", "--controller", "aave", "--target", "emulated", "--timing",
                  "realtime", "--dut-cmd",
-                 f"{sys.executable} {fake} --link {{link}} --late-every 2 --late-s 0.001"])
+                 f"{sys.executable} {fake} --link {{link}} --late-every 2 --late-s 0.0002"])
     out = capsys.readouterr().out
     assert "INCONCLUSIVE" in out, out
     assert code == EXIT_INCONCLUSIVE
