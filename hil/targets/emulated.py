@@ -357,12 +357,17 @@ class EmulatedTarget:
             clean = False
             raise
         finally:
+            wrapper = None
             if session is not None and base_link is not None:
+                if session.link is not base_link:
+                    wrapper = session.link
                 session.link = base_link           # (without a fault wrapper)
             if session is not None and not keep:
                 if session is self._dut:
                     self._dut = None
                 session.close(stop=clean)
+            if wrapper is not None and not keep:   # (its DUT is closed: the link under
+                wrapper.shutdown()                 #  it is shut already, a no-op)
         return result_of(plan, record_columns(run.rec, done), periods=done, trip=run.trip,
                          host_wall_s=time.perf_counter() - t_wall, target=self.name,
                          timing=options.timing, link=options.dut.link, dut=run.dut_ident,
