@@ -11,6 +11,17 @@ from html.parser import HTMLParser
 import pytest
 
 
+#: tests/fake_dut.py: the reference simulated DSP plus one injected misbehaviour
+FAKE_DUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fake_dut.py")
+
+
+def fake_dut(*flags: str) -> str:
+    """A ``[dut] command`` / ``--dut-cmd`` that runs tests/fake_dut.py with ``flags``
+    (``{link}`` is left for the bench to fill in)."""
+    return " ".join((shlex.quote(sys.executable), shlex.quote(FAKE_DUT), "--link {link}",
+                     *flags))
+
+
 def child_processes(parent: int | None = None) -> dict[int, str]:
     """Live (non-zombie) children of ``parent`` (default: this process): pid → command line."""
     me, out = parent or os.getpid(), {}

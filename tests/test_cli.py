@@ -117,12 +117,10 @@ def test_a_run_the_bench_cannot_stand_behind_is_inconclusive_with_its_own_exit_s
     are late, far above the default 1 % of the bench file's [timing] late_fraction_max,
     so the run is INCONCLUSIVE (exit 4), not ok, not INCOMPLETE — even when the late
     periods trip it."""
-    from pathlib import Path
     from hil.cli import EXIT_INCONCLUSIVE
-    fake = Path(__file__).resolve().parent / "fake_dut.py"
+    from helpers import fake_dut
     code = main(["run", "E1", "--controller", "aave", "--target", "emulated", "--timing",
-                 "realtime", "--dut-cmd",
-                 f"{sys.executable} {fake} --link {{link}} --late-every 2 --late-s 0.0002"])
+                 "realtime", "--dut-cmd", fake_dut("--late-every 2 --late-s 0.0002")])
     out = capsys.readouterr().out
     assert "INCONCLUSIVE" in out, out
     assert code == EXIT_INCONCLUSIVE

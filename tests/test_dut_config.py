@@ -4,8 +4,6 @@ reads them back and refuses the run when they differ; a DUT that cannot take a s
 result records what the DUT confirmed."""
 
 import dataclasses
-import os
-import shlex
 import sys
 import textwrap
 
@@ -18,12 +16,9 @@ from hil.run_plan import plan_run
 from hil.targets.emulated import EmulatedOptions, EmulatedTarget, run_emulated
 from hil.targets.model import run_once
 
-FAKE = shlex.quote(os.path.join(os.path.dirname(__file__), "fake_dut.py"))
+from helpers import fake_dut as fake
+
 E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.02)
-
-
-def fake(*flags):
-    return f"{shlex.quote(sys.executable)} {FAKE} --link {{link}} " + " ".join(flags)
 
 
 def run(dut_cmd=None, controller="aave", overrides=None):

@@ -89,12 +89,9 @@ def test_the_factory_target_keeps_its_dut_and_closes_it():
 
 
 def test_a_failed_run_ends_the_session_and_the_next_run_starts_a_new_dut():
-    import os
-    import shlex
-    import sys
-    fake = shlex.quote(os.path.join(os.path.dirname(__file__), "fake_dut.py"))
+    from helpers import fake_dut
     target = EmulatedTarget(EmulatedOptions(keep_dut=True, response_timeout_s=0.2, dut=DutOptions(
-        dut_cmd=f"{shlex.quote(sys.executable)} {fake} --link {{link}} --die-after 300")))
+        dut_cmd=fake_dut("--die-after 300"))))
     a, _, _ = _plans()
     try:
         r1 = target.run(a)

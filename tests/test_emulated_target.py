@@ -21,9 +21,8 @@ from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 from plant_rt.params import PlantConfig, ProtectionParams
 
-from helpers import child_processes, run_in_netns
+from helpers import child_processes, fake_dut as fake, run_in_netns
 
-FAKE = shlex.quote(os.path.join(os.path.dirname(__file__), "fake_dut.py"))
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 
 
@@ -41,11 +40,6 @@ def run(exp, controller="aave", plant=None, **opts):
 #: 1 kHz with the protections off (the 10 kHz controller is not tuned for it)
 SLOW_PLANT = PlantConfig(ts_s=1e-3, protection=ProtectionParams(max_current_a=1e6,
                                                                 max_speed_rpm=1e6))
-
-
-def fake(*flags):
-    return f"{shlex.quote(sys.executable)} {FAKE} --link {{link}} " \
-           + " ".join(flags)
 
 
 @pytest.fixture(scope="module")

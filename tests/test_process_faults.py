@@ -17,9 +17,7 @@ import html
 import json
 import os
 import re
-import shlex
 import signal
-import sys
 import textwrap
 import time
 from pathlib import Path
@@ -37,10 +35,9 @@ from runrecord import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 from reports import build_report
 
-from helpers import child_processes
+from helpers import child_processes, fake_dut as fake
 
 REPO = Path(__file__).resolve().parent.parent
-FAKE = shlex.quote(str(Path(__file__).with_name("fake_dut.py")))
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 #: a fault must end the run within this many seconds of happening
 DETECT_BOUND_S = 5.0
@@ -48,11 +45,6 @@ DETECT_BOUND_S = 5.0
 
 def short(exp, seconds):
     return dataclasses.replace(exp, duration_s=seconds)
-
-
-def fake(*flags):
-    return f"{shlex.quote(sys.executable)} {FAKE} --link {{link}} " \
-           + " ".join(flags)
 
 
 def children() -> dict[int, str]:

@@ -14,7 +14,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -36,7 +35,7 @@ from reports.svg import Panel, Series, decimate_minmax, histogram, line_plot, sw
 from runrecord import RunLog, read_run
 from runrecord.measurements import Limit, Measurement
 
-from helpers import HtmlBalance
+from helpers import HtmlBalance, fake_dut
 
 SESSION = "test-session-1"
 
@@ -275,18 +274,13 @@ def test_report_renders_in_headless_chromium(logs, tmp_path):
 
 def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     """The DUT crashes mid-run: the run's log and the report keep what was logged."""
-    import shlex
-    import sys as _sys
-
     from hil.dut_process import DutOptions
     from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.log_run import write_run_log
     from reports.html_report import build_report
 
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.1)
-    fake = shlex.quote(str(Path(__file__).resolve().parent / "fake_dut.py"))
-    cmd = (f"{shlex.quote(_sys.executable)} {fake} --link {{link}} "
-           "--die-after 400")
+    cmd = fake_dut("--die-after 400")
     r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave",
                      options=EmulatedOptions(dut=DutOptions(dut_cmd=cmd), response_timeout_s=0.2))
     assert not r.complete and r.periods_done == 400
@@ -576,9 +570,7 @@ def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     from hil.targets.emulated import EmulatedOptions, run_emulated
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
     case, point = exp.cases[0], exp.points()[0]
-    fake = Path(__file__).parent / "fake_dut.py"       # late every 3rd period, any host
-    late_dut = DutOptions(dut_cmd=f"{sys.executable} {fake} --link {{link}} "
-                              "--late-every 3 --late-s 0.0003")
+    late_dut = DutOptions(dut_cmd=fake_dut("--late-every 3 --late-s 0.0003"))  # any host
     rt = run_emulated(exp, case, point, "aave",
                       options=EmulatedOptions(timing="realtime", late_fraction_max=0.0,
                                               dut=late_dut))

@@ -5,13 +5,14 @@ and emulated targets.
 """
 
 import re
-import sys
 import textwrap
 from pathlib import Path
 
 import pytest
 
 from runrecord.session_log import read_session
+
+from helpers import fake_dut
 
 ROOT = Path(__file__).resolve().parent.parent
 THRESHOLDS = ROOT / "testcases" / "thresholds.toml"
@@ -175,7 +176,7 @@ REALTIME_BENCH = """
 [target]
 kind = "emulated"
 [dut]
-command = '{python} {fake} --link {{link}} --late-every 2 --late-s 0.0005'
+command = '''{command}'''
 [timing]
 mode = "realtime"
 late_fraction_max = {limit}
@@ -201,8 +202,8 @@ def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tm
             assert m.passed or not m.passed      # judged either way: PASS or FAIL
     """)
     bench = tmp_path / "rt.toml"
-    bench.write_text(REALTIME_BENCH.format(limit=limit, python=sys.executable,
-                                           fake=Path(__file__).parent / "fake_dut.py"))
+    bench.write_text(REALTIME_BENCH.format(
+        limit=limit, command=fake_dut("--late-every 2 --late-s 0.0005")))
     limits = tmp_path / "limits.toml"
     limits.write_text(WIDE_ITAE)
     result, runs = _run(pytester, tmp_path, "--bench", str(bench), thresholds=limits)
