@@ -72,7 +72,6 @@ CAN_SCRIPT = r"""
 import json
 from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
-from plant_rt.params import PlantConfig, ProtectionParams
 from hil.targets.emulated import run_emulated, EmulatedOptions
 from hil.dut_process import DutOptions
 E1 = EXPERIMENTS["E1"]
