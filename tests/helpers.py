@@ -11,6 +11,14 @@ from html.parser import HTMLParser
 import pytest
 
 
+def plant_1khz_unprotected():
+    """The plant at 1 kHz with its protections off, for real-time tests that a busy host
+    must still keep up with (the 10 kHz controller is not tuned for 1 kHz: it would trip)."""
+    from plant_rt.params import PlantConfig, ProtectionParams
+    return PlantConfig(ts_s=1e-3, protection=ProtectionParams(max_current_a=1e6,
+                                                              max_speed_rpm=1e6))
+
+
 #: tests/fake_dut.py: the reference simulated DSP plus one injected misbehaviour
 FAKE_DUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "fake_dut.py")
 

@@ -19,9 +19,8 @@ from hil.dut_process import DutOptions
 from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
-from plant_rt.params import PlantConfig, ProtectionParams
 
-from helpers import child_processes, fake_dut as fake, run_in_netns
+from helpers import child_processes, fake_dut as fake, plant_1khz_unprotected, run_in_netns
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 
@@ -37,9 +36,7 @@ def run(exp, controller="aave", plant=None, **opts):
                         options=EmulatedOptions(dut=dut, **rest))
 
 
-#: 1 kHz with the protections off (the 10 kHz controller is not tuned for it)
-SLOW_PLANT = PlantConfig(ts_s=1e-3, protection=ProtectionParams(max_current_a=1e6,
-                                                                max_speed_rpm=1e6))
+SLOW_PLANT = plant_1khz_unprotected()
 
 
 @pytest.fixture(scope="module")

@@ -36,7 +36,8 @@ from hil.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 from hil.log_run import write_run_log
 from runrecord import read_run
-from plant_rt.params import PlantConfig, ProtectionParams
+
+from helpers import plant_1khz_unprotected
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 TIMEOUT_S = 0.1           # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
@@ -309,8 +310,7 @@ def test_lockstep_each_rx_fault_kind_is_counted_exactly(recording, kind, record_
 
 # ------------------------------------------------------------------ real time, 1 kHz
 
-RT_PLANT = PlantConfig(ts_s=1e-3, protection=ProtectionParams(max_current_a=1e6,
-                                                               max_speed_rpm=1e6))
+RT_PLANT = plant_1khz_unprotected()
 RT_SECONDS = 2.0
 #: above this fraction of late periods without faults the host is too busy to say
 #: anything (below it the per-period accounting still holds exactly: late answers are told
