@@ -98,8 +98,8 @@ def synthetic_log(path: Path, periods: int) -> float:
 
 
 def e7_log(path: Path) -> float:
-    from hil.experiments import EXPERIMENTS
-    from hil.log_run import write_run_log
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.log_run import write_run_log
     from hil.targets.model import run_once
     exp = EXPERIMENTS["E7"]
     t = time.perf_counter()

@@ -29,12 +29,12 @@ Parsers (``--count`` is split between them by the weights in ``PARSERS``):
 * ``bench_toml`` / ``thresholds_toml``: files made by mutating ``bench.example.toml`` and
   ``testcases/thresholds.toml`` (bytes, lines, values: huge integers, nan, dates, deep
   nesting, arrays, inline tables …) through ``load_bench`` (then ``link_spec`` and the
-  target factory's ``emulated_options``) and ``load_thresholds``;
+  target table's ``emulated_options``) and ``load_thresholds``;
 * ``runlog``: a small real MCAP run log (E1 for 0.03 s on the model target, with events and
-  link stats, written by ``hil.log_run``) truncated, bit-flipped, spliced, with length
+  link stats, written by ``hil.run.log_run``) truncated, bit-flipped, spliced, with length
   fields set huge, and valid MCAP containers with hostile JSON on our topics, through
   ``runrecord.read_run``; memory (max RSS) may not grow by more than 64 MiB per input;
-* ``controller_json``: ``hil.dsp_sim.controller_from_json`` (JSON, then
+* ``controller_json``: ``dsp_sim.process.controller_from_json`` (JSON, then
   ``ControllerParams.from_dict``) on mutated JSON: what ``hil dsp-sim --controller-json``
   parses;
 * ``cli``: ``hil run`` argument vectors (good and bad options and values, bench files)
@@ -474,8 +474,8 @@ def _toml_file(ctx, data: bytes, name: str) -> Path:
 
 
 def t_bench_toml(rng, ctx, out: Counter):
-    from hil.bench_config import BenchConfig, load_bench
-    from hil.targets.factory import emulated_options
+    from hil.targets.bench_config import BenchConfig, load_bench
+    from hil.targets.kinds import emulated_options
     data = mutate_toml(rng, ctx["bench_seed"])
     path = _toml_file(ctx, data, "fuzz-bench.toml")
     try:
@@ -496,7 +496,7 @@ def t_bench_toml(rng, ctx, out: Counter):
 
 
 def t_thresholds_toml(rng, ctx, out: Counter):
-    from hil.thresholds import load_thresholds
+    from runrecord.thresholds import load_thresholds
     data = mutate_toml(rng, ctx["thresholds_seed"])
     path = _toml_file(ctx, data, "fuzz-thresholds.toml")
     try:
@@ -515,8 +515,8 @@ def t_thresholds_toml(rng, ctx, out: Counter):
 def make_real_log(tmp: Path) -> bytes:
     """A real, complete run log: E1 for 0.03 s on the model target, written as the
     plugin writes it, with an event and link stats so every channel is present."""
-    from hil.experiments import EXPERIMENTS
-    from hil.log_run import write_run_log
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.log_run import write_run_log
     from hil.targets.model import run_once
     from runrecord import read_run
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.03)
@@ -656,7 +656,7 @@ def t_runlog(rng, ctx, out: Counter):
 # ------------------------------------------------------------------ controller JSON, CLI
 
 def t_controller_json(rng, ctx, out: Counter):
-    from hil.dsp_sim import controller_from_json
+    from dsp_sim.process import controller_from_json
     doc = json.loads(json.dumps(ctx["controller_doc"]))
     r = rng.random()
     if r < 0.8:
@@ -704,7 +704,7 @@ CLI_VALUES = {
 
 def t_cli(rng, ctx, out: Counter):
     from hil.cli import build_parser, controller_overrides
-    from hil.experiments import get_experiment
+    from hil.plan.experiments import get_experiment
     from hil.targets.factory import TargetRequest, check_request
     argv = ["run", rng.choice(("E1", "E7", "e2", "E8", "E9", "", "E1 ", "x" * 50))]
     opts = list(CLI_VALUES) + ["--bench", "--full", "--json", "--bogus", "-x"]
@@ -786,7 +786,7 @@ def where_in_repo(tb) -> str:
 
 
 def setup(tmp: Path) -> dict:
-    from hil.controllers.params import ControllerParams
+    from dsp_sim.controllers.settings import ControllerParams
     log = make_real_log(tmp)
     return {"tmp": tmp, "log": log, "records": mcap_records(log),
             "bench_seed": (REPO / "bench.example.toml").read_text(),

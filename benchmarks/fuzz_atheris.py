@@ -41,9 +41,9 @@ with atheris.instrument_imports():
     from drivers.errors import FrameError
     from drivers.framing import MAX_PACKET, Deframer, decode_frame
     from drivers.protocol import decode
-    from hil.bench_config import load_bench
+    from hil.targets.bench_config import load_bench
     from runrecord import RunLogError, read_run
-    from hil.thresholds import load_thresholds
+    from runrecord.thresholds import load_thresholds
     from plant_rt.errors import ConfigError
 
 OUTCOMES: Counter = Counter()

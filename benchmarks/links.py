@@ -8,7 +8,7 @@ Run from the repository root::
     python benchmarks/links.py --realtime-s 3   # shorter real-time runs
 
 Every number comes from :func:`hil.targets.emulated.run_emulated` with the real
-simulated DSP process (``python -m hil.dsp_sim``) on the other end of the link.
+simulated DSP process (``python -m dsp_sim.process``) on the other end of the link.
 It prints, from one run:
 
 1. lockstep over serial (a raw pty pair): per-period round-trip time
@@ -73,10 +73,10 @@ def _max(a: np.ndarray) -> float:
 
 def _dut_options(link: str, codec: str = "compiled", dut: str = "dsp"):
     """``dut``: "dsp" (the simulated DSP process) or "sil" (the C firmware's host build)."""
-    from hil.dut_process import DutOptions
+    from hil.dut.dut_process import DutOptions
     argv = None
     if dut == "sil":
-        from hil import sil
+        from hil.targets import sil_build as sil
         binary = sil.build("float")
         argv = lambda spec, spin_us: sil.dut_argv(binary, spec, spin_us)   # noqa: E731
     if link == "can":
@@ -93,7 +93,7 @@ def _options(link: str, timing: str, codec: str, dut: str, **kw):
 def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compiled",
                  dut: str = "dsp", spin_us: float | None = None) -> dict:
     from hil.targets.emulated import run_emulated
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=duration_s)
     t0 = time.perf_counter()
     r = run_emulated(exp, exp.cases[0], exp.points()[0], CONTROLLER,
@@ -116,7 +116,7 @@ def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = 
                  fs_hz: float = 10_000.0, dut_spin_us: float = 0.0, cpu: int | None = None,
                  substeps: int | None = None) -> dict:
     from hil.targets.emulated import EmulatedOptions, run_emulated
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)
     extra = {} if substeps is None else {"substeps": substeps}

@@ -22,10 +22,10 @@ try:
 except ImportError:  # running from a checkout without pip install -e
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from hil.experiments import EXPERIMENTS
-from hil.log_run import finish_run_log, start_run_log, write_run_log
-from hil.recorder import RECORD_COLUMNS
-from hil.run_plan import plan_run
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.log_run import finish_run_log, start_run_log, write_run_log
+from hil.run.recorder import RECORD_COLUMNS
+from hil.plan.run_plan import plan_run
 from hil.targets.emulated import EmulatedTarget
 from hil.targets.model import run_once
 

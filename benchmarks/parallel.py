@@ -28,8 +28,8 @@ try:
 except ImportError:
     sys.path.insert(0, str(ROOT))
 
-from hil.experiments import EXPERIMENTS
-from hil.sweep import run_experiment
+from hil.plan.experiments import EXPERIMENTS
+from hil.session.sweep import run_experiment
 
 
 def best_of(fn, n=3):

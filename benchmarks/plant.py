@@ -72,10 +72,10 @@ if kind == "plant":
     def call():
         simulate_switching(prm, x0, seq, lt, lv, rec)
 else:
-    from hil.recorder import NR
+    from hil.run.recorder import NR
     from hil.targets.closed_loop import run_closed_loop
-    from hil.experiments import EXPERIMENTS
-    from hil.run_plan import build_configs
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.plan.run_plan import build_configs
     t1 = time.perf_counter()
     exp = EXPERIMENTS["E1"]
     plant, control = build_configs(exp, "aave", exp.points()[0], {"n2": 100})
@@ -174,7 +174,7 @@ def _run(args, tmp: Path, n_numba: int, n_plain: int, repeats: int, e1_repeats: 
 
     import numba  # noqa: F401  (after NUMBA_CACHE_DIR is set)
 
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from hil.targets.model import run_once
     from plant_rt.kernel import simulate_switching
     from plant_rt.load import LoadTable

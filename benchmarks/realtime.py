@@ -94,9 +94,9 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
     from drivers.framing import encode_frame
     from drivers.protocol import Actuation
     from drivers.serial_link import SerialLink, _FdPort
-    from hil.experiments import EXPERIMENTS
-    from hil.recorder import new_record
-    from hil.run_plan import plan_run
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.recorder import new_record
+    from hil.plan.run_plan import plan_run
     from hil.targets import emulated as em
     from hil.targets.model import ModelTarget
     from plant_rt.emulator import PlantEmulator
@@ -187,7 +187,7 @@ def highest_rate(dut: str, seconds: float, cpu: int) -> tuple[float | None, list
 
 
 def same_as_lockstep(dut: str, fs_hz: float, seconds: float, cpu: int) -> dict:
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from hil.targets.emulated import run_emulated
     from plant_rt.params import PlantConfig
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=seconds)
@@ -288,7 +288,7 @@ def main(argv=None) -> int:
     rt_s = args.realtime_s or (3.0 if args.quick else 10.0)
     cpu = args.cpu if args.cpu is not None else sorted(os.sched_getaffinity(0))[0]
     t_start = time.perf_counter()
-    from hil import sil
+    from hil.targets import sil_build as sil
     sil.build("float")
     print(f"real-time benchmark{' (--quick)' if args.quick else ''}: {os.cpu_count()} CPUs, "
           f"controller {links.CONTROLLER}, E7 (3 frames down, 1 up) unless noted; pinned "

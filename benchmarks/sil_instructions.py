@@ -11,7 +11,7 @@ aave-rising variant with N2 = 4, whose horizon keeps moving as the paper's bench
 E7 setup: realistic sensing, 12-bit ADC codes, encoder counts, 2 N·m load step) it
 
 1. records the sensor stream of a closed-loop run of the Python reference controller
-   (plant_rt.PlantEmulator + hil.controllers.controller_step) and writes it as the exact bytes
+   (plant_rt.PlantEmulator + dsp_sim.controllers.controller_step) and writes it as the exact bytes
    the bench would send (HELLO, CONTROL RESET, per period REFERENCE, SENSOR_POS,
    SENSOR_CUR, then CONTROL STOP);
 2. replays that file through the host build of each numeric type with
@@ -24,7 +24,7 @@ E7 setup: realistic sensing, 12-bit ADC codes, encoder counts, 2 N·m load step)
    over the whole horizon: 8·P Heun steps, the worst case a timing budget must cover;
    same choices);
 3. checks the replayed choices against the Python reference (agreement %);
-4. prints a table beside the F2812 model of hil/controllers/loop_time.py (750 + 3000·P cycles at
+4. prints a table beside the F2812 model of dsp_sim/controllers/loop_time.py (750 + 3000·P cycles at
    150 MHz, i.e. 5 µs + 20 µs·P), mean over the same periods.
 
 Host instructions (x86-64 here) are not C28x cycles: the two columns are shown side by
@@ -61,10 +61,10 @@ TOTALS = re.compile(r"^(?:summary|totals):\s*(\d+)", re.M)
 
 def record(controller: str, n2: int, seconds: float | None):
     """Sensor stream + reference choices of one closed-loop run on the E7 setup."""
-    from hil.controllers import layout as CL
-    from hil.controllers.controller import controller_reset, controller_step
-    from hil.experiments import EXPERIMENTS, SweepPoint
-    from hil.run_plan import build_configs
+    from dsp_sim.controllers import layout as CL
+    from dsp_sim.controllers.controller import controller_reset, controller_step
+    from hil.plan.experiments import EXPERIMENTS, SweepPoint
+    from hil.plan.run_plan import build_configs
     from plant_rt.emulator import PlantEmulator
     exp = EXPERIMENTS["E8"]
     if seconds:
@@ -93,7 +93,7 @@ def wire_bytes(theta_ref, meas, control) -> bytes:
     from drivers.framing import encode_frame
     from drivers.protocol import (FLAG_LOCKSTEP, Command, Control, Hello, ParamSet, Reference,
                                   SensorCur, SensorPos, seq16)
-    from hil.controllers.parameters import wire_settings
+    from dsp_sim.controllers.wire_parameters import wire_settings
     from hil.targets.emulated import _int32
     from plant_rt import layout as PL
     out = [encode_frame(Hello(flags=FLAG_LOCKSTEP))]
@@ -133,7 +133,7 @@ def callgrind_ir(argv, function: str, workdir: Path) -> int:
 
 def build_worst_case(numeric: str, folder: Path) -> Path | None:
     """The host build with -DPMSM_NO_EARLY_EXIT in ``folder`` (None without make)."""
-    from hil import sil
+    from hil.targets import sil_build as sil
     make = shutil.which("make")
     if make is None:
         return None
@@ -153,8 +153,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="0.5 s streams instead of 3 s")
     args = ap.parse_args(argv)
-    from hil import sil
-    from hil.controllers.loop_time import F2812_CLOCK_HZ, f2812_cycles
+    from hil.targets import sil_build as sil
+    from dsp_sim.controllers.loop_time import F2812_CLOCK_HZ, f2812_cycles
     if shutil.which("valgrind") is None:
         print("SKIP: valgrind not installed (apt-get install valgrind): no instruction counts")
         return 0

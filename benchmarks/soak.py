@@ -12,7 +12,7 @@ Run from the repository root::
 **Lockstep** (the default): E1 (ideal sensing) and E7 (realistic sensing) at their full
 length, each with ``aave`` and ``nmpsc``, back to back against the real simulated DSP
 process over a pty — a fresh DUT per run, one ``EmulatedTarget`` for the whole soak, as a
-pytest session uses it — each logged live to MCAP (``hil/log_run.py``, as the pytest
+pytest session uses it — each logged live to MCAP (``hil/run/log_run.py``, as the pytest
 plugin logs) and read back, until ``--minutes`` have passed. It reports:
 
 * runs done, periods, periods/s (periods over the runs' ``host_wall_s``, and over the
@@ -128,8 +128,8 @@ def realtime_run(i: int, seconds: float, fs_hz: float, workdir: Path, keep: bool
     import numpy as np
 
     from hil.targets.emulated import EmulatedOptions, run_emulated
-    from hil.experiments import EXPERIMENTS
-    from hil.log_run import write_run_log
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.log_run import write_run_log
     from runrecord import BLOCK, BLOCK_CHANNELS, read_run
     from plant_rt.params import PlantConfig, ProtectionParams
 
@@ -201,9 +201,9 @@ def lockstep_run(i: int, target, eid: str, controller: str, duration_s, workdir:
     """One lockstep run, logged live to MCAP as the pytest plugin logs it, read back."""
     import numpy as np
 
-    from hil.experiments import EXPERIMENTS
-    from hil.log_run import finish_run_log, start_run_log
-    from hil.run_plan import plan_run
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.log_run import finish_run_log, start_run_log
+    from hil.plan.run_plan import plan_run
     from runrecord import read_run
 
     exp = EXPERIMENTS[eid]
@@ -243,7 +243,7 @@ def lockstep_run(i: int, target, eid: str, controller: str, duration_s, workdir:
 
 def model_digest(eid: str, controller: str, duration_s) -> str:
     """The same run on the model target (in-process): lockstep must equal it bit for bit."""
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from hil.targets.model import run_once
     exp = EXPERIMENTS[eid]
     if duration_s:

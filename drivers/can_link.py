@@ -22,9 +22,9 @@ import socket
 import time
 from collections import Counter
 
-from .errors import FrameError, LinkError, UnknownIdError, require
-from .link import Link
-from .protocol import MESSAGE_TYPES, Message, MsgId, decode
+from drivers.errors import FrameError, LinkError, UnknownIdError, require
+from drivers.link import Link
+from drivers.protocol import MESSAGE_TYPES, Message, MsgId, decode
 
 log = logging.getLogger(__name__)
 

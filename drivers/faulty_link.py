@@ -21,8 +21,8 @@ import time
 from collections import Counter, deque
 from dataclasses import dataclass
 
-from .link import Link
-from .protocol import Message
+from drivers.link import Link
+from drivers.protocol import Message
 
 FAULTS = ("drop", "corrupt", "duplicate", "delay", "reorder")
 
@@ -104,7 +104,7 @@ class FaultyLink(Link):
             self._send(m)
 
     def _send_corrupted(self, msg: Message) -> None:
-        from .framing import encode_frame
+        from drivers.framing import encode_frame
         if hasattr(self.inner, "write_raw"):
             frame = bytearray(encode_frame(msg))
             i = self._rng.randrange(1, len(frame) - 1)   # never the delimiter

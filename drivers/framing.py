@@ -10,9 +10,9 @@ from __future__ import annotations
 import binascii
 import struct
 
-from .cobs import CobsDecodeError, cobs_decode, cobs_encode
-from .errors import FrameError
-from .protocol import PAYLOAD_BYTES, Message, decode
+from drivers.cobs import CobsDecodeError, cobs_decode, cobs_encode
+from drivers.errors import FrameError
+from drivers.protocol import PAYLOAD_BYTES, Message, decode
 
 DELIMITER = b"\x00"
 RAW_BYTES = 1 + PAYLOAD_BYTES + 2           # id + payload + CRC

@@ -15,9 +15,9 @@ from abc import ABC, abstractmethod
 from collections import deque
 from dataclasses import asdict, dataclass
 
-from .errors import FrameError, UnknownIdError
-from .framing import CrcError
-from .protocol import PARAM_SET_IDS, PARAM_VALUE_IDS, Message, MsgId
+from drivers.errors import FrameError, UnknownIdError
+from drivers.framing import CrcError
+from drivers.protocol import PARAM_SET_IDS, PARAM_VALUE_IDS, Message, MsgId
 
 log = logging.getLogger(__name__)
 

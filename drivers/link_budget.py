@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .framing import WIRE_BYTES
+from drivers.framing import WIRE_BYTES
 
 CAN_FRAME_BITS_NOMINAL = 111
 CAN_STUFFABLE_BITS = 98

@@ -13,7 +13,7 @@ Protocol version 2 adds configuration between runs: PARAM_SET (id 0x40 + paramet
 the 8-byte value), PARAM_GET (readback request) answered by PARAM_VALUE (0x60 +
 parameter id) or NACK (with a reason code), and IDENT_CAPS / IDENT_BUILD after IDENT
 (supported controllers and parameters, firmware build id). The parameters themselves
-(ids, types, units, ranges) are the table in ``hil/controllers/parameters.py``. A
+(ids, types, units, ranges) are the table in ``dsp_sim/controllers/wire_parameters.py``. A
 version-1 DUT answers IDENT only: the bench runs it, but cannot configure it.
 """
 
@@ -24,7 +24,7 @@ from dataclasses import dataclass, fields
 from enum import IntEnum
 from typing import ClassVar
 
-from .errors import FrameError, UnknownIdError
+from drivers.errors import FrameError, UnknownIdError
 
 PROTOCOL_VERSION = 2
 #: versions the bench can talk to: a v1 DUT runs, but takes no settings
@@ -206,7 +206,7 @@ class IdentBuild(Message):
 @dataclass(frozen=True)
 class _ParamSlot(Message):
     """A message whose identifier carries a parameter id (0 … PARAM_SLOTS − 1) and whose
-    8 bytes are that parameter's value (encoding: hil/controllers/parameters.py)."""
+    8 bytes are that parameter's value (encoding: dsp_sim/controllers/wire_parameters.py)."""
 
     BASE: ClassVar[int]
     FORMAT: ClassVar = "<8s"

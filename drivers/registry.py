@@ -19,7 +19,7 @@ from typing import Callable
 
 from plant_rt.errors import ConfigError
 
-from .link import Link
+from drivers.link import Link
 
 
 @dataclass(frozen=True)
@@ -91,12 +91,12 @@ def _parse_serial(text: str, rest: str, rate: int | None) -> LinkSpec:
 
 
 def _open_serial(spec: LinkSpec, role: str) -> Link:
-    from .serial_link import SerialLink
+    from drivers.serial_link import SerialLink
     return SerialLink(spec.target, baudrate=spec.rate or 3_000_000, role=role)
 
 
 def _serial_child(interface: str, channel: str) -> ChildLink:
-    from .serial_link import PtyPair
+    from drivers.serial_link import PtyPair
     pair = PtyPair()
     return ChildLink(pair.master_link("bench"), f"serial:{pair.slave_path}", pair)
 
@@ -110,14 +110,14 @@ def _parse_can(text: str, rest: str, rate: int | None) -> LinkSpec:
 
 
 def _open_can(spec: LinkSpec, role: str) -> Link:
-    from .can_link import CanLink
+    from drivers.can_link import CanLink
     return CanLink(spec.interface, spec.target, bitrate=spec.rate, role=role)
 
 
 def _can_child(interface: str, channel: str) -> ChildLink:
     # udp_multicast: the session's own group unless one was given by hand; the DUT
     # process joins it through its spec (drivers/can_channels.py)
-    from .can_channels import child_channel
+    from drivers.can_channels import child_channel
     spec = LinkSpec("can", child_channel(interface, channel), interface=interface)
     return ChildLink(_open_can(spec, "bench"), str(spec))
 
@@ -131,7 +131,7 @@ def _parse_socket(text: str, rest: str, rate: int | None) -> LinkSpec:
 
 
 def _open_socket(spec: LinkSpec, role: str) -> Link:
-    from .serial_link import SerialLink, _FdPort
+    from drivers.serial_link import SerialLink, _FdPort
     fd = int(spec.target.partition(":")[2])
     try:
         os.set_blocking(fd, False)
@@ -147,7 +147,7 @@ def _socket_child(interface: str, channel: str) -> ChildLink:
     against 80–100 µs over a pty, docs/performance.md). For DUT processes on this
     machine only."""
     import socket
-    from .serial_link import SerialLink, _FdPort
+    from drivers.serial_link import SerialLink, _FdPort
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
     bench_fd, dut_fd = ours.detach(), theirs.detach()
     os.set_blocking(bench_fd, False)

@@ -14,10 +14,10 @@ import time
 import tty
 from collections import deque
 
-from .errors import LinkError, require
-from .framing import DELIMITER, Deframer, decode_packet, encode_frame
-from .link import Link
-from .protocol import Message
+from drivers.errors import LinkError, require
+from drivers.framing import DELIMITER, Deframer, decode_packet, encode_frame
+from drivers.link import Link
+from drivers.protocol import Message
 
 
 #: most bytes taken per read (a 10 kHz period is 13–104 bytes each way)
@@ -89,7 +89,7 @@ class SerialLink(Link):
             self._pending.extend(self._deframer.feed(data))
         return decode_packet(self._pending.popleft())
 
-    # --- for compiled loops (hil/dsp_loop.py, the bench's compiled period path) ---
+    # --- for compiled loops (dsp_sim/loop.py, the bench's compiled period path) ---
     @property
     def fileno(self) -> int | None:
         """The port's file descriptor (None for URL handlers without one)."""

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .framing import RAW_BYTES, WIRE_BYTES
+from drivers.framing import RAW_BYTES, WIRE_BYTES
 
 PACKET_BYTES = WIRE_BYTES - 1           # a good packet between delimiters: 12 bytes
 assert RAW_BYTES == 11 and PACKET_BYTES == 12

@@ -21,6 +21,12 @@ class DutCannotConfigure(DutError):
     this reason ("DUT CLRM 1.0 cannot set kp …")."""
 
 
+class TargetUnavailable(HilError):
+    """The target cannot be made on this host: a tool it needs is missing (no C compiler
+    for sil; no cross compiler or QEMU for pil). Not a failure of the DUT: a test that
+    needs the target is skipped with this reason, ``hil run`` says it and exits 2."""
+
+
 class DutConfigMismatch(DutError):
     """The DUT took the run's settings, but what it reads back differs from what was
     written: the run is refused (it would be labelled with settings the DUT does not
@@ -28,4 +34,5 @@ class DutConfigMismatch(DutError):
 
 
 __all__ = ["BenchSetupError", "ConfigError", "DutCannotConfigure", "DutConfigMismatch",
-           "DutError", "FrameError", "HilError", "LinkError", "LinkTimeout", "PlantTrip"]
+           "DutError", "FrameError", "HilError", "LinkError", "LinkTimeout", "PlantTrip",
+           "TargetUnavailable"]

@@ -6,13 +6,13 @@ of the kernel sources (:mod:`plant_rt.numba_cache`), so a changed kernel is neve
 served from a stale cache.
 """
 
-from . import numba_cache  # noqa: F401 — must precede every @njit(cache=True)
+from plant_rt import numba_cache  # noqa: F401 — must precede every @njit(cache=True)
 
-from .emulator import InitialState, PlantEmulator, simulate_open_loop
-from .errors import ConfigError, HilError, PlantTrip
-from .load import LoadTable, no_load, ramp_load, step_load
-from .params import (AdcParams, EncoderParams, InverterParams, MotorParams, PlantConfig,
-                     ProtectionParams, SensorTiming)
+from plant_rt.emulator import InitialState, PlantEmulator, simulate_open_loop
+from plant_rt.errors import ConfigError, HilError, PlantTrip
+from plant_rt.load import LoadTable, no_load, ramp_load, step_load
+from plant_rt.params import (AdcParams, EncoderParams, InverterParams, MotorParams,
+    PlantConfig, ProtectionParams, SensorTiming)
 
 __all__ = [
     "AdcParams", "ConfigError", "EncoderParams", "HilError", "InitialState", "InverterParams",

@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import layout as L
-from .errors import ConfigError, PlantTrip
-from .kernel import plant_reset, plant_sample, plant_step, simulate_switching
-from .load import LoadTable, no_load
-from .params import PlantConfig
+from plant_rt import layout as L
+from plant_rt.errors import ConfigError, PlantTrip
+from plant_rt.kernel import plant_reset, plant_sample, plant_step, simulate_switching
+from plant_rt.load import LoadTable, no_load
+from plant_rt.params import PlantConfig
 
 
 @dataclass(frozen=True)

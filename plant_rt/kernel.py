@@ -20,11 +20,11 @@ import math
 import numpy as np
 from numba import njit
 
-from . import layout as L
-from .inverter import switching_voltage_ab
-from .load import load_torque_at, load_torque_before
-from .motor import derivs_cs
-from .sensors import adc_code, encoder_count, gaussian_noise, phase_currents_ab
+from plant_rt import layout as L
+from plant_rt.inverter import switching_voltage_ab
+from plant_rt.load import load_torque_at, load_torque_before
+from plant_rt.motor import derivs_cs
+from plant_rt.sensors import adc_code, encoder_count, gaussian_noise, phase_currents_ab
 
 
 @njit(cache=True)

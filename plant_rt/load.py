@@ -12,8 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .errors import ConfigError
-from .validation import check_range
+from plant_rt.errors import ConfigError
+from plant_rt.validation import check_range
 
 
 @dataclass(frozen=True)

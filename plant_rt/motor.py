@@ -7,7 +7,7 @@ The friction term B·ω_e/J is eq. 8's, i.e. B acts on the mechanical speed
 
 from numba import njit
 
-from .transforms import park
+from plant_rt.transforms import park
 
 
 @njit(inline="always", cache=True)

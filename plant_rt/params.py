@@ -1,7 +1,7 @@
 """Frozen parameter sets of the emulated drive, with Table 1 of the paper as defaults.
 
 The plant always uses these *true* values. The controller gets its own *model*
-copy (``hil.controllers.params.ControllerParams``); a parameter-mismatch experiment is
+copy (``dsp_sim.controllers.settings.ControllerParams``); a parameter-mismatch experiment is
 simply two different instances. Every field carries its SI unit in its name.
 
 The numba kernels take one flat float64 array (see :mod:`plant_rt.layout`);
@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import layout as L
-from .validation import check_range
+from plant_rt import layout as L
+from plant_rt.validation import check_range
 
 MAX_DELAY_PERIODS = L.MAX_DELAY_PERIODS
 
@@ -34,7 +34,7 @@ class MotorParams:
     psi_m_wb: float = 0.175        #: permanent-magnet flux linkage
 
     #: each field's rule (unit and bounds): the constructor checks it, and the wire
-    #: protocol's parameter table (hil/controllers/parameters.py) is derived from it
+    #: protocol's parameter table (dsp_sim/controllers/wire_parameters.py) is derived from it
     RULES = {
         "rs_ohm": dict(unit="Ω", gt=0),
         "ls_h": dict(unit="H", gt=0),
@@ -199,7 +199,7 @@ class PlantConfig:
         check_range(o, "substeps", self.substeps, ge=1, le=10_000, integer=True)
         check_range(o, "seed", self.seed, ge=0, lt=2**32, integer=True)
         if not isinstance(self.lock_speed, bool):
-            from .errors import ConfigError
+            from plant_rt.errors import ConfigError
             raise ConfigError(f"{o}.lock_speed = {self.lock_speed!r} must be true or false")
 
     def as_array(self) -> np.ndarray:

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import layout as L
+from plant_rt import layout as L
 
 
 class Sample(NamedTuple):

@@ -2,7 +2,7 @@
 
 The plant produces raw codes exactly as the CPLD/ADC would hand them to the DSP;
 turning them back into radians and amperes is the firmware's job
-(:mod:`hil.controllers.decode`), so quantisation errors end up where they do on the bench.
+(:mod:`dsp_sim.controllers.decode`), so quantisation errors end up where they do on the bench.
 """
 
 import math
@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .transforms import inverse_clarke_ab, inverse_park
+from plant_rt.transforms import inverse_clarke_ab, inverse_park
 
 TWO_PI = 2.0 * math.pi
 

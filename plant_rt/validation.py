@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from .errors import ConfigError
+from plant_rt.errors import ConfigError
 
 
 def range_text(*, gt=None, ge=None, lt=None, le=None) -> str:

@@ -17,10 +17,10 @@ sensing regimes) is in the logs. Modules, one job each:
 * :mod:`~reports.report_page`, :mod:`~reports.compare` — the two pages.
 """
 
-from .compare import build_comparison
-from .formatting import fmt_delta, fmt_num, fmt_pct
-from .loading import collect_mcap
-from .report_page import build_report
+from reports.compare import build_comparison
+from reports.formatting import fmt_delta, fmt_num, fmt_pct
+from reports.loading import collect_mcap
+from reports.report_page import build_report
 
 __all__ = ["build_report", "build_comparison", "collect_mcap", "fmt_num", "fmt_delta",
            "fmt_pct"]

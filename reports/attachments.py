@@ -1,7 +1,7 @@
 """The plots of failed signal checks, from the measurements' attachments.
 
 A measurement may carry an ``attachment``: plain JSON plot data the bench logged with
-it (``hil.signals`` writes them; this module reads only the log). Two kinds:
+it (``hil.run.signals`` writes them; this module reads only the log). Two kinds:
 
 * ``{"kind": "band", "time_s", "signal", "low", "high"[, "reference"], "label", "unit",
   "params"}`` — a signal and the tolerance band it was judged against;
@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import model, svg
-from .figures import Figure, figure
-from .verdict import FAIL, is_expected_fail, outcome
+from reports import model, svg
+from reports.figures import Figure, figure
+from reports.verdict import FAIL, is_expected_fail, outcome
 
 KINDS = ("band", "step")
 SIGNAL_COLOUR = "#1f77b4"
@@ -134,7 +134,12 @@ def step_figure(att: dict, title: str, caption: str) -> Figure:
 
 
 def _caption(m: dict, att: dict, rec) -> str:
-    measured = f"{_fmt(model.as_number(m.get('value')))} {m.get('unit') or ''}".strip()
+    value = model.as_number(m.get("value"))
+    if value is None or not math.isfinite(value):
+        # NaN: the signal never got there (a step response that never settles)
+        measured = "never settled" if att.get("kind") == "step" else "no value (never met)"
+    else:
+        measured = f"{_fmt(value)} {m.get('unit') or ''}".strip()
     lim = str(m.get("limit_text") or "")
     where = " ".join(x for x in (model.case(rec), model.point(rec)
                                  if model.point(rec) != model.NOMINAL else "") if x)

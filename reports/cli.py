@@ -21,13 +21,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from .compare import DEFAULT_COMPARE_TITLE, build_comparison
-from .latest import latest_session
-from .loading import collect_mcap
-from .report_page import DEFAULT_TITLE, write_report
-from .verdict import PASS
+from reports.compare import DEFAULT_COMPARE_TITLE, build_comparison
+from reports.latest import latest_session
+from reports.loading import collect_mcap
+from reports.report_page import DEFAULT_TITLE, write_report
+from reports.verdict import INCOMPLETE, PASS
 
-EXIT_OK, EXIT_VERDICT, EXIT_USAGE = 0, 1, 2
+#: 0 PASS; 1 FAIL, INCONCLUSIVE or NO VERDICT; 2 a usage error; 3 INCOMPLETE: a session
+#: did not run to its end (killed, interrupted): no verdict at all
+EXIT_OK, EXIT_VERDICT, EXIT_USAGE, EXIT_INCOMPLETE = 0, 1, 2, 3
 DEFAULT_RUNS_DIR = "runs"
 
 
@@ -35,8 +37,9 @@ def build_parser(prog: str = "python -m reports") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog=prog, description="self-contained HTML report from MCAP run logs, or a "
                                "side-by-side comparison of two sets of them",
-        epilog=f"examples: {prog} runs/ -o report.html; {prog} runs/host1 runs/host2 "
-               f"(merged); {prog} --compare runs/v1 runs/v2 -o cmp.html; "
+        epilog=f"examples: {prog} runs/latest -o report.html; {prog} runs/host1 runs/host2 "
+               f"--merge (one page of several sessions); "
+               f"{prog} --compare runs/v1 runs/v2 -o cmp.html; "
                f"{prog} --compare --a runs/v1a runs/v1b --b runs/v2 -o cmp.html")
     p.add_argument("runs", nargs="*", help="MCAP files or folders holding them (default: "
                                            "the latest session under --runs-dir)")
@@ -138,7 +141,10 @@ def _logs_in(paths, what: str = "") -> list[Path]:
 
 
 def verdict_exit(verdict: str) -> int:
-    """0 for PASS, 1 for FAIL, INCONCLUSIVE and NO VERDICT: only a PASS passes a script."""
+    """0 for PASS, 3 for INCOMPLETE, 1 for FAIL, INCONCLUSIVE and NO VERDICT: only a PASS
+    passes a script."""
+    if verdict == INCOMPLETE:
+        return EXIT_INCOMPLETE
     return EXIT_OK if verdict == PASS else EXIT_VERDICT
 
 

@@ -27,16 +27,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from . import figures, model, svg
-from .formatting import fmt_delta, fmt_pct, list_text
-from .hints import TIME_SERIES, Hints
-from .matching import (COMPARE_METRICS, SAME_REL, MeasurementPair, Side, classify, delta,
-                       finite, key_sort, load_side, metric_of, metric_unit,
-                       pair_measurements)
-from .render import (badge, file_link, fragment, generated_now, relpath, render,
-                     section_error, stylesheet)
-from .report_page import started_text
-from .verdict import limit_text
+from reports import figures, model, svg
+from reports.formatting import fmt_delta, fmt_pct, list_text
+from reports.hints import TIME_SERIES, Hints
+from reports.matching import (COMPARE_METRICS, SAME_REL, MeasurementPair, Side, classify,
+    delta, finite, key_sort, load_side, metric_of, metric_unit, pair_measurements)
+from reports.render import (badge, file_link, fragment, generated_now, relpath, render,
+    section_error, stylesheet)
+from reports.report_page import started_text
+from reports.verdict import limit_text
 
 DEFAULT_COMPARE_TITLE = "PMSM HIL comparison"
 SIDE_STYLE = {"A": ("#1f77b4", None), "B": ("#d62728", "6 3")}

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from markupsafe import Markup
 
-from . import model, svg
-from .hints import Hints
+from reports import model, svg
+from reports.hints import Hints
 
 #: dash patterns of the curves of one run key logged by several sessions / workers
 ORIGIN_DASHES = (None, "6 3", "2 2", "8 3 2 3", "4 4")

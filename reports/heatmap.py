@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from . import model, svg
-from .figures import Plots, figure
+from reports import model, svg
+from reports.figures import Plots, figure
 
 
 @dataclass(frozen=True)

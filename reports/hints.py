@@ -26,7 +26,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from . import model, svg
+from reports import model, svg
 
 PROPOSED, CONVENTIONAL = "proposed", "conventional"
 ROLES = (PROPOSED, CONVENTIONAL)

@@ -4,6 +4,6 @@
 report at the end of a session; the page itself is made by :mod:`reports.report_page`.
 """
 
-from .report_page import build_report
+from reports.report_page import build_report
 
 __all__ = ["build_report"]

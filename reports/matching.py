@@ -13,10 +13,10 @@ import math
 import os
 from dataclasses import dataclass, field
 
-from . import model
-from .hints import Hints
-from .loading import collect_mcap, load_runs
-from .verdict import FAIL, PASS, is_expected_fail, outcome
+from reports import model
+from reports.hints import Hints
+from reports.loading import collect_mcap, load_runs
+from reports.verdict import FAIL, PASS, is_expected_fail, outcome
 
 #: relative change below which two values count as the same (|B − A| ≤ SAME_REL·max(|A|,|B|))
 SAME_REL = 1e-3

@@ -17,7 +17,7 @@ import re
 
 import numpy as np
 
-from .formatting import fmt_num
+from reports.formatting import fmt_num
 
 NOMINAL = "nominal"
 

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import model
-from .hints import CONVENTIONAL, PROPOSED, ROLES, Hints
+from reports import model
+from reports.hints import CONVENTIONAL, PROPOSED, ROLES, Hints
 
 _QUAL = re.compile(r"^(?P<base>[^\[]+)\[(?P<qual>.*)\]$")
 

@@ -22,15 +22,17 @@ from urllib.parse import quote
 from jinja2 import Environment, PackageLoader, StrictUndefined
 from markupsafe import Markup
 
-from .formatting import fmt_any, fmt_delta, fmt_num, fmt_pct
-from .timing_section import HEADERS as TIMING_HEADERS, triple
-from .verdict import OUTCOMES
+from reports.formatting import fmt_any, fmt_delta, fmt_num, fmt_pct
+from reports.dut_settings_section import HEADERS as SETTINGS_HEADERS
+from reports.timing_section import HEADERS as TIMING_HEADERS, triple
+from reports.verdict import OUTCOMES
 
 ENV = Environment(loader=PackageLoader("reports", "templates"), autoescape=True,
                   undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True,
                   keep_trailing_newline=True)
 ENV.filters.update(num=fmt_num, any=fmt_any, delta=fmt_delta, pct=fmt_pct, triple=triple)
-ENV.globals.update(outcomes=OUTCOMES, timing_headers=TIMING_HEADERS)
+ENV.globals.update(outcomes=OUTCOMES, timing_headers=TIMING_HEADERS,
+                   settings_headers=SETTINGS_HEADERS)
 
 
 def stylesheet(*names: str) -> Markup:

@@ -26,19 +26,20 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from . import model, svg
-from .attachments import failed_checks
-from .figures import sweep_plots, time_plots
-from .heatmap import heatmap_plots
-from .formatting import fmt_any, fmt_num, list_text, sorted_values
-from .hints import TIME_SERIES, Hints
-from .loading import collect_mcap, collect_sessions, load_runs, load_sessions
-from .paper import paper_table
-from .render import (badge, file_link, fragment, generated_now, relpath, render,
-                     section_error, stylesheet)
-from .tests_section import tests_section
-from .timing_section import timing_rows
-from .verdict import MeasurementRow, Verdict, inconclusive_reasons, verdict
+from reports import model, svg
+from reports.attachments import failed_checks
+from reports.figures import sweep_plots, time_plots
+from reports.heatmap import heatmap_plots
+from reports.formatting import fmt_any, fmt_num, list_text, sorted_values
+from reports.hints import TIME_SERIES, Hints
+from reports.loading import collect_mcap, collect_sessions, load_runs, load_sessions
+from reports.paper import paper_table
+from reports.render import (badge, file_link, fragment, generated_now, relpath, render,
+    section_error, stylesheet)
+from reports.tests_section import tests_section
+from reports.timing_section import timing_rows
+from reports.dut_settings_section import settings_rows
+from reports.verdict import MeasurementRow, Verdict, inconclusive_reasons, verdict
 
 DEFAULT_TITLE = "PMSM HIL acceptance report"
 MAX_EVENTS = 50
@@ -155,15 +156,43 @@ def _file_parts(r, file_key: str, sha_key: str, none: str) -> tuple:
     return (str(f), ", SHA-256 ", Digest(str(sha)))
 
 
+def no_dut_reason(r) -> str:
+    """Why a run's log names no DUT, from what the log says of itself: an in-process run
+    has no link; a run with one was cut before its DUT answered."""
+    target = model.meta(r, "target") or "unknown"
+    if model.meta(r, "link") is None:
+        return f"in-process: target {target}"
+    return f"target {target}: the log ends before its DUT answered"
+
+
+def no_dut_text(r) -> str:
+    return ("none" if model.meta(r, "link") is None else "not recorded") + \
+        f" ({no_dut_reason(r)})"
+
+
 def _build_parts(r, several_duts: bool) -> tuple:
     """The DUT's build hash of one run, or why there is none."""
     dut, build = model.meta(r, "dut"), model.meta(r, "dut_build")
     if not dut and not build:
-        return ("— (no DUT: model target)",)
+        return (f"— ({no_dut_reason(r)})",)
     who = (f"{dut}: ",) if several_duts and dut else ()
     if not build:
         return who + ("not reported by the DUT",)
     return who + (Digest(str(build)),)
+
+
+def _thresholds_line(runs: list, judged_with=None) -> SignoffLine:
+    """The limits the page's verdict comes from: the session's file, or (a re-judgement)
+    the new one, with the session's named after it as what the tests were run against."""
+    logged = _distinct_parts(_file_parts(r, "thresholds_file", "thresholds_sha256",
+                                         "none (no thresholds file: every measurement "
+                                         "INFO)") for r in runs) or [("—",)]
+    if judged_with is None:
+        return SignoffLine("thresholds file", logged)
+    path, sha = judged_with
+    return SignoffLine("thresholds file", [
+        (f"{path}", ", SHA-256 ", Digest(str(sha)), " — re-judged against this file")]
+        + [("the session ran against: ", *part) for part in logged])
 
 
 def _station_line(runs: list, key: str, label: str) -> SignoffLine:
@@ -176,31 +205,28 @@ def _station_line(runs: list, key: str, label: str) -> SignoffLine:
     return SignoffLine(label, parts, missing=not given)
 
 
-def signoff(runs: list) -> dict:
+def signoff(runs: list, judged_with=None) -> dict:
     """The sign-off block: what a signature on this page vouches for (beside the
     summary's verdict, which the template puts at its top) — the DUT firmware and
     build, the bench and thresholds files with their SHA-256, who ran it where — and
     the empty lines to sign on. Where merged runs disagree, every distinct value is
     listed."""
     duts = sorted({str(d) for r in runs if (d := model.meta(r, "dut"))})
-    no_dut = any(not model.meta(r, "dut") for r in runs)
-    fw = [(d,) for d in duts] + ([("none (model target)",)] if no_dut or not runs else [])
+    none = sorted({no_dut_text(r) for r in runs if not model.meta(r, "dut")})
+    fw = [(d,) for d in duts] + [(x,) for x in none] + ([("—",)] if not runs else [])
     lines = [SignoffLine("DUT firmware", fw),
              SignoffLine("DUT build", _distinct_parts(_build_parts(r, len(duts) > 1)
                                                       for r in runs) or [("—",)]),
              SignoffLine("bench file", _distinct_parts(
                  _file_parts(r, "bench_file", "bench_sha256", "none (no bench file given)")
                  for r in runs) or [("—",)]),
-             SignoffLine("thresholds file", _distinct_parts(
-                 _file_parts(r, "thresholds_file", "thresholds_sha256",
-                             "none (no thresholds file: every measurement INFO)")
-                 for r in runs) or [("—",)]),
+             _thresholds_line(runs, judged_with),
              _station_line(runs, "operator", "operator"),
              _station_line(runs, "station", "station")]
     return {"lines": lines, "signatures": SIGNATURES}
 
 
-def header(runs: list, bad: list, files: list, base: Path) -> dict:
+def header(runs: list, bad: list, files: list, base: Path, judged_with=None) -> dict:
     items = [("generated", generated_now()),
              ("MCAP files", f"{len(files)} ({len(runs)} run logs, {len(bad)} unreadable)")]
     items += provenance_items(runs, skip=SIGNOFF_KEYS)
@@ -211,7 +237,11 @@ def header(runs: list, bad: list, files: list, base: Path) -> dict:
                                 "own row, labelled by session / worker"))
     tests = [v for v in model.distinct(runs, "test") if v]
     if tests:
-        items.append(("tests", f"{len(tests)} pytest node(s)"))
+        commands = [v for v in tests if str(v).startswith("hil run ")]
+        items.append(("runs started by", f"{len(tests) - len(commands)} pytest node(s)"
+                      + (f", {len(commands)} hil run command(s)" if commands else "")
+                      if len(commands) < len(tests) else f"{len(commands)} hil run "
+                                                         "command(s)"))
     status = {os.path.abspath(r.path): ("ok" if r.complete else "INCOMPLETE", r)
               for r in runs}
     status.update({os.path.abspath(b.path): ("unreadable", None) for b in bad})
@@ -220,7 +250,7 @@ def header(runs: list, bad: list, files: list, base: Path) -> dict:
         st, r = status.get(os.path.abspath(f), ("?", None))
         what = f"{model.exp_id(r)} {model.run_label(r)} {model.case(r)}" if r else ""
         entries.append(FileEntry(file_link(str(f), base), what, st))
-    return {"signoff": signoff(runs), "lines": items, "files": entries}
+    return {"signoff": signoff(runs, judged_with), "lines": items, "files": entries}
 
 
 def all_measurements(runs: list, hints: Hints) -> list[tuple[dict, object]]:
@@ -403,6 +433,8 @@ class Section:
     events: list = field(default_factory=list)
     checks: list = field(default_factory=list)  # attachments.CheckPlot of failed checks
     timing: list = field(default_factory=list)  # timing_section.TimingRow (real time)
+    #: dut_settings_section.SettingsRow per run with a DUT: confirmed beside planned
+    dut_settings: list = field(default_factory=list)
 
 
 def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
@@ -412,7 +444,8 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
     items = [("target", distinct_text(runs, "target")),
              ("timing", distinct_text(runs, "timing")),
              ("link", distinct_text(runs, "link")),
-             ("DUT firmware", distinct_text(runs, "dut", none="none (model)")),
+             ("DUT firmware", ", ".join(dict.fromkeys(
+                 str(model.meta(r, "dut") or no_dut_text(r)) for r in runs))),
              ("controllers", ", ".join(hints.sort_controllers(model.controller(r)
                                                                for r in runs))),
              ("runs", f"{len(runs)} ({n_inc} incomplete)")]
@@ -434,7 +467,8 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
         origin=model.show_origin(runs), runs=runs_table(runs, base, hints),
         paper=paper_table(runs, hints),
         time_series=hints.plot_kind(exp, runs) == TIME_SERIES, events=events_of(runs),
-        checks=failed_checks(runs), timing=timing_rows(runs))
+        checks=failed_checks(runs), timing=timing_rows(runs),
+        dut_settings=settings_rows(runs))
     cases = list(dict.fromkeys(model.case(r) for r in runs))
     if s.time_series:
         for case in cases:
@@ -460,9 +494,10 @@ def render_report(runs: list, bad: list, files: list, title: str = DEFAULT_TITLE
 
 
 def _page(runs, bad, files, title, base, sessions, banner,
-          rejudged: bool = False) -> tuple[str, Verdict]:
+          rejudged: bool = False, judged_with=None) -> tuple[str, Verdict]:
     """The page and its verdict. ``sessions``: session logs (pytest's outcomes);
-    ``banner``: (label, text) lines shown above everything (a re-judgement says so)."""
+    ``banner``: (label, text) lines shown above everything (a re-judgement says so);
+    ``judged_with``: (file, SHA-256) of the thresholds a re-judgement applied."""
     base = Path(base)
     svg.reset_ids()
     hints = Hints(runs)
@@ -482,7 +517,8 @@ def _page(runs, bad, files, title, base, sessions, banner,
             sections.append(section_error(e, err))
     summ = summary(runs, bad, base, hints, sessions, rejudged)
     page = render("report.html.j2", title=title, css=stylesheet("report.css"),
-                  header=header(runs, bad, files, base), banner=list(banner),
+                  header=header(runs, bad, files, base, judged_with),
+                  banner=list(banner),
                   nav=[("summary", "Summary")]
                   + ([("tests", "Tests")] if summ["tests"].sessions else [])
                   + [(e, e) for e in order]
@@ -503,11 +539,13 @@ class WrittenReport:
 
 
 def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
-                 banner=()) -> WrittenReport:
+                 banner=(), judged_with=None) -> WrittenReport:
     """Read the run logs and session logs under ``paths``, write the page to ``out``.
 
     ``rejudge`` (measurement dict → measurement dict) re-evaluates every measurement
-    before anything is shown (``hil judge``); ``banner`` says so at the top.
+    before anything is shown (``hil judge``); ``banner`` says so at the top and
+    ``judged_with`` (file, SHA-256) is the thresholds file the sign-off then names: the
+    one the page's verdict comes from.
     """
     out = Path(out)
     files = collect_mcap(paths)
@@ -524,7 +562,7 @@ def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
             r.measurements = [rejudge(m) for m in r.measurements]
     out.parent.mkdir(parents=True, exist_ok=True)
     page, v = _page(runs, bad, files, title, out.parent, sessions, banner,
-                    rejudged=rejudge is not None)
+                    rejudged=rejudge is not None, judged_with=judged_with)
     out.write_text(page, encoding="utf-8")
     return WrittenReport(out, v.key, len(runs), len(sessions))
 

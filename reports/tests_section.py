@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 from runrecord.session_log import CATEGORIES
 
-from . import model
-from .formatting import fmt_num
+from reports import model
+from reports.formatting import fmt_num
 
 #: categories that make the page FAIL / INCONCLUSIVE
 FAILING = ("failed", "error", "xpassed")
@@ -56,6 +56,11 @@ class TestsSection:
     rejudged: bool = False
     #: (session, why) of sessions that did not finish: killed, interrupted, exited early
     unfinished: list = field(default_factory=list)
+    #: who decided the outcomes: "pytest", "hil run" (the session logs' ``front_end``)
+    front_ends: list = field(default_factory=list)
+    #: the framework self-tests of the same sessions, as pytest's words ("764 passed,
+    #: 2 failed"): shown apart, never part of the verdict; "" when there were none
+    framework_line: str = ""
 
 
 def summary_line(counts: dict) -> str:
@@ -73,12 +78,16 @@ def summary_line(counts: dict) -> str:
 def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
     sec = TestsSection()
     totals: dict[str, int] = {}
+    framework: dict[str, int] = {}
     for s in sorted(sessions, key=lambda s: str(s.meta.get("session", ""))):
         sid = str(s.meta.get("session", "?"))
         status = s.summary.get("exitstatus")
         state = "killed or still running: outcomes up to the last one decided" \
             if s.truncated else f"exit status {status}"
         sec.sessions.append((sid, state))
+        front_end = str(s.meta.get("front_end") or "pytest")   # (older logs: pytest's)
+        if front_end not in sec.front_ends:
+            sec.front_ends.append(front_end)
         if s.truncated:
             sec.unfinished.append((sid, "killed or still running"))
         elif status not in FINISHED_EXIT:
@@ -97,12 +106,16 @@ def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
             sec.rows.append(row)
             {"xfailed": sec.deviations, "skipped": sec.skips,
              INCONCLUSIVE: sec.inconclusive}.get(cat, []).append(row)
+        for cat, n in (s.summary.get("framework") or {}).items():
+            if isinstance(n, int):
+                framework[str(cat)] = framework.get(str(cat), 0) + n
         for key in s.summary.get("unused_thresholds") or ():
             sec.unused_thresholds.append((sid, str(key)))
     sec.totals = totals
     order = list(CATEGORIES) + sorted(set(totals) - set(CATEGORIES))
     sec.counts = [(c, totals[c]) for c in order if totals.get(c)]
     sec.summary_line = summary_line(totals)
+    sec.framework_line = summary_line(framework) if framework else ""
     sec.deviation_measurements = [r for r in measurement_rows if r.expected]
     return sec
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import model
-from .formatting import fmt_num
+from reports import model
+from reports.formatting import fmt_num
 
 
 @dataclass

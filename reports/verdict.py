@@ -14,13 +14,16 @@ from dataclasses import dataclass, field
 
 from runrecord import FAIL, INCONCLUSIVE, INFO, PASS
 
-from . import model
-from .formatting import fmt_num
+from reports import model
+from reports.formatting import fmt_num
 
 OUTCOMES = (PASS, FAIL, INFO, INCONCLUSIVE)
 #: the page's verdicts; every one but PASS makes ``hil report`` exit non-zero
 NO_VERDICT = "NO VERDICT"
-VERDICTS = (PASS, FAIL, INCONCLUSIVE, NO_VERDICT)
+#: the session did not run to its end (killed, interrupted, a setup error): no verdict,
+#: and no FAIL either — an interrupted bench is not a failing DUT
+INCOMPLETE = "INCOMPLETE"
+VERDICTS = (PASS, FAIL, INCONCLUSIVE, INCOMPLETE, NO_VERDICT)
 
 
 def outcome(m: dict) -> str:
@@ -135,16 +138,18 @@ def inconclusive_reasons(rec) -> list[str]:
 
 def verdict(meas: list[dict], runs: list, bad: list, tests=None,
             missing_sessions=()) -> Verdict:
-    """FAIL on an unexpected failure, an incomplete run, a failed or errored test or a
+    """INCOMPLETE when a session did not run to its end (its session log is cut short or
+    says it was interrupted, or a run log was cut mid-run); else FAIL on an unexpected failure, an incomplete run, a failed or errored test or a
     thresholds entry no test used; else INCONCLUSIVE when the bench broke its contract
     in a run or a test; PASS when something passed; otherwise no verdict.
 
-    ``tests`` (a :class:`reports.tests_section.TestsSection`) brings pytest's outcomes;
-    a session that did not finish, or run logs of a pytest session whose session log is
-    not among the inputs (``missing_sessions``), leave no PASS: not every outcome is
-    known.
+    ``tests`` (a :class:`reports.tests_section.TestsSection`) brings the sessions'
+    outcomes; ``missing_sessions``: sessions the run logs name whose session log is not
+    among the inputs (left out, or a session of an older bench killed before it wrote
+    one): no PASS, since not every outcome is known. What did finish is shown with its
+    outcomes either way; the overall verdict waits for a session that runs to its end.
     """
-    from .tests_section import FAILING, INCONCLUSIVE as INCONCLUSIVE_TESTS
+    from reports.tests_section import FAILING, INCONCLUSIVE as INCONCLUSIVE_TESTS
     n = {PASS: 0, FAIL: 0, INFO: 0, INCONCLUSIVE: 0}
     expected = 0
     for m in meas:
@@ -153,20 +158,26 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
         if o == FAIL and is_expected_fail(m):
             expected += 1
     inconclusive_runs = [r for r in runs if inconclusive_reasons(r)]
+    # a run log cut before its result record: the session was killed while it ran
+    killed = [r for r in runs if getattr(r, "truncated", False) and not model.result(r)]
     # a run the bench cannot stand behind may end early because of that (late periods
     # hold a state until the motor trips): it is INCONCLUSIVE, not a FAIL
-    incomplete = [r for r in runs if not r.complete and not inconclusive_reasons(r)]
+    incomplete = [r for r in runs if not r.complete and not inconclusive_reasons(r)
+                  and r not in killed]
     totals = tests.totals if tests is not None else {}
     failing = sum(totals.get(c, 0) for c in FAILING)
     inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)
     unused = list(tests.unused_thresholds) if tests is not None else []
     unfinished = list(tests.unfinished) if tests is not None else []
     unexpected = n[FAIL] - expected
-    if unexpected or incomplete or failing or unused:
+    if unfinished or killed:
+        text, cls, key = f"{INCOMPLETE} (the session did not run to its end: no verdict)", \
+            "info", INCOMPLETE
+    elif unexpected or incomplete or failing or unused:
         text, cls, key = FAIL, "fail", FAIL
     elif inconclusive_runs or inconclusive_tests or n[INCONCLUSIVE]:
         text, cls, key = INCONCLUSIVE, "inconclusive", INCONCLUSIVE
-    elif unfinished or missing_sessions:
+    elif missing_sessions:
         text, cls, key = f"{NO_VERDICT} (not every test's outcome is known)", "info", \
             NO_VERDICT
     elif n[PASS]:
@@ -184,14 +195,20 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
         why.append(f"{len(unused)} thresholds entr(y/ies) no test used")
     why += [f"session {sid} {reason}" for sid, reason in unfinished]
     if missing_sessions:
-        why.append(f"pytest's outcomes of session(s) {', '.join(missing_sessions)} are not "
-                   "among the logs given (add their session.mcap)")
+        why.append(f"session(s) {', '.join(missing_sessions)} left no session log beside "
+                   "their run logs (it was left out of the logs given, or an older bench "
+                   "was killed before it wrote one): their tests' outcomes are unknown")
+    if killed:
+        why.append(f"{len(killed)} run log(s) cut mid-run (the session was killed while "
+                   "they ran)")
     if inconclusive_runs or inconclusive_tests:
         why.append(f"{len(inconclusive_runs)} run(s) and {inconclusive_tests} test(s) "
                    "INCONCLUSIVE: the bench broke its own contract")
     if expected:
-        why.append(f"{expected} expected failure(s) (xfail / known deviation) shown, "
-                   "not counted against the verdict")
+        xfailed = totals.get("xfailed", 0)
+        why.append(f"{expected} measurement(s) failed as expected (known deviations"
+                   + (f"; {xfailed} xfailed test(s) in Tests" if xfailed else "")
+                   + ") shown, not counted against the verdict")
     if bad:
         why.append(f"{len(bad)} unreadable log(s)")
     counts = [("measurements", len(meas)), (PASS, n[PASS]), (FAIL, n[FAIL]),
@@ -203,6 +220,6 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
     return Verdict(text, cls, why, counts, key)
 
 
-__all__ = ["PASS", "FAIL", "INFO", "INCONCLUSIVE", "NO_VERDICT", "OUTCOMES", "VERDICTS",
+__all__ = ["PASS", "FAIL", "INFO", "INCOMPLETE", "INCONCLUSIVE", "NO_VERDICT", "OUTCOMES", "VERDICTS",
            "outcome", "inconclusive_reasons", "is_expected_fail", "limit_text",
            "MeasurementRow", "Verdict", "verdict"]

@@ -6,12 +6,12 @@ declared limits. It knows nothing of experiments, targets or controllers, so a r
 can be built on a machine that has only this package and the log files.
 """
 
-from .measurements import (FAIL, INCONCLUSIVE, INFO, PASS, InconclusiveRun, Limit,
-                           Measurement, UnjudgedMeasurement)
-from .provenance import git_revision, package_versions
-from .reader import RunRecord, read_run
-from .schema import BLOCK, BLOCK_CHANNELS, RunLogError
-from .writer import RunLog
+from runrecord.measurements import (FAIL, INCONCLUSIVE, INFO, PASS, InconclusiveRun, Limit,
+    Measurement, UnjudgedMeasurement)
+from runrecord.provenance import git_revision, package_versions
+from runrecord.reader import RunRecord, read_run
+from runrecord.schema import BLOCK, BLOCK_CHANNELS, RunLogError
+from runrecord.writer import RunLog
 
 __all__ = ["BLOCK", "BLOCK_CHANNELS", "FAIL", "INCONCLUSIVE", "INFO", "InconclusiveRun",
            "Limit", "Measurement", "PASS", "UnjudgedMeasurement",

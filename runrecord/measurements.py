@@ -78,7 +78,8 @@ class Measurement:
     #: what the report draws beside it when it fails (e.g. a signal and its tolerance
     #: band: {"kind": "band", "time_s": [...], "signal": [...], "low": [...], ...});
     #: plain JSON, decimated by whoever attaches it
-    attachment: dict | None = field(default=None, compare=False)
+    #: (plot data: not in the repr, which pytest prints into a failure's one-line reason)
+    attachment: dict | None = field(default=None, compare=False, repr=False)
 
     @property
     def outcome(self) -> str:

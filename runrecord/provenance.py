@@ -6,6 +6,18 @@ import os
 from pathlib import Path
 
 
+def file_sha256(path) -> str | None:
+    """SHA-256 of a file a verdict depends on (bench, thresholds); None when no path is
+    given or the file cannot be read."""
+    if not path:
+        return None
+    import hashlib
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
 def git_revision(root: str | Path | None = None) -> str:
     """Current git commit of the bench (``unknown`` outside a checkout)."""
     import subprocess

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .schema import BLOCK_CHANNELS, EVENT_TOPIC, LINK_STATS_TOPIC, MEASUREMENT_TOPIC, RunLogError
+from runrecord.schema import (BLOCK_CHANNELS, EVENT_TOPIC, LINK_STATS_TOPIC,
+    MEASUREMENT_TOPIC, RunLogError)
 
 
 

@@ -4,8 +4,15 @@ Run logs hold what the bench measured; this file holds the verdicts pytest gave,
 that the report's per-test table can agree with pytest's summary line by
 construction: every report pytest counts (its ``pytest_report_teststatus``
 category is not empty) is one ``/pytest/outcome`` message here, written and flushed
-the moment pytest decides it. The file is written without chunks, so a session
-killed with SIGKILL leaves every outcome decided before the kill readable.
+the moment pytest decides it (``hil run`` books one per run the same way).
+
+Each outcome is a chunk of its own (the mcap writer's smallest chunking: a chunk size of
+0 closes the chunk after every message), flushed at once: a session killed with
+SIGKILL leaves every outcome decided before the kill readable by a stream reader, and
+a finished file is indexed — its summary's chunk indexes cover every message, so an
+indexed reader (``@mcap/core``'s ``McapIndexedReader``, which Foxglove uses; mcap's
+``SeekingReader``) finds them all. An unchunked file has no chunk indexes, and such a
+reader finds 0 messages in it.
 
 Records: metadata ``session`` at the start (session id, target, settings, the
 hashes of the bench and thresholds files, operator and station), one message per
@@ -19,8 +26,8 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .reader import _BoundedReader
-from .schema import PROFILE, RunLogError, _finite_or_none, _json_default, _metadata
+from runrecord.reader import _BoundedReader
+from runrecord.schema import PROFILE, RunLogError, _finite_or_none, _json_default, _metadata
 
 SESSION_LOG_NAME = "session.mcap"
 OUTCOME_TOPIC = "/pytest/outcome"
@@ -37,11 +44,12 @@ class SessionLog:
     """Writer: ``SessionLog(path, meta)`` → ``outcome(...)`` per report → ``finish(summary)``."""
 
     def __init__(self, path: str | Path, meta: dict):
-        from mcap.writer import Writer
+        from mcap.writer import CompressionType, Writer
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._fh = open(self.path, "wb")
-        self._w = Writer(self._fh, use_chunking=False)
+        # chunk_size 0: every message closes its chunk (written to the file at once)
+        self._w = Writer(self._fh, chunk_size=0, compression=CompressionType.NONE)
         self._w.start(profile=PROFILE, library="pmsm-hil")
         sid = self._w.register_schema(name=_OUTCOME_SCHEMA["title"], encoding="jsonschema",
                                       data=json.dumps(_OUTCOME_SCHEMA).encode())
@@ -67,6 +75,17 @@ class SessionLog:
     @property
     def finished(self) -> bool:
         return self._finished
+
+    def discard(self) -> None:
+        """Remove the file (and its folder, if nothing else is in it): the session never
+        ran anything, so no log may say it did."""
+        self._finished = True
+        self._fh.close()
+        self.path.unlink(missing_ok=True)
+        try:
+            self.path.parent.rmdir()
+        except OSError:
+            pass
 
     def finish(self, summary: dict) -> None:
         if self._finished:

@@ -10,9 +10,9 @@ import json
 from pathlib import Path
 
 
-from .schema import (BLOCK, BLOCK_CHANNELS, CHUNK_BYTES, EVENT_TOPIC, LINK_STATS_TOPIC,
-                     MEASUREMENT_TOPIC, PROFILE, _EVENT_SCHEMA, _MEAS_SCHEMA, _STATS_SCHEMA,
-                     _block_schema, _clean, _finite_or_none, _json_default, _metadata)
+from runrecord.schema import (BLOCK, BLOCK_CHANNELS, CHUNK_BYTES, EVENT_TOPIC,
+    LINK_STATS_TOPIC, MEASUREMENT_TOPIC, PROFILE, _EVENT_SCHEMA, _MEAS_SCHEMA, _STATS_SCHEMA,
+    _block_schema, _clean, _finite_or_none, _json_default, _metadata)
 
 
 class RunLog:
@@ -35,6 +35,7 @@ class RunLog:
         self._written = 0            # periods already written as blocks
         self._finished = False
         self._result_written = False
+        self._meta_names: set[str] = set()
         self._w.add_metadata("run", _metadata(meta))
         self._flush()
 
@@ -88,7 +89,12 @@ class RunLog:
     def add_meta(self, name: str, values: dict) -> None:
         """A further metadata record (merged into ``meta`` by the reader)."""
         self._w.add_metadata(name, _metadata(values))
+        self._meta_names.add(name)
         self._flush()
+
+    def has_meta(self, name: str) -> bool:
+        """A metadata record of that name was added (:meth:`add_meta`)."""
+        return name in self._meta_names
 
     def write_result(self, result: dict) -> None:
         """The ``result`` record, written as soon as the run ends (before measurements)."""
@@ -133,6 +139,10 @@ class RunLog:
         self._finished = True
         self._fh.close()
         self.path.unlink(missing_ok=True)
+        try:                         # the folder this log made, if nothing else is in it
+            self.path.parent.rmdir()
+        except OSError:
+            pass
 
     def close_without_summary(self) -> None:
         """Leave the file as a crash would (tests of the reader's incomplete path)."""

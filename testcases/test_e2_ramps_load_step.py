@@ -12,7 +12,7 @@ controller's Table 2 accuracy (±1.1 rad, time tolerance ±4.4 ms).
 
 import pytest
 
-from hil.experiments import EXPERIMENTS, paper_value
+from hil.plan.experiments import EXPERIMENTS, paper_value
 
 EXP = "E2"
 #: the band θ must keep around θ* after the load step: Fig. 7's text states none, so the

@@ -9,7 +9,7 @@ mean ITAE (0.0902 / 0.1112) comes from an unstated window and is reported only.
 import numpy as np
 import pytest
 
-from hil.metrics import variation_pct
+from hil.run.metrics import variation_pct
 
 EXP = "E3"
 

@@ -8,7 +8,7 @@ at all scores 7.16 rad·s², the ITAE of θ* itself).
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 
 EXP = "E5"
 STILL_ITAE = 7.16        # ∫ t·|θ*| dt over E1: the motor never moved

@@ -10,7 +10,7 @@ whole loaded window (share 1.0; peak to peak 0.028 rad).
 import numpy as np
 import pytest
 
-from hil.experiments import EXPERIMENTS, paper_value
+from hil.plan.experiments import EXPERIMENTS, paper_value
 
 EXP = "E6"
 #: the λω/λi pairs of the paper's Table 4 (its values: the experiment's paper table)

@@ -14,8 +14,8 @@ the rising-horizon variant gets 0.633 with mean P 3.46.
 
 import pytest
 
-from hil.run_metrics import METRIC_UNITS
-from hil.sensing_chain import describe_chain
+from hil.run.run_metrics import METRIC_UNITS
+from hil.plan.sensing_chain import describe_chain
 
 EXP = "E7"
 

@@ -51,7 +51,7 @@ def _record_pil_instructions(runs, measure):
     instructions per controller step (mean, max) and the worst step's time at 170 MHz
     with the assumed CPI, beside the F2812 model (docs/firmware.md, "Loop time on the
     Cortex-M4F")."""
-    from hil.pil import CPI_ASSUMED, MCU_HZ, instructions_per_step, mcu_time_us
+    from hil.targets.pil_build import CPI_ASSUMED, MCU_HZ, instructions_per_step, mcu_time_us
     for point, controller in (("mpsc", "mpsc"), ("nmpsc N=3", "nmpsc"),
                               ("aave N2=4", "aave")):
         r = runs.get(point=point)

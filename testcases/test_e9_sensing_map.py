@@ -21,7 +21,7 @@ estimator), and with the observer at 540 V all three trip.
 
 import pytest
 
-from hil.experiments import E9_E7_CELL, get_experiment
+from hil.plan.experiments import E9_E7_CELL, get_experiment
 from hil.targets.model import run_once
 
 EXP = "E9"

@@ -1,5 +1,5 @@
 """X1 — step response (not a figure of the paper): θ* steps 0 → 1 rad at 10 ms, 0.2 s,
-N2 = 4, ideal sensing (hil/experiments.py).
+N2 = 4, ideal sensing (hil/plan/experiments.py).
 
 The paper publishes no step response. What it claims of the proposed controller against
 the conventional NMPSC is Table 2: faster tracking (max delay ≈ 4 vs 4.2 ms, position
@@ -22,8 +22,8 @@ import math
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.signals import step_info
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.signals import step_info
 
 EXP = "X1"
 STEP = EXPERIMENTS[EXP].cases[0]

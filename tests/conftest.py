@@ -20,6 +20,16 @@ from plant_rt.numba_cache import cache_dir
 os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir().parent))
 
 
+@pytest.fixture(autouse=True, scope="session")
+def cli_sessions_out_of_the_checkout(tmp_path_factory):
+    """Every ``hil run`` a test makes (in-process or as a child) writes its session under a
+    temporary folder, not the checkout's runs/: a test must never move ``runs/latest``
+    off the acceptance session of the same ``pytest``."""
+    os.environ["HIL_RUNS_DIR"] = str(tmp_path_factory.mktemp("hil-run-sessions"))
+    yield
+    os.environ.pop("HIL_RUNS_DIR", None)
+
+
 def child_pids() -> set[int]:
     return set(child_processes())
 

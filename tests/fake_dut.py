@@ -3,7 +3,7 @@
     python tests/fake_dut.py --link serial:/dev/pts/N [--die-after K] [--silent-after K]
         [--late-every K --late-s S] [--duplicate] [--stale-first] [--garbage-every K]
         [--version V] [--unknown-can-id] [--close-port-after K] [--constant-state S]
-        [--refuse NAME] [--misreport NAME]
+        [--refuse NAME] [--misreport NAME] [--without-controller NAME]
 
 ``--close-port-after K`` closes the DUT's end of the link (the pty slave, or its CAN
 socket) after K answers and stays alive, as a board whose UART or CAN controller died
@@ -13,7 +13,9 @@ gate driver: one active vector for ever).
 It takes its settings over the wire as the simulated DSP does (protocol v2);
 ``--version 1`` makes it a version-1 DUT (IDENT only: it cannot take settings);
 ``--refuse NAME`` answers every PARAM_SET of parameter NAME with NACK UNSUPPORTED;
-``--misreport NAME`` reads parameter NAME back as 1.5 times what it holds.
+``--misreport NAME`` reads parameter NAME back as 1.5 times what it holds;
+``--without-controller NAME`` is a build without controller NAME: a PARAM_SET of
+``controller`` to NAME is answered NACK UNSUPPORTED, any other controller is taken.
 
 Each fault is a real behaviour on the real transport (bytes on a pty, frames on a
 CAN bus), so the bench under test is exercised end to end.
@@ -28,9 +30,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from drivers.protocol import (Actuation, Ident, Nack, NackReason, ParamGet,  # noqa: E402
                               ParamSet, ParamValue)
-from hil.controllers.parameters import BY_NAME, decode_value, encode_value  # noqa: E402
+from dsp_sim.controllers.wire_parameters import BY_NAME, decode_value, encode_value  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
-from hil.dsp_sim import SimulatedDsp  # noqa: E402
+from dsp_sim.process import SimulatedDsp  # noqa: E402
 
 
 def main() -> int:
@@ -49,7 +51,9 @@ def main() -> int:
     ap.add_argument("--constant-state", type=int)
     ap.add_argument("--refuse")
     ap.add_argument("--misreport")
+    ap.add_argument("--without-controller")
     a = ap.parse_args()
+    controller = BY_NAME["controller"]
     dsp = SimulatedDsp()
     link = open_link(a.link, role="dut")
     answered = 0
@@ -58,6 +62,10 @@ def main() -> int:
         if msg is None:
             return 4
         if a.refuse and isinstance(msg, ParamSet) and msg.pid == BY_NAME[a.refuse].pid:
+            link.send(Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNSUPPORTED))
+            continue
+        if a.without_controller and isinstance(msg, ParamSet) and msg.pid == controller.pid \
+                and decode_value(controller, msg.value) == a.without_controller:
             link.send(Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNSUPPORTED))
             continue
         reply = dsp.handle(msg)

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from drivers.link_budget import CAN_FRAME_BITS_WORST, link_budget
-from hil.bench_config import load_bench, parse_bench
+from hil.targets.bench_config import load_bench, parse_bench
 from hil.cli import main
 from hil.targets.factory import TargetRequest, open_target
 from plant_rt.errors import ConfigError
@@ -76,12 +76,17 @@ def test_hil_target_with_an_absent_board_fails_clearly(tmp_path, capsys):
     bench = tmp_path / "board.toml"
     bench.write_text('[target]\nkind = "hil"\n[link]\ntype = "serial"\n'
                      'url = "/dev/ttyUSB_absent_for_test"\n[dut]\nstartup_timeout_s = 1\n')
-    code = main(["run", "E7", "--target", "hil", "--bench", str(bench), "--controller", "aave"])
+    runs = tmp_path / "runs"
+    code = main(["run", "E7", "--target", "hil", "--bench", str(bench), "--controller", "aave",
+                 "--runs-dir", str(runs)])
     err = capsys.readouterr()
     assert code == 2 and err.out == ""
-    assert err.err.count("\n") == 1
+    progress, error = err.err.strip().splitlines()      # what it tried, then why not
+    assert progress.startswith("E7 ") and "on target hil" in progress
     assert "cannot reach the board: cannot open serial port '/dev/ttyUSB_absent_for_test'" \
-        in err.err
+        in error
+    # no run happened: no session folder, no log, no runs/latest
+    assert not runs.exists() or not any(runs.iterdir())
 
 
 def test_hil_target_with_a_board_that_never_answers_times_out(tmp_path, capsys):

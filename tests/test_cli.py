@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from hil.cli import EXIT_USAGE, main
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 
 
 def test_run_help_lists_every_experiment_with_one_line():
@@ -91,7 +91,7 @@ def test_bad_controller_option_is_refused_before_a_dut_starts(capsys, monkeypatc
 
 def test_every_controller_option_is_a_checked_setting_and_its_help_gives_the_range():
     from hil.cli import CONTROLLER_OPTIONS, build_parser
-    from hil.controllers.params import ControllerParams
+    from dsp_sim.controllers.settings import ControllerParams
     run = build_parser()._subparsers._group_actions[0].choices["run"]
     helps = {a.option_strings[0]: a.help for a in run._actions if a.option_strings}
     for option, (field, _kind, _text) in CONTROLLER_OPTIONS.items():

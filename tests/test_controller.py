@@ -8,11 +8,11 @@ vectors, cost with Q_j = 1/(1 + j), ``np.argmin`` (first index on ties).
 import numpy as np
 import pytest
 
-from hil.controllers import layout as CL
-from hil.controllers.controller import controller_reset, controller_step
-from hil.controllers.decode import adc_to_amps, count_difference_speed, counts_to_theta_e
-from hil.controllers.loop_time import f2812_cycles, f2812_loop_time_us
-from hil.controllers.params import ControllerParams
+from dsp_sim.controllers import layout as CL
+from dsp_sim.controllers.controller import controller_reset, controller_step
+from dsp_sim.controllers.decode import adc_to_amps, count_difference_speed, counts_to_theta_e
+from dsp_sim.controllers.loop_time import f2812_cycles, f2812_loop_time_us
+from dsp_sim.controllers.settings import ControllerParams
 from plant_rt import layout as PL
 from plant_rt.errors import ConfigError
 from plant_rt.params import MotorParams

@@ -5,7 +5,7 @@ import re
 from pathlib import Path
 
 from hil.cli import build_parser
-from hil.controllers.registry import CONTROLLERS, CONVENTIONAL, PROPOSED
+from dsp_sim.controllers.registry import CONTROLLERS, CONVENTIONAL, PROPOSED
 
 FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
 
@@ -34,10 +34,10 @@ def test_roles_and_colours_are_declared():
 
 
 def test_firmware_handles_every_parameter_of_the_table():
-    """Protocol v2: every parameter of hil/controllers/parameters.py is read and written
+    """Protocol v2: every parameter of dsp_sim/controllers/wire_parameters.py is read and written
     by firmware/src/protocol.c (by its generated parameters.h name); the firmware's
     command line has no settings left."""
-    from hil.controllers.parameters import PARAMETERS
+    from dsp_sim.controllers.wire_parameters import PARAMETERS
     protocol_c = (FIRMWARE / "src" / "protocol.c").read_text()
     for p in PARAMETERS:
         assert p.c_name in protocol_c, p.c_name

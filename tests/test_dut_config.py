@@ -9,10 +9,10 @@ import textwrap
 
 import pytest
 
-from hil.dut_process import DutOptions
+from hil.dut.dut_process import DutOptions
 from hil.errors import DutCannotConfigure, DutConfigMismatch
-from hil.experiments import EXPERIMENTS
-from hil.run_plan import plan_run
+from hil.plan.experiments import EXPERIMENTS
+from hil.plan.run_plan import plan_run
 from hil.targets.emulated import EmulatedOptions, EmulatedTarget, run_emulated
 from hil.targets.model import run_once
 
@@ -41,7 +41,7 @@ def test_the_run_records_what_the_dut_confirmed():
 
 def test_the_run_log_keeps_the_dut_build_and_settings_for_the_report(tmp_path):
     """What the DUT confirmed reaches the log's metadata (the report's sign-off block)."""
-    from hil.log_run import write_run_log
+    from hil.run.log_run import write_run_log
     from runrecord import read_run
     r = run(overrides={"kp": 400.0})
     write_run_log(r, E1, tmp_path / "e1.mcap").finish()
@@ -122,7 +122,7 @@ def test_pytest_skips_the_tests_a_dut_cannot_run_with_the_reason(pytester):
     DUT and the setting; a test that does not need the DUT still runs."""
     pytester.makepyfile(textwrap.dedent("""
         import dataclasses
-        from hil.experiments import EXPERIMENTS
+        from hil.plan.experiments import EXPERIMENTS
 
         E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.02)
 

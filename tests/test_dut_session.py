@@ -6,10 +6,10 @@ import dataclasses
 
 import pytest
 
-from hil import sil
-from hil.dut_process import DutOptions
-from hil.experiments import EXPERIMENTS
-from hil.run_plan import plan_run
+from hil.targets import sil_build as sil
+from hil.dut.dut_process import DutOptions
+from hil.plan.experiments import EXPERIMENTS
+from hil.plan.run_plan import plan_run
 from hil.targets.emulated import EmulatedOptions, EmulatedTarget
 from hil.targets.factory import TargetRequest, open_target
 from hil.targets.model import run_once

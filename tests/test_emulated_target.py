@@ -15,9 +15,9 @@ import time
 import numpy as np
 import pytest
 
-from hil.dut_process import DutOptions
+from hil.dut.dut_process import DutOptions
 from hil.targets.emulated import EmulatedOptions, run_emulated
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 
 from helpers import child_processes, fake_dut as fake, plant_1khz_unprotected, run_in_netns
@@ -67,10 +67,10 @@ def test_e7_realistic_lockstep_over_serial_matches_model_exactly():
 
 CAN_SCRIPT = r"""
 import json
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 from hil.targets.emulated import run_emulated, EmulatedOptions
-from hil.dut_process import DutOptions
+from hil.dut.dut_process import DutOptions
 E1 = EXPERIMENTS["E1"]
 m = run_once(E1, E1.cases[0], E1.points()[0], "aave")
 r = run_emulated(E1, E1.cases[0], E1.points()[0], "aave", options=EmulatedOptions(

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 from hil.cli import main as hil_main
-from hil.experiments import EXPERIMENTS
-from hil.log_run import write_run_log
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.log_run import write_run_log
 from hil.targets.model import run_once
 from runrecord import BLOCK_CHANNELS, RunLog, RunLogError, read_run
 from runrecord.export import FORMATS, export_run
@@ -143,7 +143,7 @@ def test_iter_blocks_refuses_a_file_that_is_not_a_run_log(tmp_path):
 def test_runrecord_imports_no_export_library():
     """Only a writer imports its library (numba, below runrecord, may import scipy)."""
     code = ("import sys, runrecord; before = set(sys.modules); "
-            "import runrecord.export, runrecord.export.spool, hil.export; "
+            "import runrecord.export, runrecord.export.spool, reports.export; "
             "print(sorted(m for m in set(sys.modules) - before "
             "if m.split('.')[0] in ('asammdf', 'scipy', 'pyarrow', 'pandas')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -32,9 +32,9 @@ import drivers.faulty_link as faulty_link
 from drivers.faulty_link import FaultSpec, FaultyLink
 from drivers.protocol import Actuation, Reference, SensorCur, SensorPos, seq16
 from hil.targets.emulated import EmulatedOptions, run_emulated
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from hil.targets.model import run_once
-from hil.log_run import write_run_log
+from hil.run.log_run import write_run_log
 from runrecord import read_run
 
 from helpers import plant_1khz_unprotected
@@ -415,8 +415,8 @@ def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
 
 def _dsp(sensing="ideal"):
     from drivers.protocol import FLAG_LOCKSTEP, FLAG_TRUTH, Command, Control, Hello
-    from hil.controllers.params import ControllerParams
-    from hil.dsp_sim import SimulatedDsp
+    from dsp_sim.controllers.settings import ControllerParams
+    from dsp_sim.process import SimulatedDsp
     dsp = SimulatedDsp(ControllerParams(sensing=sensing))
     dsp.handle(Hello(flags=FLAG_LOCKSTEP | (FLAG_TRUTH if sensing == "ideal" else 0)))
     dsp.handle(Control(command=Command.RESET))
@@ -430,7 +430,7 @@ def _group(k, theta_ref, omega):
             SensorCur(seq=k, adc_a=2048, adc_b=2048, vdc_dv=5400)]
 
 
-BUG_RESEND = ("hil/dsp_sim.py SimulatedDsp._compute: the re-send branch (a SENSOR_CUR whose "
+BUG_RESEND = ("dsp_sim/process.py SimulatedDsp._compute: the re-send branch (a SENSOR_CUR whose "
               "seq equals the last answer's) returns the cached ACTUATION without clearing "
               "have_ref / truth_seen / pos_ok, so the REFERENCE and TRUTH_* frames of the "
               "re-sent period count as the next period's: if one of those is lost in the "
@@ -455,7 +455,7 @@ def test_fixed_dsp_resend_keeps_the_resent_frames(lost):
                                 "previous period's value) and answered"
 
 
-BUG_WARMUP = ("hil/dsp_sim.py main(): the warm-up (a SENSOR_POS and a SENSOR_CUR with no "
+BUG_WARMUP = ("dsp_sim/process.py main(): the warm-up (a SENSOR_POS and a SENSOR_CUR with no "
               "REFERENCE before them) is no longer a complete sample since the DSP computes "
               "only complete ones, so controller_step is never called before the first "
               "frame and the first real sample pays numba's cache load (≈ 3 ms of "

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.log_run import write_run_log
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.log_run import write_run_log
 from runrecord import BLOCK_CHANNELS, read_run
 from runrecord.measurements import FAIL, INCONCLUSIVE, INFO, PASS, Limit, Measurement
 from runrecord.schema import EVENT_TOPIC, MEASUREMENT_TOPIC

@@ -45,10 +45,10 @@ from drivers.framing import MAX_PACKET, Deframer, decode_frame, encode_frame
 from drivers.protocol import (MESSAGE_TYPES, TRUTH_TYPES, Actuation, Control, Hello, Ident,
                               Message, MsgId, Reference, SensorCur, SensorPos, decode)
 from drivers.serial_link import SerialLink
-from hil.bench_config import BenchConfig, load_bench, parse_bench
-from hil.targets.factory import emulated_options
+from hil.targets.bench_config import BenchConfig, load_bench, parse_bench
+from hil.targets.kinds import emulated_options
 from runrecord import RunLogError, RunRecord, read_run
-from hil.thresholds import load_thresholds, parse_thresholds
+from runrecord.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError
 
 #: inputs tried per target (every call of the property body, shrinking included)
@@ -545,7 +545,7 @@ FOUND = {
                          "blocks before it end (else malformed, skipped)",
     "controller_json": "hil dsp-sim --controller-json let RecursionError ('[' * 100000) and "
                        "ValueError (a 5000-digit integer) escape: only JSONDecodeError was "
-                       "caught (found writing the fuzz target; hil.dsp_sim."
+                       "caught (found writing the fuzz target; dsp_sim.process."
                        "controller_from_json now turns both into ConfigError)",
 }
 
@@ -575,7 +575,7 @@ def test_found_huge_integer_in_parsed_dicts():
 BUG_DIRECTORY = ("load_thresholds lets IsADirectoryError (an OSError) escape when the path "
                  "is a directory or unreadable (minimal input: load_thresholds('/tmp')); "
                  "load_bench turns the same into ConfigError('cannot read bench file …'). "
-                 "Fix in hil/thresholds.py load_thresholds: add `except OSError as err: raise "
+                 "Fix in runrecord/thresholds.py load_thresholds: add `except OSError as err: raise "
                  "ConfigError(f\"cannot read thresholds file {p}: {err}\") from err` after "
                  "the FileNotFoundError clause")
 
@@ -596,9 +596,9 @@ def test_load_bench_on_a_directory_is_a_config_error(tmp_path):
 def real_log(tmp_path_factory) -> bytes:
     """A real, complete run log: E1 for 0.03 s on the model target, written as the
     plugin writes it (with events and link stats, so every channel is present)."""
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from hil.targets.model import run_once
-    from hil.log_run import write_run_log
+    from hil.run.log_run import write_run_log
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.03)
     r = run_once(exp, exp.cases[0], exp.points()[0], "aave")
     r = dataclasses.replace(r, events=({"time_s": 0.01, "kind": "crc",
@@ -852,7 +852,7 @@ def test_found_long_integer_in_toml_is_a_config_error(tmp_path, loader):
 
 def test_found_integer_beyond_float_range_is_a_config_error():
     """FOUND["int_beyond_float"]: the check, not the float conversion, says no."""
-    from hil.controllers.params import ControllerParams
+    from dsp_sim.controllers.settings import ControllerParams
     from plant_rt import MotorParams
     for make in (lambda: ControllerParams(kp=10**400), lambda: ControllerParams(k2=-10**400),
                  lambda: ControllerParams(n2=10**400), lambda: MotorParams(rs_ohm=10**400)):
@@ -903,7 +903,7 @@ def test_blocks_written_in_order_still_read_with_a_topic_that_starts_late(tmp_pa
                                   '{"n2": 0}'], ids=["deep", "long-int", "bad", "range"])
 def test_found_controller_json_is_one_config_error(text):
     """FOUND["controller_json"]: hil dsp-sim's --controller-json parser."""
-    from hil.dsp_sim import controller_from_json
+    from dsp_sim.process import controller_from_json
     with pytest.raises(ConfigError):
         controller_from_json(text)
 

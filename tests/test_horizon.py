@@ -4,8 +4,9 @@ import math
 
 import pytest
 
-from hil.controllers.horizon import (clamp_horizon, direction_factor, horizon_increment, next_horizon,
-                             next_horizon_rising, speed_error, tuning_sign, virtual_speed)
+from dsp_sim.controllers.horizon import (clamp_horizon, direction_factor, horizon_increment,
+                                         next_horizon, next_horizon_rising, speed_error,
+                                         tuning_sign, virtual_speed)
 
 K1, K2, M, N2 = 0.05, 1.0, 2.0, 100
 

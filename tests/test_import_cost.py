@@ -6,7 +6,7 @@ import sys
 CHECK = r"""
 import sys
 import numba.core.registry
-import plant_rt, plant_rt.kernel, hil.controllers, hil.targets.closed_loop, hil.targets.model, hil.cli
+import plant_rt, plant_rt.kernel, dsp_sim.controllers, hil.targets.closed_loop, hil.targets.model, hil.cli
 from numba.core.dispatcher import Dispatcher
 compiled = []
 for name, mod in list(sys.modules.items()):
@@ -45,4 +45,4 @@ def test_numba_cache_is_keyed_by_the_kernel_sources(tmp_path):
     from plant_rt import numba_cache
     assert numba_cache.kernel_source_hash() == digest
     found = {f.relative_to(numba_cache._ROOT).as_posix() for f in numba_cache.kernel_source_files()}
-    assert {"hil/targets/closed_loop.py", "hil/recorder.py", "plant_rt/layout.py", "hil/controllers/layout.py"} <= found
+    assert {"hil/targets/closed_loop.py", "hil/run/recorder.py", "plant_rt/layout.py", "dsp_sim/controllers/layout.py"} <= found

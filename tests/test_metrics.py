@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hil import metrics as M
+from hil.run import metrics as M
 
 TS = 1e-4
 T = np.arange(0, 1.0, TS)

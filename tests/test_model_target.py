@@ -6,8 +6,8 @@ The paper's figures themselves are checked in testcases/ (acceptance tests).
 import numpy as np
 import pytest
 
-from hil.experiments import EXPERIMENTS, get_experiment
-from hil.run_plan import build_configs
+from hil.plan.experiments import EXPERIMENTS, get_experiment
+from hil.plan.run_plan import build_configs
 from hil.targets.model import run_once
 from plant_rt.errors import ConfigError
 

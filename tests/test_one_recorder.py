@@ -5,7 +5,7 @@ Host-timing fields (the host's own loop time, the DUT's reported loop time, benc
 lateness) measure the machine and are left out; everything else — ITAE of position
 and speed, delays, static error, horizon statistics, speed, currents, stiffness — must
 be bit-for-bit equal, because every target records with the same kernels
-(hil/recorder.py) and computes metrics with one function (hil/run_metrics.py).
+(hil/run/recorder.py) and computes metrics with one function (hil/run/run_metrics.py).
 
 The experiments are shortened to keep the suite fast, keeping what makes each one
 itself: E1's sine, E2's ramps with their load step, E7's realistic sensing (encoder
@@ -19,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from hil.experiments import EXPERIMENTS, Case
-from hil.recorder import LINK_COLUMNS, RECORD_COLUMNS
-from hil.run_metrics import closed_loop_metrics
-from hil.run_plan import plan_experiment
+from hil.plan.experiments import EXPERIMENTS, Case
+from hil.run.recorder import LINK_COLUMNS, RECORD_COLUMNS
+from hil.run.run_metrics import closed_loop_metrics
+from hil.plan.run_plan import plan_experiment
 from hil.targets.model import ModelTarget
 from plant_rt.load import step_load
 
@@ -94,7 +94,7 @@ def test_emulated_over_serial_records_exactly_what_the_model_records(model_runs)
 
 
 def test_sil_float_build_records_exactly_what_the_model_records(model_runs):
-    from hil.sil import SilUnavailable
+    from hil.targets.sil_build import SilUnavailable
     from hil.targets.factory import TargetRequest, open_target
     try:
         target = open_target(TargetRequest(kind="sil", sil_numeric="float"))

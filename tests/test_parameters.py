@@ -7,12 +7,12 @@ from pathlib import Path
 
 import pytest
 
-from hil.controllers.parameters import (BY_NAME, MAX_PARAMETERS, NOT_PARAMETERS, PARAMETERS,
-                                        TYPES, c_header, check_value, control_with,
-                                        decode_value, encode_value, leaf_fields,
-                                        markdown_table, wire_settings)
-from hil.controllers.params import ControllerParams
-from hil.controllers.registry import CONTROLLERS
+from dsp_sim.controllers.wire_parameters import (BY_NAME, MAX_PARAMETERS, NOT_PARAMETERS,
+                                                 PARAMETERS, TYPES, c_header, check_value,
+                                                 control_with, decode_value, encode_value,
+                                                 leaf_fields, markdown_table, wire_settings)
+from dsp_sim.controllers.settings import ControllerParams
+from dsp_sim.controllers.registry import CONTROLLERS
 from plant_rt.errors import ConfigError
 
 REPO = Path(__file__).resolve().parent.parent
@@ -93,7 +93,7 @@ def test_enum_codes_are_the_firmware_enums():
 def test_c_header_is_generated_from_the_table():
     path = REPO / "firmware" / "src" / "parameters.h"
     assert path.read_text() == c_header(), \
-        "regenerate: python -m hil.controllers.parameters header > firmware/src/parameters.h"
+        "regenerate: python -m dsp_sim.controllers.wire_parameters header > firmware/src/parameters.h"
     assert c_header().isascii()
 
 
@@ -103,7 +103,7 @@ def test_docs_table_is_the_table():
                   re.S)
     assert m, "docs/protocol.md has no generated parameter table"
     assert m.group(1) == markdown_table(), \
-        "regenerate: python -m hil.controllers.parameters markdown"
+        "regenerate: python -m dsp_sim.controllers.wire_parameters markdown"
 
 
 def test_dbc_parameter_messages_are_the_table():
@@ -129,9 +129,9 @@ def test_dbc_parameter_messages_are_the_table():
 
 
 def test_docs_settings_per_experiment_are_the_experiments():
-    from hil.controllers.parameters import experiments_table
+    from hil.plan.settings_table import experiments_table
     text = (REPO / "docs" / "protocol.md").read_text()
     m = re.search(r"<!-- experiments: generated -->\n(.*?)\n<!-- end of experiments -->",
                   text, re.S)
     assert m and m.group(1) == experiments_table(), \
-        "regenerate: python -m hil.controllers.parameters experiments"
+        "regenerate: python -m hil.plan.settings_table"

@@ -60,7 +60,7 @@ def test_scaled_mismatch_copy():
 ])
 def test_a_setting_checked_under_the_users_name_does_not_name_the_field(field, value, where,
                                                                          message):
-    from hil.controllers.params import ControllerParams
+    from dsp_sim.controllers.settings import ControllerParams
     with pytest.raises(ConfigError) as err:
         ControllerParams.check_setting(field, value, where=where)
     assert str(err.value).startswith(message)
@@ -69,7 +69,7 @@ def test_a_setting_checked_under_the_users_name_does_not_name_the_field(field, v
 
 def test_check_setting_applies_the_constructors_rule():
     """One rule per field: check_setting refuses exactly what the constructor refuses."""
-    from hil.controllers.params import _RANGES, ControllerParams
+    from dsp_sim.controllers.settings import _RANGES, ControllerParams
     for field in _RANGES:
         for value in (0, -1, 1e-4, 0.5, 1, 1000, 1001, float("inf")):
             try:

@@ -9,7 +9,7 @@ bench's pty (``--target pil``). Proven here:
     sequence (``switching_digest``) on ``pil`` as on the host SIL build of the same
     numeric, and the same metrics;
 (c) the loop time on that ISA: the E7 run (= E8's AAVE N2 = 4 setup) reports it, and
-    instructions per controller step come back from it (hil.pil.instructions_per_step);
+    instructions per controller step come back from it (hil.targets.pil_build.instructions_per_step);
     the fixed build's worst step fits the 100 µs period at 170 MHz with CPI 1.25;
 (d) a STOP ends QEMU with status 0 and the counters line on the semihosting console.
 
@@ -22,12 +22,13 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import pytest
 
-from hil import pil
+from hil.targets import pil_build as pil
 
 REASON = pil.unavailable_reason()
 if REASON and os.environ.get("PMSM_PIL_REQUIRED"):
@@ -37,8 +38,8 @@ if REASON:
 
 from drivers.protocol import Command, Control, Hello, Ident, IdentBuild   # noqa: E402
 from drivers.serial_link import PtyPair                                 # noqa: E402
-from hil.experiments import EXPERIMENTS                                 # noqa: E402
-from hil.run_plan import plan_experiment                                 # noqa: E402
+from hil.plan.experiments import EXPERIMENTS                                 # noqa: E402
+from hil.plan.run_plan import plan_experiment                                 # noqa: E402
 from hil.targets.factory import TargetRequest, open_target             # noqa: E402
 
 #: the proposed controller on E1 (ideal, N2 = 100), E2 (both ramps) and E7 (realistic).
@@ -84,7 +85,7 @@ def test_both_numerics_build_for_the_m4f():
         assert int.from_bytes(head[18:20], "little") == 40      # EM_ARM
         flags = int.from_bytes(head[36:40], "little")
         assert flags & 0x400, "not the hard-float ABI"          # EF_ARM_ABI_FLOAT_HARD
-    out = subprocess.run(["python", "-m", "hil.pil", "build"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "hil.cli", "pil", "build"], capture_output=True,
                          text=True, check=True).stdout.split()
     assert out == [str(pil.elf_path(n)) for n in NUMERICS]
 

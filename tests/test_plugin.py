@@ -14,7 +14,7 @@ from runrecord import read_run
 
 SHORT_TEST = textwrap.dedent("""
     import dataclasses
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
 
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -188,7 +188,7 @@ def test_measuring_without_a_thresholds_file_says_how_to_give_one(pytester, tmp_
 
 KILLED_SESSION_A = textwrap.dedent("""
     import dataclasses
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
 
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -198,7 +198,7 @@ KILLED_SESSION_A = textwrap.dedent("""
 """)
 KILLED_SESSION_B = textwrap.dedent("""
     import dataclasses, pathlib, time
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
 
     E2 = dataclasses.replace(EXPERIMENTS["E2"], duration_s=0.05)
 

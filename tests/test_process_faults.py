@@ -26,11 +26,11 @@ import numpy as np
 import pytest
 
 import helpers
-from hil.dut_process import DutOptions
-from hil.run_plan import plan_run
+from hil.dut.dut_process import DutOptions
+from hil.plan.run_plan import plan_run
 from hil.targets.emulated import EmulatedOptions, EmulatedTarget
-from hil.experiments import EXPERIMENTS
-from hil.log_run import finish_run_log, start_run_log
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.log_run import finish_run_log, start_run_log
 from runrecord import read_run
 from plant_rt.params import PlantConfig, ProtectionParams
 from reports import build_report
@@ -148,7 +148,7 @@ def test_dut_killed_mid_run(tmp_path, record_property):
     def kill(upto):
         if killed:
             return
-        (pid,) = [p for p, cmd in children().items() if "hil.dsp_sim" in cmd]
+        (pid,) = [p for p, cmd in children().items() if "dsp_sim.process" in cmd]
         os.kill(pid, signal.SIGKILL)
         killed.update(pid=pid, at=time.monotonic(), period=upto)
         deadline = time.monotonic() + 2.0           # dead (a zombie until reaped) before
@@ -221,7 +221,7 @@ CAN_SCRIPT = textwrap.dedent(r"""
     sys.path.insert(0, {tests!r})
     from test_process_faults import Leaks, live_run, check_log_and_report
     from pathlib import Path
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     tmp = Path({tmp!r})
     leaks = Leaks()
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.2)

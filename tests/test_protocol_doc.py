@@ -15,10 +15,10 @@ import pytest
 from drivers.framing import decode_frame, encode_frame
 from drivers.protocol import (Actuation, Reference, SensorCur, SensorPos, TruthId, TruthIq,
                               TruthOmega, TruthTheta, decode, seq16)
-from hil.controllers import layout as CL
-from hil.controllers.controller import controller_reset, controller_step
-from hil.experiments import EXPERIMENTS
-from hil.run_plan import build_configs
+from dsp_sim.controllers import layout as CL
+from dsp_sim.controllers.controller import controller_reset, controller_step
+from hil.plan.experiments import EXPERIMENTS
+from hil.plan.run_plan import build_configs
 from hil.targets.emulated import _int32
 from plant_rt import layout as PL
 from plant_rt.emulator import PlantEmulator

@@ -30,7 +30,7 @@ THRESHOLDS = textwrap.dedent("""
 SESSION = textwrap.dedent("""
     import dataclasses
     import pytest
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     from plant_rt.errors import ConfigError
 
     E2 = dataclasses.replace(EXPERIMENTS["E2"], duration_s=0.4)

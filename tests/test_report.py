@@ -22,11 +22,11 @@ import pytest
 from markupsafe import escape
 
 import reports
-from hil.controllers.loop_time import f2812_loop_time_us
-from hil.controllers.registry import CONTROLLERS
-from hil.experiments import EXPERIMENTS, SENSING_REGIMES
-from hil.log_run import run_meta
-from hil.run_result import RunResult
+from dsp_sim.controllers.loop_time import f2812_loop_time_us
+from dsp_sim.controllers.registry import CONTROLLERS
+from hil.plan.experiments import EXPERIMENTS, SENSING_REGIMES
+from hil.run.log_run import run_meta
+from hil.run.run_result import RunResult
 from hil.targets.model import run_once
 from reports import build_report, collect_mcap, fmt_num
 from reports.cli import main as report_main
@@ -44,7 +44,7 @@ def log_result(path: Path, r: RunResult, exp, measurements=(), events=(),
                test: str = "tests/test_report.py::fixture", strip=(),
                meta: dict | None = None) -> Path:
     """Write one run the way the pytest plugin does: meta (with the presentation hints
-    of :func:`hil.log_run.run_meta`, less the keys in ``strip``, plus ``meta``: the
+    of :func:`hil.run.log_run.run_meta`, less the keys in ``strip``, plus ``meta``: the
     plugin's ``extra`` such as bench file, thresholds, operator), blocks, events,
     measurements, link stats and the result record."""
     point = next(p for p in exp.points() if p.label == r.point)
@@ -179,7 +179,10 @@ def test_report_has_experiments_measurements_and_verdict(logs):
     assert len(re.findall(r'<td class="outcome fail">FAIL</td>', page)) >= 2 * 2
     assert 'class="outcome info"' in page and 'class="outcome pass"' in page
     assert "expected (xfail / known deviation)" in page
-    assert "Overall: FAIL" in page
+    # a run log cut mid-run (E1-truncated): the session was killed, so no verdict at all,
+    # the failed measurements said all the same
+    assert "Overall: INCOMPLETE" in page and "failed measurement(s)" in page
+    assert "1 run log(s) cut mid-run" in page
     # the paper's values sit beside ours
     assert "0.7771" in page and "0.9499" in page
     # events are capped and escaped
@@ -225,7 +228,8 @@ def test_cli_writes_the_report(logs, tmp_path, capsys):
     assert report_main([str(logs["root"] / "session" / "E4"), "-o", str(out)]) == 1
     page = out.read_text(encoding="utf-8")
     assert out.exists() and 'id="E4"' in page
-    assert "not every test&#39;s outcome is known" in page and "add their session.mcap" in page
+    assert "not every test&#39;s outcome is known" in page
+    assert "left no session log beside their run logs" in page
     assert "NO VERDICT" in capsys.readouterr().out
     (tmp_path / "empty").mkdir()
     assert report_main([str(tmp_path / "empty"), "-o", str(out)]) == 2
@@ -274,9 +278,9 @@ def test_report_renders_in_headless_chromium(logs, tmp_path):
 
 def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     """The DUT crashes mid-run: the run's log and the report keep what was logged."""
-    from hil.dut_process import DutOptions
+    from hil.dut.dut_process import DutOptions
     from hil.targets.emulated import EmulatedOptions, run_emulated
-    from hil.log_run import write_run_log
+    from hil.run.log_run import write_run_log
     from reports.html_report import build_report
 
     exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.1)
@@ -492,14 +496,16 @@ def test_signoff_block_lists_every_value_merged_runs_give(signed_pages):
 
 def test_signoff_block_says_what_the_logs_do_not_give(logs):
     block = _signoff_block(logs["html"])
-    assert "<dt>DUT firmware</dt><dd>SIMD 1.0<br>none (model target)</dd>" in block
-    assert "— (no DUT: model target)" in block and "not reported by the DUT" in block
+    assert "<dt>DUT firmware</dt><dd>SIMD 1.0<br>none (in-process: target model)</dd>" \
+        in block
+    assert "— (in-process: target model)" in block and "not reported by the DUT" in block
     assert "<dt>bench file</dt><dd>none (no bench file given)</dd>" in block
     assert "<dt>thresholds file</dt><dd>none (no thresholds file" in block
     for key in ("operator", "station"):
         assert (f'<dt>{key}</dt><dd class="missing">—, not given (bench file [station] or '
                 f"--operator/--station)</dd>") in block
-    assert "Overall: <span class=\"fail\">FAIL</span>" in block
+    # (the fixture holds a run log cut mid-run: its session was killed)
+    assert "Overall: <span class=\"info\">INCOMPLETE" in block
     assert block.count("Signed (name, date):") == 2
 
 
@@ -565,8 +571,8 @@ def test_far_from_paper_rows_are_marked_in_the_tables(tmp_path):
 def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     """The timing table: late periods against the limit, the longest streak, the
     bench's own lateness, response and DUT loop time; none for lockstep runs."""
-    from hil.log_run import write_run_log
-    from hil.dut_process import DutOptions
+    from hil.run.log_run import write_run_log
+    from hil.dut.dut_process import DutOptions
     from hil.targets.emulated import EmulatedOptions, run_emulated
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
     case, point = exp.cases[0], exp.points()[0]
@@ -578,7 +584,8 @@ def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     for r, name in ((rt, "rt.mcap"), (lock, "lock.mcap")):
         write_run_log(r, exp, tmp_path / name).finish()
     html = build_report([tmp_path], tmp_path / "r.html").read_text()
-    section = html[html.index("Real-time timing"):html.index("Paper values beside ours")]
+    start = html.index("Real-time timing")
+    section = html[start:html.index("<h3>", start)]          # up to the next table
     late = int(rt.data["late"].sum())
     rows = re.findall(r"<tr><td>([^<]*)</td>", section)
     assert rows == ["aave sine"], rows                  # the lockstep run has no row
@@ -586,3 +593,34 @@ def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     assert late and "over the limit" in section          # a limit of 0: any late is over
     from reports.timing_section import longest_streak
     assert longest_streak([0, 1, 1, 0, 1, 1, 1, 0]) == 3 and longest_streak([0, 0]) == 0
+
+
+def test_a_killed_emulated_run_is_labelled_with_its_target_and_dut(tmp_path):
+    """Issue 22 item 3: the log of an emulated run cut mid-run names its target and the
+    DUT that answered (written before the first period), never "model target"."""
+    from hil.plan.run_plan import plan_run
+    from hil.run.log_run import start_run_log
+    from hil.targets.emulated import EmulatedTarget
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.3)
+    plan = plan_run(exp, exp.cases[0], exp.points()[0], "aave")
+    target = EmulatedTarget()
+    try:
+        log = start_run_log(plan, target, tmp_path / "full.mcap")
+        target.run(plan, log=log)
+        blob = (tmp_path / "full.mcap").read_bytes()        # before its result and summary
+    finally:
+        target.close()
+    (tmp_path / "cut").mkdir()
+    (tmp_path / "cut" / "E1-cut.mcap").write_bytes(blob[: int(len(blob) * 0.6)])
+    html = build_report([tmp_path / "cut"], tmp_path / "r.html").read_text()
+    block = _signoff_block(html)
+    assert "<dt>DUT firmware</dt><dd>SIMD 2.0</dd>" in block and "model" not in block
+    assert "py-ref" in block
+    section = html[html.index('id="E1"'):]
+    assert "<dt>target</dt><dd>emulated</dd>" in section
+    assert "<dt>DUT firmware</dt><dd>SIMD 2.0</dd>" in section
+    from types import SimpleNamespace
+    from reports.report_page import no_dut_text
+    cut_early = SimpleNamespace(meta={"target": "sil", "link": "socket"}, result={})
+    assert no_dut_text(cut_early) == ("not recorded (target sil: the log ends before its DUT "
+                                      "answered)")

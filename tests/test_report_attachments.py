@@ -9,9 +9,9 @@ import re
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.log_run import run_meta
-from hil.signals import in_band, step_info
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.log_run import run_meta
+from hil.run.signals import in_band, step_info
 from hil.targets.model import run_once
 from reports import build_report
 from reports.attachments import failed_checks

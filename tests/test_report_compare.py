@@ -13,10 +13,10 @@ from pathlib import Path
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from runrecord.measurements import Limit, Measurement
 from hil.targets.model import run_once
-from hil.log_run import write_run_log
+from hil.run.log_run import write_run_log
 from reports.cli import main as report_main
 from reports.compare import build_comparison, fmt_delta, fmt_pct
 

@@ -34,8 +34,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.controllers.loop_time import f2812_loop_time_us
-from hil.experiments import EXPERIMENTS
+from dsp_sim.controllers.loop_time import f2812_loop_time_us
+from hil.plan.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 from reports import build_report
 from reports.compare import build_comparison

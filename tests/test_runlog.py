@@ -10,10 +10,10 @@ import time
 import numpy as np
 import pytest
 
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from runrecord.measurements import Limit, Measurement
 from hil.targets.model import run_once
-from hil.log_run import write_run_log
+from hil.run.log_run import write_run_log
 from runrecord import BLOCK_CHANNELS, RunLogError, read_run
 
 
@@ -94,10 +94,10 @@ def test_valid_mcap_from_elsewhere_is_refused(tmp_path):
 
 KILL_SCRIPT = r"""
 import sys
-from hil.experiments import EXPERIMENTS
+from hil.plan.experiments import EXPERIMENTS
 from hil.targets.emulated import EmulatedTarget
-from hil.log_run import start_run_log
-from hil.run_plan import plan_run
+from hil.run.log_run import start_run_log
+from hil.plan.run_plan import plan_run
 E1 = EXPERIMENTS["E1"]
 plan = plan_run(E1, E1.cases[0], E1.points()[0], "nmpsc")
 target = EmulatedTarget()

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: simulated seconds of E7 (realistic sensing: 3 frames down, 1 up per period); long
 #: enough that two concurrent runs overlap for more than a second on 2 cores
 SECONDS = 0.3
-#: counters that must be 0 in a run the bench stands behind (hil/bench_contract.py)
+#: counters that must be 0 in a run the bench stands behind (hil/run/bench_contract.py)
 ERROR_COUNTERS = ("crc_errors", "framing_errors", "unknown_ids", "wrong_direction",
                   "foreign_frames", "stale")
 
@@ -44,10 +44,11 @@ RUNNER = textwrap.dedent(r"""
     import dataclasses, hashlib, json, os, sys, time
     link, seconds, barrier, name, peers = sys.argv[1:6]
     channel = sys.argv[6] if len(sys.argv) > 6 else None
-    from hil.experiments import EXPERIMENTS
-    from hil.run_metrics import closed_loop_metrics
-    from hil.run_plan import plan_experiment
-    from hil.targets.factory import TargetRequest, check_request, emulated_options
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.run.run_metrics import closed_loop_metrics
+    from hil.plan.run_plan import plan_experiment
+    from hil.targets.factory import TargetRequest, check_request
+    from hil.targets.kinds import emulated_options
     from hil.targets.emulated import EmulatedTarget
     checked = check_request(TargetRequest(kind="emulated", link=link))
     options = emulated_options(checked.bench)
@@ -168,8 +169,8 @@ FOREIGN = textwrap.dedent(r"""
     import can
     from drivers.protocol import Actuation, Ident, MsgId
     from drivers.can_link import DEFAULT_BASE_ID
-    from hil.experiments import EXPERIMENTS
-    from hil.run_plan import plan_experiment
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.plan.run_plan import plan_experiment
     from hil.targets.factory import TargetRequest, check_request, open_target
     from hil.targets.model import ModelTarget
     N = 40

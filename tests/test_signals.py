@@ -1,4 +1,4 @@
-"""hil.signals against closed forms: first- and second-order steps, delayed sines, bands."""
+"""hil.run.signals against closed forms: first- and second-order steps, delayed sines, bands."""
 
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from hil.signals import (MAX_PLOT_POINTS, constant_within, decimate_indices, follows,
-                         in_band, settles_within, step_info)
+from hil.run.signals import (MAX_PLOT_POINTS, constant_within, decimate_indices, follows,
+                             in_band, settles_within, step_info)
 
 TAU = 0.01                       # s
 DT = 1e-5                        # s: τ/1000

@@ -1,6 +1,6 @@
 """The C reference firmware (firmware/, docs/firmware.md) proven by the bench.
 
-Both host builds are compiled once (``hil.sil.build``); then
+Both host builds are compiled once (``hil.targets.sil_build.build``); then
 
 (a) recorded sensor streams (plant emulator + the Python reference controller, E1 ideal
     and E7 realistic sensing) are replayed to the C binary over a real pty with the wire
@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil import sil
+from hil.targets import sil_build as sil
 
 if sil.compiler() is None:
     pytest.skip("no C compiler: install gcc (apt-get install gcc) or set CC; the SIL "
@@ -45,17 +45,18 @@ from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPE
                               IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
                               Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
-from hil.controllers.parameters import BY_NAME, PARAMETERS, encode_value, wire_settings  # noqa: E402
+from dsp_sim.controllers.wire_parameters import (BY_NAME, PARAMETERS, encode_value,
+                                                 wire_settings)  # noqa: E402
 from drivers.serial_link import PtyPair                                       # noqa: E402
-from hil.controllers import layout as CL                                              # noqa: E402
-from hil.controllers.controller import controller_reset, controller_step              # noqa: E402
-from hil.controllers.params import ControllerParams                                   # noqa: E402
-from hil.dut_process import DutOptions                                        # noqa: E402
+from dsp_sim.controllers import layout as CL                                              # noqa: E402
+from dsp_sim.controllers.controller import controller_reset, controller_step              # noqa: E402
+from dsp_sim.controllers.settings import ControllerParams                                   # noqa: E402
+from hil.dut.dut_process import DutOptions                                        # noqa: E402
 from hil.targets.emulated import EmulatedOptions, _int32, run_emulated         # noqa: E402
-from hil.experiments import EXPERIMENTS, paper_value                          # noqa: E402
-from hil.run_plan import build_configs                                        # noqa: E402
+from hil.plan.experiments import EXPERIMENTS, paper_value                          # noqa: E402
+from hil.plan.run_plan import build_configs                                        # noqa: E402
 from hil.targets.model import run_once                                       # noqa: E402
-from hil.thresholds import load_thresholds                                    # noqa: E402
+from runrecord.thresholds import load_thresholds                                    # noqa: E402
 from plant_rt import layout as PL                                             # noqa: E402
 from plant_rt.emulator import PlantEmulator                                   # noqa: E402
 
@@ -477,7 +478,7 @@ def test_incomplete_sample_gets_no_answer_then_the_retry_does(binaries):
                          ids=["realistic-reference-lost", "ideal-truth-omega-lost"])
 def test_a_resent_period_does_not_lend_its_frames_to_the_next(binaries, exp_id, lost):
     """group(0); group(0) again; group(1) missing one frame → no answer for period 1
-    (the bug tests/test_fault_injection.py documents in hil/dsp_sim.py)."""
+    (the bug tests/test_fault_injection.py documents in dsp_sim/process.py)."""
     s = stream(exp_id, "aave", 3000)
     d = dut(binaries["fixed"], s.control, flags=FLAG_LOCKSTEP | (FLAG_TRUTH if s.truth else 0))
     try:
@@ -593,7 +594,8 @@ def test_no_compiler_raises_sil_unavailable(monkeypatch):
 
 
 def test_cli_build_prints_the_paths(binaries, capsys):
-    assert sil.main(["build"]) == 0
+    from hil.cli.firmware import sil_main
+    assert sil_main(["build"]) == 0
     out = capsys.readouterr().out.split()
     assert out == [str(binaries["float"]), str(binaries["fixed"])]
 

@@ -10,15 +10,15 @@ import shlex
 
 import pytest
 
-from hil import sil
+from hil.targets import sil_build as sil
 
 try:
     sil.build("float")
 except sil.SilUnavailable as exc:            # no C compiler here
     pytest.skip(str(exc), allow_module_level=True)
 
-from hil.dut_process import DutOptions                                   # noqa: E402
-from hil.experiments import EXPERIMENTS, SweepPoint                      # noqa: E402
+from hil.dut.dut_process import DutOptions                                   # noqa: E402
+from hil.plan.experiments import EXPERIMENTS, SweepPoint                      # noqa: E402
 from hil.targets.emulated import EmulatedOptions, run_emulated           # noqa: E402
 from hil.targets.model import run_once                                   # noqa: E402
 

@@ -15,11 +15,12 @@ import numpy as np
 import pytest
 
 from drivers.registry import open_child_link, open_link, parse_link_spec
-from hil.bench_config import parse_bench
-from hil.dut_process import DutOptions
-from hil.experiments import EXPERIMENTS
-from hil.recorder import LINK_COLUMNS
-from hil.targets.emulated import LOCKSTEP_SPIN_US, EmulatedOptions, EmulatedTarget, run_emulated
+from hil.targets.bench_config import parse_bench
+from hil.dut.dut_process import DutOptions
+from hil.plan.experiments import EXPERIMENTS
+from hil.run.recorder import LINK_COLUMNS
+from hil.targets.emulated import (LOCKSTEP_SPIN_US, EmulatedOptions, EmulatedTarget,
+                                  run_emulated)
 from plant_rt.errors import ConfigError
 
 
@@ -55,7 +56,7 @@ def test_a_bench_file_cannot_name_a_socket_link():
 
 
 def _sil_argv():
-    from hil import sil
+    from hil.targets import sil_build as sil
     if sil.compiler() is None:
         pytest.skip("no C compiler (cc/gcc) on PATH: the firmware's host build cannot be made")
     binary = sil.build("float")
@@ -99,7 +100,7 @@ def test_a_real_time_run_over_a_socket_counts_its_late_periods():
 
 @pytest.mark.parametrize("value", ["-1", "x", "2e6"])
 def test_the_dut_programs_refuse_a_bad_spin_time(value):
-    out = subprocess.run([sys.executable, "-m", "hil.dsp_sim", "--link", "serial:loop://",
+    out = subprocess.run([sys.executable, "-m", "dsp_sim.process", "--link", "serial:loop://",
                           "--spin-us", value], capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "--spin-us" in out.stderr
     argv = _sil_argv()("serial:/dev/null", 0.0) + ["--spin-us", value]
@@ -109,7 +110,7 @@ def test_the_dut_programs_refuse_a_bad_spin_time(value):
 
 def test_a_real_time_run_can_share_one_cpu_with_its_dut_and_gives_the_others_back():
     import os
-    from hil.run_plan import plan_run
+    from hil.plan.run_plan import plan_run
     cpu = sorted(os.sched_getaffinity(0))[0]
     before = os.sched_getaffinity(0)
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.02)
@@ -157,7 +158,7 @@ def test_real_time_applies_what_lockstep_applies_until_a_period_is_late(dut):
 def test_real_time_sessions_on_one_host_claim_different_cpus_and_give_them_back(tmp_path,
                                                                               monkeypatch):
     import os
-    from hil import cpu_claim
+    from hil.dut import cpu_claim
     monkeypatch.setattr(cpu_claim, "lock_dir", lambda: tmp_path)
     cpus = sorted(os.sched_getaffinity(0))
     first = EmulatedTarget(EmulatedOptions(timing="realtime"))

@@ -1,7 +1,7 @@
 """The DUT's speed estimators (ControllerParams.speed_estimator, docs/controllers.md) against
 closed forms: constant speed, a speed ramp (constant acceleration) and one quantisation step.
 
-The reference controller's decode (hil/controllers/controller.py decode_sample) is driven
+The reference controller's decode (dsp_sim/controllers/controller.py decode_sample) is driven
 with encoder counts chosen so that the true angle is exact in counts; the C firmware's
 estimators are checked against these (tests/test_sil.py)."""
 
@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from hil.controllers import layout as CL
-from hil.controllers.controller import controller_reset, decode_sample
-from hil.controllers.params import SPEED_ESTIMATORS, ControllerParams
+from dsp_sim.controllers import layout as CL
+from dsp_sim.controllers.controller import controller_reset, decode_sample
+from dsp_sim.controllers.settings import SPEED_ESTIMATORS, ControllerParams
 from plant_rt.errors import ConfigError
 from plant_rt.layout import M_ADC_A, M_ADC_B, M_ENC_COUNT, NM
 
@@ -168,7 +168,7 @@ def test_wire_codes_are_the_firmware_enum():
     import re
     from pathlib import Path
 
-    from hil.controllers.parameters import BY_NAME
+    from dsp_sim.controllers.wire_parameters import BY_NAME
     header = (Path(__file__).resolve().parent.parent / "firmware" / "src" / "controller.h"
               ).read_text()
     body = re.search(r"enum\s+ctl_speed_est\s*\{([^}]*)\}", header).group(1)

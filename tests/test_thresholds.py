@@ -5,8 +5,8 @@ from pathlib import Path
 import pytest
 
 from runrecord.measurements import Limit, Measurement
-from hil.experiments import paper_value
-from hil.thresholds import load_thresholds, parse_thresholds
+from hil.plan.experiments import paper_value
+from runrecord.thresholds import load_thresholds, parse_thresholds
 from plant_rt.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -19,7 +19,7 @@ def test_shipped_thresholds_load_and_every_limit_has_its_paper_value():
     assert e1.limit.low == pytest.approx(0.7771 * 0.9, abs=1e-4)
     assert all(th.why for th in t.values())
     missing = [k for k in t if paper_value(*k) is None]
-    assert not missing, f"thresholds without a paper value in hil/experiments.py: {missing}"
+    assert not missing, f"thresholds without a paper value in hil/plan/experiments.py: {missing}"
 
 
 def test_a_paper_value_in_the_thresholds_file_is_refused_and_says_where_they_live():

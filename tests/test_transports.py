@@ -4,7 +4,7 @@ bench file's [link], and links the bench to a DUT process it starts."""
 import pytest
 
 from drivers.registry import TRANSPORTS, open_child_link, parse_link_spec
-from hil.bench_config import parse_bench
+from hil.targets.bench_config import parse_bench
 from plant_rt.errors import ConfigError
 
 

@@ -23,7 +23,7 @@ WIDE_ITAE = '[E1.itae_pos.aave]\nmax = 10\nunit = "rad·s²"\nwhy = "a wide test
 MIXED = textwrap.dedent("""
     import dataclasses
     import pytest
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
 
     EXP = "E1"
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
@@ -76,7 +76,7 @@ MIXED = textwrap.dedent("""
 #: one judged measurement of a 0.05 s E1 (limits from the session's thresholds file)
 ITAE_TEST = textwrap.dedent("""
     import dataclasses
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     EXP = "E1"
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -191,7 +191,7 @@ def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tm
     with the limit at 100 % the same run is judged."""
     pytester.makepyfile(test_rt="""
         import dataclasses
-        from hil.experiments import EXPERIMENTS
+        from hil.plan.experiments import EXPERIMENTS
         EXP = "E1"
         E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.2)
 
@@ -225,7 +225,7 @@ def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tm
 def test_every_session_keeps_its_report_and_latest_points_to_the_newest(pytester, tmp_path):
     pytester.makepyfile(test_one="""
         import dataclasses
-        from hil.experiments import EXPERIMENTS
+        from hil.plan.experiments import EXPERIMENTS
         EXP = "E1"
         E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -310,7 +310,7 @@ def test_a_thresholds_entry_of_an_unknown_experiment_is_a_usage_error(pytester, 
 HONEST = textwrap.dedent("""
     import dataclasses
     import pytest
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     EXP = "E1"
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -333,7 +333,7 @@ HONEST = textwrap.dedent("""
 """)
 LATER = textwrap.dedent("""
     import dataclasses
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     EXP = "E1"
     E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
 
@@ -374,7 +374,9 @@ def test_an_interrupted_session_gets_no_pass(pytester, tmp_path):
     result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
     assert result.ret == 4
     page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
-    assert "NO VERDICT" in page and "Overall: PASS" not in page and "exit status 4" in page
+    # an interrupted bench is not a failing DUT: no verdict at all (issue 22 item 4)
+    assert "Overall: INCOMPLETE" in page and "Overall: PASS" not in page
+    assert "exit status 4" in page
 
 
 def test_rejudging_cannot_pass_a_failed_test(pytester, tmp_path):
@@ -391,3 +393,30 @@ def test_rejudging_cannot_pass_a_failed_test(pytester, tmp_path):
                              str(limits)], cwd=tmp_path, capture_output=True, text=True,
                             timeout=300)
     assert judged.returncode == 1 and judged.stdout.strip().endswith("FAIL"), judged
+
+
+def test_a_failing_framework_self_test_never_decides_the_acceptance_verdict(pytester, tmp_path):
+    """`pytest` runs tests/ and testcases/ in one session: a framework self-test (no
+    bench, no experiment) that fails makes pytest exit non-zero, but the acceptance
+    report counts only the acceptance tests: PASS, with the self-tests said apart."""
+    pytester.makepyfile(test_itae=ITAE_TEST, test_framework="""
+        def test_a_parser_detail():
+            assert 1 + 1 == 3, "a framework bug"
+
+        def test_another_detail():
+            pass
+    """)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    result, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    result.assert_outcomes(passed=2, failed=1)
+    assert result.ret == pytest.ExitCode.TESTS_FAILED
+    session = read_session(next(runs.rglob("session.mcap")))
+    assert [(o["nodeid"].rsplit("/", 1)[-1], o["category"]) for o in session.outcomes] == [
+        ("test_itae.py::test_itae", "passed")]
+    assert session.summary["framework"] == {"failed": 1, "passed": 1}
+    page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
+    assert "Overall: PASS" in page
+    assert "test_a_parser_detail" not in page
+    assert "not part of this page's verdict" in page and "1 failed, 1 passed" in page
+    result.stdout.fnmatch_lines(["*HTML report:*(verdict PASS;*"])

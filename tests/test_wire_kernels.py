@@ -7,7 +7,7 @@ Three pairs, each fed the same input:
   COBS, wrong lengths);
 * the bench's period: :func:`hil.targets.period_kernels.begin_period` against the
   recorder kernels + ``_Sender`` (the bytes written and the record row);
-* the simulated DSP: :class:`hil.dsp_loop.CompiledDspLoop` fed bytes against
+* the simulated DSP: :class:`dsp_sim.loop.CompiledDspLoop` fed bytes against
   :meth:`SimulatedDsp.handle` fed messages, over streams with lost, duplicated,
   reordered and corrupted frames and settings changes in between.
 
@@ -25,15 +25,15 @@ import pytest
 
 from drivers.framing import Deframer, decode_packet, encode_frame
 from drivers.errors import FrameError
-from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, Actuation, Command, Control, Hello,
-                              ParamGet, ParamSet, Reference, SensorCur, SensorPos, TruthId,
-                              TruthIq, TruthOmega, TruthTheta)
+from drivers.protocol import (ACT_OVERRUN, FLAG_LOCKSTEP, FLAG_TRUTH, Actuation, Command,
+                              Control, Hello, ParamGet, ParamSet, Reference, SensorCur,
+                              SensorPos, TruthId, TruthIq, TruthOmega, TruthTheta)
 from drivers.wire_kernels import FRAME_OK, ByteQueue, put_frame, unframe
-from hil.controllers import parameters as P
-from hil.controllers.params import ControllerParams
-from hil.dsp_loop import CompiledDspLoop
-from hil.dsp_sim import SimulatedDsp
-from hil.recorder import LINK_COLUMNS, new_record
+from dsp_sim.controllers import wire_parameters as P
+from dsp_sim.controllers.settings import ControllerParams
+from dsp_sim.loop import CompiledDspLoop
+from dsp_sim.process import SimulatedDsp
+from hil.run.recorder import LINK_COLUMNS, new_record
 from hil.targets.emulated import _CompiledPath, _ReferencePath, _Run, EmulatedOptions
 from plant_rt import layout as PL
 
@@ -130,8 +130,8 @@ class _Capture:
 
 
 def _bench_run(exp_id: str, controller: str = "aave"):
-    from hil.experiments import EXPERIMENTS
-    from hil.run_plan import plan_run
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.plan.run_plan import plan_run
     from plant_rt.emulator import PlantEmulator
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.02)
     plan = plan_run(exp, exp.cases[0], exp.points()[0], controller)
@@ -265,8 +265,13 @@ def test_compiled_dsp_loop_answers_exactly_as_the_reference_dsp(sensing, seed):
     assert answers == _answers_without_loop_time(expected)
     assert len(got) == len(expected)
     assert sum(isinstance(a, tuple) for a in answers) > 400      # most periods answered
-    keep = [s for s in range(ref.asm.size) if s != 13]        # A_LAST_LOOP: a measurement
+    # the last loop time is a measurement, and so is the overrun flag it sets (a step
+    # that took longer than Ts on a loaded host): both are left out, as in the answers
+    from dsp_sim import kernels as K
+    keep = [s for s in range(ref.asm.size) if s not in (K.A_LAST_LOOP, K.A_LAST_FLAGS)]
     np.testing.assert_array_equal(fast.dsp.asm[keep], ref.asm[keep])
+    assert int(fast.dsp.asm[K.A_LAST_FLAGS]) & ~ACT_OVERRUN == \
+        int(ref.asm[K.A_LAST_FLAGS]) & ~ACT_OVERRUN
     np.testing.assert_array_equal(fast.dsp.x, ref.x)
 
 
@@ -285,8 +290,8 @@ def _answers_without_loop_time(data: bytes) -> list:
 
 @pytest.mark.parametrize("exp_id", ["E1", "E7"])
 def test_both_codecs_give_the_same_run_over_a_pty(exp_id):
-    from hil.dut_process import DutOptions
-    from hil.experiments import EXPERIMENTS
+    from hil.dut.dut_process import DutOptions
+    from hil.plan.experiments import EXPERIMENTS
     from hil.targets.emulated import run_emulated
     exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.05)
     results = []

@@ -10,15 +10,15 @@ from pathlib import Path
 
 import pytest
 
-from hil.experiments import EXPERIMENTS
-from hil.sweep import run_experiment
+from hil.plan.experiments import EXPERIMENTS
+from hil.session.sweep import run_experiment
 from runrecord import read_run
 
 pytest.importorskip("xdist", reason="pytest-xdist is a dev dependency: pip install -e '.[dev]'")
 
 MODULE = textwrap.dedent("""
     import dataclasses
-    from hil.experiments import EXPERIMENTS
+    from hil.plan.experiments import EXPERIMENTS
     EXP = dataclasses.replace(EXPERIMENTS["{eid}"], duration_s=0.03)
 
     def test_{eid}(hil_session, measure):

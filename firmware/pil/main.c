@@ -13,7 +13,7 @@
  * (170 MHz, a motor-control Cortex-M4F such as the STM32G474) at one cycle per
  * instruction. ACTUATION's loop time (0.1 µs) is therefore instructions / 170 MHz, and
  * the bench's `loop_time_dut_*` figures convert back to instructions (x 170 per µs;
- * hil/pil.py). The exact per-step instruction counts (sum, max, min over the session)
+ * hil/targets/pil_build.py). The exact per-step instruction counts (sum, max, min over the session)
  * go to the semihosting console at the end, with the protocol counters.
  *
  * Exit (QEMU's exit status, through semihosting): 0 CONTROL STOP, 4 no byte for

@@ -79,7 +79,7 @@ void ctl_default_config(ctl_config_t *cfg)
     cfg->speed_bw_rad_s = 1000.0;
 }
 
-/* the ranges of hil/controllers/params.py ControllerParams and plant_rt/params.py */
+/* the ranges of dsp_sim/controllers/settings.py ControllerParams and plant_rt/params.py */
 static const char *check_config(const ctl_config_t *g)
 {
     if (g->kind < 0 || g->kind > 3)
@@ -235,7 +235,7 @@ static void derivs_dq(pm_real i_d, pm_real i_q, pm_real w, pm_real v_d, pm_real 
     *dw = (p / j) * (te - R(0.0)) - (b / j) * w;
 }
 
-/* hil/controllers/controller.py predicted_cost (with heun_step inlined) */
+/* dsp_sim/controllers/controller.py predicted_cost (with heun_step inlined) */
 static pm_real predicted_cost(const ctl_t *c, pm_real i_d, pm_real i_q, pm_real w,
                               pm_real v_d, pm_real v_q, pm_real omega_ref, int32_t horizon,
                               pm_real bound)
@@ -269,7 +269,7 @@ static pm_real predicted_cost(const ctl_t *c, pm_real i_d, pm_real i_q, pm_real 
     return cost;
 }
 
-/* hil/controllers/horizon.py clamp_horizon: ceil, then <= 1 -> 1, > N2 -> N2 */
+/* dsp_sim/controllers/horizon.py clamp_horizon: ceil, then <= 1 -> 1, > N2 -> N2 */
 static int32_t clamp_horizon(pm_real p_raw, int32_t n2)
 {
     pm_real p = PM_CEIL(p_raw);
@@ -280,7 +280,7 @@ static int32_t clamp_horizon(pm_real p_raw, int32_t n2)
     return (int32_t)p;
 }
 
-/* eqs 15-22 literally (hil/controllers/horizon.py next_horizon) */
+/* eqs 15-22 literally (dsp_sim/controllers/horizon.py next_horizon) */
 static int32_t next_horizon(const ctl_t *c, int32_t p_k, pm_real omega_ref, pm_real omega)
 {
     const ctl_config_t *g = &c->cfg;
@@ -292,7 +292,7 @@ static int32_t next_horizon(const ctl_t *c, int32_t p_k, pm_real omega_ref, pm_r
     return clamp_horizon((pm_real)p_k + dp, c->n2);               /* (20-22) */
 }
 
-/* hil/controllers/controller.py estimate_speed: 0 in the first period after RESET */
+/* dsp_sim/controllers/controller.py estimate_speed: 0 in the first period after RESET */
 static pm_real estimate_speed(ctl_t *c, int64_t icount, pm_real count, pm_real theta,
                               pm_real p, pm_real cpr)
 {
@@ -344,7 +344,7 @@ int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out)
     pm_real theta, omega, i_d, i_q, omega_ref, vdc, cth, sth, best, err;
     int32_t horizon = c->horizon, best_state = 0, k;
 
-    /* --- decode the sample (hil/controllers/controller.py decode_sample, decode.py) --- */
+    /* --- decode the sample (dsp_sim/controllers/controller.py decode_sample, decode.py) --- */
     if (g->sensing == CTL_SENSING_IDEAL) {
         theta = f64_from_bits(s->truth_f64[0]);
         omega = f64_from_bits(s->truth_f64[1]);

@@ -3,9 +3,9 @@
  * P position loop + finite-control-set NMPSC with a self-tuning horizon (MPSC, NMPSC,
  * AAVE-NMPSC eqs 15-22 literally, and the aave-rising variant).
  *
- * The C twin of hil/controllers/controller.py, horizon.py and decode.py. Per period
+ * The C twin of dsp_sim/controllers/controller.py, horizon.py and decode.py. Per period
  * (ctl_step): decode the sample (ideal: the true state; codes: encoder count and ADC
- * codes, exactly as hil/controllers/decode.py), omega* = Kp (theta* - theta), for each of the 8
+ * codes, exactly as dsp_sim/controllers/decode.py), omega* = Kp (theta* - theta), for each of the 8
  * switching states predict P Heun steps (eq. 9) of the unloaded model with v_dq at the
  * measured theta_e held, accumulate G = sum_j [lw (w - w*)^2 + li i_d^2] / (1 + j)
  * (eq. 14) with early exit once the partial cost reaches the best full cost (first
@@ -78,7 +78,7 @@ typedef struct {
     int64_t prev_count;
     pm_real prev_abs_err;
     uint32_t periods;
-    /* speed estimator memory (hil/controllers/controller.py estimate_speed) */
+    /* speed estimator memory (dsp_sim/controllers/controller.py estimate_speed) */
     int64_t ring[CTL_SPEED_WINDOW_MAX];   /* window: the last counts */
     int32_t ring_next, ring_fill;
     pm_real w_est, th_est;        /* lowpass / observer estimate, observer angle */

@@ -1,6 +1,6 @@
 /*
- * parameters.h - GENERATED from hil/controllers/parameters.py by
- *   python -m hil.controllers.parameters header > firmware/src/parameters.h
+ * parameters.h - GENERATED from dsp_sim/controllers/wire_parameters.py by
+ *   python -m dsp_sim.controllers.wire_parameters header > firmware/src/parameters.h
  * Do not edit: tests/test_parameters.py checks it against the table.
  * Protocol v2 parameter ids (PARAM_SET = 0x40 + id, PARAM_VALUE = 0x60 + id)
  * and wire types; units, ranges and defaults are in docs/protocol.md.

@@ -1,6 +1,6 @@
 /*
  * protocol.c - see protocol.h. Framing code follows the C reference of
- * docs/protocol.md section 4; the state machine follows hil/dsp_sim.py SimulatedDsp.
+ * docs/protocol.md section 4; the state machine follows dsp_sim/process.py SimulatedDsp.
  */
 #include "protocol.h"
 
@@ -386,7 +386,7 @@ int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
             /* the bench re-sent a period: the same answer, the controller untouched; the
                re-sent REFERENCE/TRUTH/SENSOR_POS are used up too, so that they never
                count as the next period's (tests/test_fault_injection.py found that bug
-               in hil/dsp_sim.py) */
+               in dsp_sim/process.py) */
             p->stats.resent_answers++;
             forget_sample(p);
             p->send(p->user, PFW_ACTUATION, p->last_payload);

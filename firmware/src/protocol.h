@@ -2,7 +2,7 @@
  * protocol.h - the DUT side of the bench protocol, version 2 (docs/protocol.md), in
  * portable C99 with no OS calls: serial framing (COBS + CRC-16/CCITT-FALSE), the
  * message layouts (little-endian, assembled byte by byte), and the per-period state
- * machine of hil/dsp_sim.py SimulatedDsp:
+ * machine of dsp_sim/process.py SimulatedDsp:
  *
  *   HELLO      -> IDENT (protocol 2, firmware "CFW0" float / "CFWQ" fixed, version 2.0),
  *                 IDENT_CAPS (every parameter of parameters.h, the 4 controllers),

@@ -1,22 +1,24 @@
 """The :class:`Target` protocol: one rung of the target ladder, one way to run.
 
-A target takes a :class:`~hil.run_plan.RunPlan` and returns a
-:class:`~hil.run_result.RunResult`; where the controller runs (in-process, another
+A target takes a :class:`~hil.plan.run_plan.RunPlan` and returns a
+:class:`~hil.run.run_result.RunResult`; where the controller runs (in-process, another
 process over a pty or CAN, a C build, a board) is the target's business alone. Targets
 are made by :func:`hil.targets.factory.open_target`, the one place that checks options,
-bench files and link budgets, for the CLI and the pytest plugin alike.
+bench files and link budgets (with each rung's own checks, ``TargetKind.check``), for
+the CLI and the pytest plugin alike.
 
-A new rung is one class with these members and one entry in
-:data:`hil.targets.kinds.TARGET_KINDS` (and a branch in the factory).
+A new rung is one row of :data:`hil.targets.kinds.TARGET_KINDS` (a ``TargetKind``
+subclass whose ``open`` makes its target: one with these members, usually an
+:class:`~hil.targets.emulated.EmulatedTarget` with the rung's DUT command).
 """
 
 from __future__ import annotations
 
 from typing import Protocol, runtime_checkable
 
-from ..run_metrics import compute_metrics
-from ..run_plan import RunPlan
-from ..run_result import RunResult
+from hil.run.run_metrics import compute_metrics
+from hil.plan.run_plan import RunPlan
+from hil.run.run_result import RunResult
 
 #: timing modes of a target with a link: lockstep is exact, realtime is paced by the clock
 TIMINGS = ("lockstep", "realtime")
@@ -52,8 +54,8 @@ def result_of(plan: RunPlan, data: dict, *, periods: int, trip: str | None, host
               events: tuple = (), late_fraction_max: float = 0.01,
               dut_build: str | None = None, dut_settings: dict | None = None) -> RunResult:
     """The RunResult of a finished (or ended) run, with its metrics — for every target;
-    a run whose bench broke its contract is marked inconclusive (hil.bench_contract)."""
-    from ..bench_contract import contract_breaches
+    a run whose bench broke its contract is marked inconclusive (hil.run.bench_contract)."""
+    from hil.run.bench_contract import contract_breaches
     metrics = compute_metrics(data, plan.plant, plan.experiment, periods=periods,
                               host_wall_s=host_wall_s, realtime=timing == "realtime")
     return RunResult(experiment=plan.experiment.id, case=plan.case.label,

@@ -12,9 +12,9 @@ from numba import njit
 from plant_rt import layout as PL
 from plant_rt.kernel import plant_advance, plant_reset, plant_sample
 
-from ..controllers import layout as CL
-from ..controllers.controller import controller_reset, controller_step
-from ..recorder import VIEW_SIZE, record_answer, record_plant, record_sample
+from dsp_sim.controllers import layout as CL
+from dsp_sim.controllers.controller import controller_reset, controller_step
+from hil.run.recorder import VIEW_SIZE, record_answer, record_plant, record_sample
 
 
 @njit(cache=True, nogil=True)

@@ -33,15 +33,16 @@ from plant_rt.errors import ConfigError, PlantTrip
 from plant_rt.layout import TRIP_REASONS
 from plant_rt.sample import Sample
 
-from ..cpu_claim import check_cpu
-from ..dut_process import DutOptions, DutSession
-from ..errors import BenchSetupError, DutCannotConfigure, DutConfigMismatch, DutError
-from ..recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE,
-                        new_record, new_view, record_answer, record_columns, record_plant,
-                        record_sample)
-from ..run_plan import RunPlan, plan_run
-from ..run_result import RunResult
-from .base import TIMINGS, result_of
+from hil.dut.cpu_claim import check_cpu
+from hil.dut.dut_process import DutOptions, DutSession
+from hil.errors import BenchSetupError, DutCannotConfigure, DutConfigMismatch, DutError
+from hil.run.recorder import (R_APPLIED, R_BENCH_LATENESS, R_LATE, R_LOOP_TIME_DUT, R_RESPONSE,
+                              new_record, new_view, record_answer, record_columns,
+                              record_plant, record_sample)
+from hil.plan.run_plan import RunPlan, plan_run
+from hil.run.log_run import dut_record
+from hil.run.run_result import RunResult
+from hil.targets.base import TIMINGS, result_of
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ class EmulatedOptions:
     #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 11–27 % to
     #: 0.03–0.3 % late periods: a DUT woken on its own idle core answers 50–100 µs later
     #: (docs/performance.md). "auto": a CPU no other session on this host holds
-    #: (hil/cpu_claim.py), for a DUT process the bench starts; None: no pinning.
+    #: (hil/dut/cpu_claim.py), for a DUT process the bench starts; None: no pinning.
     #: Lockstep runs never pin (both ends poll).
     cpu: int | str | None = "auto"
 
@@ -154,7 +155,7 @@ class _CompiledPath(_ReferencePath):
 
     def __init__(self, run: "_Run", link, truth: bool):
         super().__init__(run, link, truth)
-        from .period_kernels import PERIOD_TX_BYTES, begin_period, end_period
+        from hil.targets.period_kernels import PERIOD_TX_BYTES, begin_period, end_period
         self._begin, self._end = begin_period, end_period
         self.link = link
         self.truth = truth
@@ -203,14 +204,16 @@ LIVE_LOG_PERIODS = 1000
 class EmulatedTarget:
     """Runs every plan against a DUT on a link: a spawned process or a board.
 
-    Which rung that is (emulated, sil, external-sil, hil) follows from ``options.dut``.
+    ``name`` is the rung its runs are labelled with (emulated, sil, pil, external-sil,
+    hil): the target table (:mod:`hil.targets.kinds`) that opens it knows it; a script
+    that makes one itself says which (default: the simulated DSP's rung).
     """
 
     thread_safe = False
     logs_live = True
     _duts: list          # the session's DutSession, if any (a list: shared with the finalizer)
 
-    def __init__(self, options: EmulatedOptions | None = None):
+    def __init__(self, options: EmulatedOptions | None = None, name: str = "emulated"):
         options = options or EmulatedOptions()
         if options.spin_us is None:
             options = replace(options, spin_us=LOCKSTEP_SPIN_US
@@ -222,7 +225,7 @@ class EmulatedTarget:
         if cpu == "auto":
             cpu = None
             if options.dut.link_spec is None:       # a DUT process this bench starts
-                from ..cpu_claim import claim_cpu
+                from hil.dut.cpu_claim import claim_cpu
                 claim = claim_cpu()
                 if claim is not None:
                     self._claims.append(claim)
@@ -232,7 +235,7 @@ class EmulatedTarget:
             options = replace(options, dut=replace(options.dut, cpu=cpu))
         self.options = options
         self._duts = []
-        self.name = _target_name(self.options.dut)
+        self.name = name
         self.timing = self.options.timing
         self.link = self.options.dut.link
         # a script that never calls close(): its session's DUT still gets STOP at exit
@@ -318,6 +321,9 @@ class EmulatedTarget:
             # differ; skipped if the DUT cannot take them), then RESET
             run.dut_settings = dut.configure(plan.control)
             run.dut_build = dut.build
+            if log is not None:     # the log knows its DUT before the first period: a run
+                log.add_meta("dut", dut_record(run.dut_ident, run.dut_build,  # killed from
+                                               run.dut_settings))             # here says it
             dut.reset()
             run.shared_bus = dut.link.shared_bus     # (before any fault wrapper)
             if options.faults is not None:
@@ -394,17 +400,6 @@ def _quiet(link) -> None:
     link.stats = LinkStats()
     link.events.clear()
     link.event_counts = {}
-
-
-def _target_name(dut: DutOptions) -> str:
-    """Which rung of the target ladder this run is on (docs/architecture.md)."""
-    if dut.link_spec is not None:
-        return "hil"
-    if dut.dut_argv is not None:
-        return "sil"
-    if dut.dut_cmd:
-        return "external-sil"
-    return "emulated"
 
 
 def _link_stats(link) -> dict:
@@ -486,7 +481,7 @@ class _Run:
 
     def flush(self, upto: int) -> None:
         if self.log is not None:
-            from ..log_run import with_derived
+            from hil.run.log_run import with_derived
             self.log.write_blocks(with_derived(record_columns(self.rec, upto, copy=False)),
                                   upto, self.plan.ts_s)
 

@@ -14,8 +14,8 @@ from dataclasses import dataclass, replace
 
 from plant_rt.errors import ConfigError
 
-from .base import Target
-from .kinds import TARGET_KINDS
+from hil.targets.base import Target
+from hil.targets.kinds import TARGET_KINDS, kind_of
 
 
 @dataclass(frozen=True)
@@ -35,11 +35,11 @@ class TargetRequest:
 
 
 def resolve_kind(req: TargetRequest, bench_kind: str | None) -> str:
-    if req.kind is not None and req.kind not in TARGET_KINDS:
-        raise ConfigError(f"--target {req.kind!r}: choose one of {', '.join(TARGET_KINDS)}")
+    if req.kind is not None:
+        kind_of(req.kind)                  # a ConfigError naming the choices
     if req.kind is None:
         return bench_kind or req.default_kind
-    if bench_kind is not None and bench_kind != req.kind and req.kind != "model":
+    if bench_kind is not None and bench_kind != req.kind and TARGET_KINDS[req.kind].has_dut:
         raise ConfigError(f"--target {req.kind} conflicts with the bench file {req.bench}: "
                           f"its [target] kind is {bench_kind!r}; drop --target or edit the "
                           "bench file")
@@ -57,25 +57,17 @@ class CheckedRequest:
 
 def check_request(req: TargetRequest) -> CheckedRequest:
     """Every pre-run check, without starting or building anything (usage errors early)."""
-    from ..bench_config import BenchConfig, load_bench
+    from hil.targets.bench_config import BenchConfig, load_bench
     bench = load_bench(req.bench) if req.bench else None
     kind = resolve_kind(req, bench.target if bench else None)
-    if kind == "model":
-        used = [f"--{name.replace('_', '-')}" for name in ("link", "timing", "dut_cmd")
-                if getattr(req, name)]
-        if used or bench is not None:
-            what = used[0] if used else f"--bench {req.bench}"
-            raise ConfigError(f"{what} applies to a target with a DUT (emulated, sil, hil), "
-                              "not to the model target")
+    row = TARGET_KINDS[kind]
+    if not row.has_dut:
+        row.check(req, bench)
         return CheckedRequest(req, kind)
-    if kind == "hil" and bench is None:      # (a bench of another kind: resolve_kind said so)
-        raise ConfigError("--target hil (--hil) needs a bench file with [target] kind = "
-                          "\"hil\" and the board's [link] (see bench.example.toml); no "
-                          "--bench given")
-    bench = bench or BenchConfig(path="<defaults>")
+    bench = bench or BenchConfig(path="<defaults>", target=kind)
     changes = {key: value for key, value in (("link_type", req.link), ("timing", req.timing),
                                              ("dut_command", req.dut_cmd)) if value}
-    if (req.link or bench.link_type) == "can" and bench.target != "hil" \
+    if (req.link or bench.link_type) == "can" and not TARGET_KINDS[bench.target].board \
             and bench.can_interface == "udp_multicast":
         # a spawned DUT on udp_multicast: a group no other live session (process, xdist
         # worker) on this host uses, claimed until this process ends (a board's bus,
@@ -84,72 +76,29 @@ def check_request(req: TargetRequest) -> CheckedRequest:
         changes["can_channel"] = session_group(req.worker_index)
     bench = replace(bench, **changes)
     if bench.link_type is None:
-        from ..bench_config import default_link
-        bench = replace(bench, link_type=default_link(kind, bench.dut_command))
+        bench = replace(bench, link_type=row.default_link(bench.dut_command))
+    row.check(req, bench)
     if bench.timing == "realtime":
         _check_budget(bench)
     return CheckedRequest(req, kind, bench)
 
 
 def open_target(req: TargetRequest | CheckedRequest) -> Target:
-    """Check the request (unless already checked) and make its target.
+    """Check the request (unless already checked) and make its target: its row of
+    :data:`~hil.targets.kinds.TARGET_KINDS` opens it.
 
-    The SIL firmware is built here (:class:`hil.sil.SilUnavailable` without a compiler),
-    the PIL firmware too (:class:`hil.pil.PilUnavailable` without the cross compiler or
-    QEMU).
+    The SIL firmware is built there (:class:`hil.targets.sil_build.SilUnavailable`
+    without a compiler), the PIL firmware too (:class:`hil.targets.pil_build.PilUnavailable`
+    without the cross compiler or QEMU).
     """
     checked = req if isinstance(req, CheckedRequest) else check_request(req)
-    if checked.kind == "model":
-        from .model import ModelTarget
-        return ModelTarget()
-    options = emulated_options(checked.bench)
-    if checked.kind == "sil" and not options.dut.dut_cmd:
-        # the reference firmware's host build; a [dut] command / --dut-cmd is the user's
-        # own program instead (its rung is then external-sil)
-        from ..sil import build, dut_argv
-        binary = build(checked.request.sil_numeric)
-        options = replace(options, dut=replace(
-            options.dut, dut_argv=lambda link, spin_us: dut_argv(binary, link, spin_us)))
-    if checked.kind == "pil":
-        # the same firmware cross-compiled for a Cortex-M4F, run by QEMU on the pty
-        if options.dut.dut_cmd:
-            raise ConfigError("--target pil runs the reference firmware's PIL build under "
-                              "QEMU; --dut-cmd / [dut] command is for --target emulated or "
-                              "sil")
-        if options.dut.link != "serial":
-            raise ConfigError("--target pil talks to the firmware over its UART: use "
-                              "--link serial (a pty), not --link can")
-        from ..pil import build as pil_build, qemu_argv
-        elf = pil_build(checked.request.sil_numeric, need_qemu=True)
-        # (QEMU has no polling knob; and a bench polling for QEMU's answer only takes
-        # the second core from it)
-        options = replace(options, spin_us=0.0, dut=replace(
-            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link)))
-    from .emulated import EmulatedTarget
-    target = EmulatedTarget(options)
-    if checked.kind == "pil":
-        target.name = "pil"
-    return target
-
-
-def emulated_options(bench):
-    from ..dut_process import DutOptions
-    from .emulated import EmulatedOptions
-    dut = DutOptions(link=bench.link_type, can_interface=bench.can_interface,
-                     can_channel=bench.can_channel, dut_cmd=bench.dut_command,
-                     startup_timeout_s=bench.startup_timeout_s,
-                     expect_name=bench.expect_name, link_spec=bench.link_spec())
-    # one DUT process (or board link) per session, CONTROL RESET between runs
-    return EmulatedOptions(dut=dut, timing=bench.timing,
-                           response_timeout_s=bench.response_timeout_s, retries=bench.retries,
-                           late_fraction_max=bench.late_fraction_max, cpu=bench.cpu,
-                           keep_dut=True)
+    return TARGET_KINDS[checked.kind].open(checked)
 
 
 def _check_budget(bench) -> None:
     """Refuse a real-time setup the link cannot carry (pty links have no wire: skipped)."""
     from drivers.link_budget import link_budget
-    if bench.target != "hil":
+    if not TARGET_KINDS[bench.target].board:
         return
     rate = bench.baudrate if bench.link_type == "serial" else bench.can_bitrate or 1_000_000
     budget = link_budget(bench.link_type, rate, bench.fs_hz)

@@ -12,11 +12,11 @@ import numpy as np
 
 from plant_rt import layout as PL
 
-from ..recorder import new_record, record_columns
-from ..run_plan import RunPlan, plan_run
-from ..run_result import RunResult
-from .base import result_of
-from .closed_loop import run_closed_loop
+from hil.run.recorder import new_record, record_columns
+from hil.plan.run_plan import RunPlan, plan_run
+from hil.run.run_result import RunResult
+from hil.targets.base import result_of
+from hil.targets.closed_loop import run_closed_loop
 
 
 class ModelTarget:

@@ -1,7 +1,7 @@
 """The bench's per-period work on a serial link, compiled: two kernel calls per period.
 
 ``begin_period`` records the start of period k (the plant's true state and the sample's
-decoded view, :mod:`hil.recorder`), takes the sample and frames it — REFERENCE,
+decoded view, :mod:`hil.run.recorder`), takes the sample and frames it — REFERENCE,
 TRUTH_* (ideal sensing), SENSOR_POS, SENSOR_CUR — into one buffer for one ``write``.
 ``end_period`` steps the plant with the DUT's answer and records it. Same kernels, same
 arithmetic as the readable path of :mod:`hil.targets.emulated` (``_Sender`` + the
@@ -24,7 +24,7 @@ from drivers.wire_kernels import put_f64, put_frame, put_u
 from plant_rt import layout as PL
 from plant_rt.kernel import plant_sample, plant_step
 
-from ..recorder import R_LOOP_TIME_DUT, record_answer, record_plant, record_sample
+from hil.run.recorder import R_LOOP_TIME_DUT, record_answer, record_plant, record_sample
 
 _REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
 _POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)

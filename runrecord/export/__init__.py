@@ -19,10 +19,10 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..schema import RunLogError
-from .channels import comment_of, unit_of
-from .document import run_document
-from .spool import DEFAULT_CHUNK_ROWS, Spool
+from runrecord.schema import RunLogError
+from runrecord.export.channels import comment_of, unit_of
+from runrecord.export.document import run_document
+from runrecord.export.spool import DEFAULT_CHUNK_ROWS, Spool
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ the horizon, the late flag). Angles and speeds are **electrical**.
 
 from __future__ import annotations
 
-from ..schema import BLOCK_CHANNELS
+from runrecord.schema import BLOCK_CHANNELS
 
 TIME = "time_s"
 

@@ -14,7 +14,7 @@ import csv
 import math
 from pathlib import Path
 
-from .channels import csv_header
+from runrecord.export.channels import csv_header
 
 DEFAULT_CSV_ROWS = 2048      # rows formatted at a time (≈ 3 MB of strings)
 

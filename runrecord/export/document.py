@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..reader import RunRecord
-from ..schema import _finite_or_none, _json_default, _plain
+from runrecord.reader import RunRecord
+from runrecord.schema import _finite_or_none, _json_default, _plain
 
 FORMAT_VERSION = 1
 #: the ``run`` metadata fields shown as plain strings (MDF4 header, MAT ``meta``)

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .channels import comment_of, unit_of
-from .document import headline, to_json
+from runrecord.export.channels import comment_of, unit_of
+from runrecord.export.document import headline, to_json
 
 # MAT-5 data types and the double array class (MATLAB "MAT-File Format", ch. 1)
 MI_INT8, MI_INT32, MI_UINT32, MI_DOUBLE, MI_MATRIX = 1, 5, 6, 9, 14

@@ -18,8 +18,8 @@ import datetime as _dt
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-from .channels import TIME, comment_of, unit_of
-from .document import headline, text, to_json
+from runrecord.export.channels import TIME, comment_of, unit_of
+from runrecord.export.document import headline, text, to_json
 
 GROUP_NAME = "pmsm-hil run"
 ATTACHMENT = "run.json"

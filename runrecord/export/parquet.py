@@ -13,8 +13,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .channels import TIME, comment_of, unit_of
-from .document import to_json
+from runrecord.export.channels import TIME, comment_of, unit_of
+from runrecord.export.document import to_json
 
 UNITS_KEY = "pmsm_hil.units"
 RUN_KEY = "pmsm_hil.run"

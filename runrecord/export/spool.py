@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..reader import RunRecord, block_arrays, iter_blocks
-from ..schema import BLOCK_CHANNELS
-from .channels import TIME
+from runrecord.reader import RunRecord, block_arrays, iter_blocks
+from runrecord.schema import BLOCK_CHANNELS
+from runrecord.export.channels import TIME
 
 DEFAULT_CHUNK_ROWS = 65536
 _FILL_ROWS = 65536           # a gap is filled this many values at a time

@@ -1,0 +1,222 @@
+"""The bench's pytest plugin (entry point ``pytest11: hil``): hooks and fixtures over
+one :class:`hil.session.Session`.
+
+    pytest testcases                       # emulated DSP over a local socket, lockstep
+    pytest testcases --target model        # in-process, fastest
+    pytest testcases --hil --bench b.toml  # the real board
+
+Options are resolved once into frozen :class:`~hil.session.settings.SessionSettings`
+(``options.py``). Fixtures: ``hil_settings``, ``hil_session`` (the session: runs
+experiments on the chosen target, logs every run to MCAP, caches results across tests),
+``measure`` (a measurement with the limit of ``testcases/thresholds.toml``, into the
+run's log and the JUnit XML) and ``claim``. The session raises typed errors; only here
+do they become ``pytest.skip`` / ``pytest.exit``. At the end of the session the HTML
+report is built from the session's MCAP files and its path printed.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from plant_rt.errors import ConfigError, HilError
+
+from hil.errors import BenchSetupError, TargetUnavailable
+from hil.pytest_plugin import options, signals, verdicts
+from hil.pytest_plugin.stash import (report_key, session_key, settings_key, unused_key,
+                                     verdict_key)
+from hil.session.session import Session, group_of
+from hil.session.settings import SessionSettings
+from hil.targets.kinds import TARGET_KINDS
+
+
+class PytestSession(Session):
+    """The session as tests see it (``hil_session``): its typed errors said pytest's way —
+    a target that cannot be made here or a run the DUT refuses skips the test with the
+    reason; a bench that cannot reach its DUT at all ends the session, said once."""
+
+    def run(self, *args, **kwargs):
+        try:
+            results = super().run(*args, **kwargs)
+        except TargetUnavailable as err:
+            pytest.skip(f"--target {self.settings.target}: {err}")
+        except BenchSetupError as err:
+            pytest.exit(f"hil: no test can run on {self.target.describe()}: {err}",
+                        returncode=pytest.ExitCode.USAGE_ERROR)
+        if results.refused:             # protocol v2: a setting this DUT cannot take
+            pytest.skip(results.refused[0].reason)
+        return results
+
+
+def pytest_addoption(parser):
+    options.addoption(parser)
+
+
+def pytest_configure_node(node):
+    """xdist controller → worker: share one session folder for every worker's logs."""
+    s = node.config.stash[settings_key]
+    node.workerinput["hil_session_dir"] = str(s.session_dir)
+
+
+def pytest_configure(config):
+    options.keep_files_together(config)
+    config.addinivalue_line("markers", "hil_only: needs the real board (--hil)")
+    config.addinivalue_line("markers", "experiment(id): the paper experiment a test checks")
+    config.addinivalue_line("markers", "known_deviation(claim): a paper claim this bench "
+                                       "measurably does not reproduce (strict: XFAIL with "
+                                       "this run's numbers, FAIL once it holds)")
+    for plugin, name in ((verdicts, "hil-verdicts"), (signals, "hil-signals")):
+        if not config.pluginmanager.is_registered(plugin):
+            config.pluginmanager.register(plugin, name)
+    config.pluginmanager.register(verdicts.Booker(config))
+    config.stash[settings_key] = options.resolve(config)
+
+
+def pytest_report_header(config):
+    s = config.stash[settings_key]
+    return [f"hil: {s.describe()}; run logs in {s.session_dir}"]
+
+
+def pytest_collection_modifyitems(config, items):
+    s = config.stash[settings_key]
+    if TARGET_KINDS[s.target].board:
+        return
+    skip = pytest.mark.skip(reason="needs the real board: run with --hil --bench BENCH.toml")
+    for item in items:
+        if item.get_closest_marker("hil_only"):
+            item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def hil_settings(request) -> SessionSettings:
+    return request.config.stash[settings_key]
+
+
+@pytest.fixture(scope="session")
+def hil_session(request) -> PytestSession:
+    return request.config.stash[session_key]
+
+
+@pytest.fixture
+def measure(request, hil_session):
+    """``measure(name, value, experiment=…, controller=…, run=RunResult, unit=…, note=…,
+    info=False, attachment=None)`` → :class:`runrecord.measurements.Measurement`.
+
+    The limit and unit come from the thresholds file's entry
+    [experiment."name".controller]; a measurement without one is an error naming the
+    key and the file, unless ``info=True`` says nothing is asserted on it (it is then
+    reported as INFO beside the paper's value, and asking whether it passed is an
+    error). The measurement is written to ``run``'s MCAP log (``attachment``, plain JSON
+    such as a signal and its band, goes with it for the report to draw) and to the JUnit
+    XML properties; a run the bench cannot stand behind makes it INCONCLUSIVE. The test
+    asserts on ``.passed`` (:meth:`hil.session.Session.measure`).
+    """
+    def _measure(name, value, *, experiment, controller="", run=None, unit="", note="",
+                 info=False, attachment=None):
+        m = hil_session.measure(
+            name, value, experiment=experiment, controller=controller, run=run, unit=unit,
+            note=note, info=info, attachment=attachment, reader=request.node.nodeid,
+            expected_fail=request.node.get_closest_marker("known_deviation") is not None)
+        junit = {k: v for k, v in m.to_dict().items() if k != "attachment"}  # plots: log only
+        request.node.user_properties.append((f"{experiment}.{name}.{controller}",
+                                             json.dumps(junit)))
+        return m
+
+    return _measure
+
+
+@pytest.fixture
+def claim():
+    """``claim(holds, measured)``: state a paper claim in a test marked
+    ``@pytest.mark.known_deviation("…")``; ``measured`` is this run's numbers, which
+    become the XFAIL reason when the claim is not met (hil.pytest_plugin.verdicts)."""
+    return verdicts.check_claim
+
+
+def pytest_sessionstart(session):
+    config = session.config
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    capture = config.pluginmanager.get_plugin("capturemanager")
+
+    def progress(line: str) -> None:
+        """One line on the terminal even while pytest captures output (long runs)."""
+        if reporter is None:
+            return
+        if capture is not None:
+            with capture.global_and_fixture_disabled():
+                reporter.ensure_newline()
+                reporter.write_line(f"[hil] {line}")
+        else:
+            reporter.write_line(f"[hil] {line}")
+
+    config.stash[session_key] = PytestSession(config.stash[settings_key], progress)
+
+
+def pytest_runtest_setup(item):
+    hs = item.config.stash.get(session_key, None)
+    if hs is not None:
+        hs.current_test = item.nodeid
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_runtest_teardown(item, nextitem):
+    """After the last test of a file, finish the run logs that file's experiments made."""
+    hs = item.config.stash.get(session_key, None)
+    done = group_of(item.nodeid)
+    if hs is not None and (nextitem is None or group_of(nextitem.nodeid) != done):
+        hs.finish_logs_of(done)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    config = session.config
+    hs = config.stash.get(session_key, None)
+    if hs is None:
+        return
+    hs.close()
+    s = hs.settings
+    if hasattr(config, "workerinput"):
+        return                    # a worker: the controller builds one report for all
+    unused = verdicts.unused_thresholds(config, hs)
+    if unused and session.exitstatus == pytest.ExitCode.OK:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+    config.stash[unused_key] = unused
+    hs.book.finish({"exitstatus": int(session.exitstatus), "unused_thresholds": unused,
+                    "thresholds_file": str(s.thresholds) if s.thresholds else None})
+    if not hs.has_run_logs():
+        return
+    try:
+        page = hs.write_report()
+        config.stash[report_key] = str(s.report)
+        config.stash[verdict_key] = page.verdict
+    except (ImportError, HilError, OSError, ConfigError) as err:
+        config.stash[report_key] = f"NOT written: {err}"
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    hs = config.stash.get(session_key, None)
+    if hs is None or hasattr(config, "workerinput"):
+        return
+    tr = terminalreporter
+    inconclusive = tr.stats.get(verdicts.INCONCLUSIVE, [])
+    if inconclusive:
+        tr.write_sep("=", "INCONCLUSIVE (the bench broke its own contract: neither PASS "
+                          "nor FAIL)", yellow=True)
+        for rep in inconclusive:
+            tr.write_line(f"INCONCLUSIVE {rep.nodeid} - {verdicts.reason_of(rep)}")
+    unused = config.stash.get(unused_key, [])
+    if unused:
+        tr.write_sep("=", "thresholds entries no test used", red=True)
+        tr.write_line(f"{hs.settings.thresholds}: {len(unused)} entr(y/ies) no test of "
+                      "this session judged a measurement against — a typo in a key, or a "
+                      "limit nobody checks; fix or remove them:")
+        for key in unused:
+            tr.write_line(f"  {key}")
+    if report_key not in config.stash:
+        return
+    tr.write_sep("-", "HIL acceptance")
+    tr.write_line(f"run logs (MCAP): {hs.settings.session_dir}")
+    verdict = config.stash.get(verdict_key, "")
+    tr.write_line(f"HTML report: {config.stash[report_key]}"
+                  + (f" (verdict {verdict}; {hs.settings.runs_dir / 'report.html'} opens "
+                     "the latest)" if verdict else ""))

@@ -1,0 +1,148 @@
+"""Processor in the loop: the C reference firmware bare metal on an emulated Cortex-M4F.
+
+    hil pil build [--numeric float|fixed|both] [--force]   # prints the ELF paths
+    hil pil run E1 [--numeric fixed] [hil run options]      # = hil run … --target pil
+
+``firmware/pil/`` (startup code, linker script, USART + SysTick drivers, a main) links
+the same ``firmware/src/`` as the host SIL build for an STM32F405 (Cortex-M4F) with
+``arm-none-eabi-gcc`` and newlib-nano, and ``qemu-system-arm -machine netduinoplus2``
+runs it: USART1 is the pty the bench opens for the DUT (:func:`qemu_argv`), and
+``-icount shift=0`` makes one guest instruction one nanosecond of virtual time, so the
+firmware's SysTick counts instructions (docs/firmware.md, "Processor in the loop").
+
+The firmware reports its loop time as instructions / 170 MHz (a motor-control M4F at
+one cycle per instruction; firmware/pil/main.c): :func:`instructions_per_step` turns
+the bench's ``loop_time_dut_*`` figures back into instructions, :func:`mcu_time_us`
+into µs at a clock and CPI.
+
+No cross compiler or no QEMU → :class:`PilUnavailable` (a :class:`~hil.targets.sil_build.SilUnavailable`),
+which the tests and ``--target pil`` turn into a skip with that reason.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+from plant_rt.errors import HilError
+
+from hil.targets.sil_build import (FIRMWARE, SilUnavailable, _check_numeric, _lock,
+                                   _run_build, _stale)
+
+PIL_DIR = FIRMWARE / "pil"
+#: the QEMU machine: an STM32F405 (Cortex-M4F, 168 MHz SysTick clock), USART1 = -serial
+MACHINE = "netduinoplus2"
+#: the MCU the reported loop time stands for: Hz, at one cycle per instruction
+MCU_HZ = 170e6
+#: cycles per instruction assumed for the "fits?" answer (docs/firmware.md)
+CPI_ASSUMED = 1.25
+CROSS = "arm-none-eabi-"
+NO_CROSS = ("no ARM cross compiler found: install gcc-arm-none-eabi and "
+            "libnewlib-arm-none-eabi (apt-get install gcc-arm-none-eabi "
+            "libnewlib-arm-none-eabi)")
+NO_NEWLIB = ("arm-none-eabi-gcc has no newlib-nano (nano.specs): install "
+             "libnewlib-arm-none-eabi (apt-get install libnewlib-arm-none-eabi)")
+NO_QEMU = "qemu-system-arm not found: install qemu-system-arm (apt-get install qemu-system-arm)"
+NO_MAKE = "make not found: install make (apt-get install make)"
+
+
+class PilUnavailable(SilUnavailable):
+    """The PIL build or run cannot be made here (no cross compiler, newlib or QEMU)."""
+
+
+def cross_compiler() -> str | None:
+    return shutil.which(CROSS + "gcc")
+
+
+def qemu() -> str | None:
+    return shutil.which(os.environ.get("PMSM_PIL_QEMU", "qemu-system-arm"))
+
+
+def unavailable_reason(need_qemu: bool = True) -> str | None:
+    """Why the PIL target cannot run here (None: it can)."""
+    cc = cross_compiler()
+    if cc is None:
+        return NO_CROSS
+    if shutil.which("make") is None:
+        return NO_MAKE
+    try:
+        specs = subprocess.run([cc, "-print-file-name=nano.specs"], capture_output=True,
+                               text=True, timeout=30).stdout.strip()
+    except (OSError, subprocess.TimeoutExpired):
+        specs = ""
+    if not specs or not os.path.isabs(specs):
+        return NO_NEWLIB
+    if need_qemu and qemu() is None:
+        return NO_QEMU
+    return None
+
+
+def build_dir() -> Path:
+    env = os.environ.get("PMSM_SIL_BUILD_DIR")
+    return (Path(env).resolve() if env else FIRMWARE / "build") / "pil"
+
+
+def elf_path(numeric: str = "float") -> Path:
+    _check_numeric(numeric)
+    return build_dir() / f"pmsm_pil_{numeric}.elf"
+
+
+def _inputs() -> list[Path]:
+    files = [PIL_DIR / "Makefile", PIL_DIR / "pil.ld"]
+    for folder in (FIRMWARE / "src", PIL_DIR):
+        files += sorted(folder.glob("*.[ch]"))
+    return files
+
+
+def build(numeric: str = "float", force: bool = False, need_qemu: bool = False) -> Path:
+    """Build (if needed) and return the ELF of the ``float`` or ``fixed`` PIL build."""
+    _check_numeric(numeric)
+    why = unavailable_reason(need_qemu=need_qemu)
+    if why:
+        raise PilUnavailable(why)
+    out = elf_path(numeric)
+    with _lock(out.parent):
+        if not force and not _stale(out, _inputs()):
+            return out
+        cmd = ["make", "--no-print-directory", "-C", str(PIL_DIR), f"BUILD={out.parent}"] \
+            + (["-B"] if force else []) + [str(out)]
+        _run_build(cmd, out, f"{numeric} PIL firmware")
+    return out
+
+
+def qemu_argv(elf: Path, link: str) -> list[str]:
+    """QEMU running ``elf`` with USART1 on the bench's pty (``serial:/dev/pts/N``);
+    the semihosting console (exit status, the counters line) goes to stderr."""
+    binary = qemu()
+    if binary is None:
+        raise PilUnavailable(NO_QEMU)
+    path = str(link)
+    if path.startswith("serial:"):
+        path = path[len("serial:"):]
+    if path.startswith("can:") or not path.startswith("/"):
+        raise HilError(f"the PIL build speaks serial only (a pty), not {link!r}: "
+                       "use --link serial")
+    return [binary, "-machine", MACHINE, "-nodefaults", "-display", "none",
+            "-icount", "shift=0",
+            "-chardev", "file,id=console,path=/dev/stderr",
+            "-semihosting-config", "enable=on,target=native,chardev=console",
+            "-serial", path, "-kernel", str(elf)]
+
+
+#: ACTUATION carries the loop time in 0.1 µs, truncated (firmware/src/protocol.c)
+WIRE_STEP_US = 0.1
+
+
+def instructions_per_step(loop_time_us: float) -> float:
+    """The firmware's loop time (instructions / 170 MHz, truncated to the wire's 0.1 µs)
+    back in instructions, plus half a wire step (8.5 instructions) so that the estimate
+    is unbiased; the resolution is 17 instructions per period."""
+    return (loop_time_us + WIRE_STEP_US / 2) * MCU_HZ / 1e6
+
+
+def mcu_time_us(instructions: float, clock_hz: float = MCU_HZ,
+                cpi: float = CPI_ASSUMED) -> float:
+    """µs that many instructions take at ``clock_hz`` and ``cpi`` cycles per instruction."""
+    return instructions * cpi / clock_hz * 1e6
