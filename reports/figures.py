@@ -20,6 +20,8 @@ from reports.hints import Hints
 
 #: dash patterns of the curves of one run key logged by several sessions / workers
 ORIGIN_DASHES = (None, "6 3", "2 2", "8 3 2 3", "4 4")
+#: the DUT's measured loop time, drawn beside the F2812 model's in the same colour
+DUT_DASH = "2 2"
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,7 @@ def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
         figs.append(figure(f"{case}: prediction horizon P", svg.step_plot(
             hor, ylabel="P", yunit="", title=f"horizon {case}", max_points=max_points)))
     lt = series("f2812_model_us", step=True, width=1.4)
-    dut = [svg.Series(lab[id(r)] + " DUT", sd[0], sd[1], col[id(r)], dash="2 2", width=0.9)
+    dut = [svg.Series(lab[id(r)] + " DUT", sd[0], sd[1], col[id(r)], dash=DUT_DASH, width=0.9)
            for r in runs if (sd := model.series(r, "loop_time_dut_us")) is not None]
     if lt or dut:
         for s in lt:
@@ -120,7 +122,8 @@ def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
         hist = [(s.name, s.y) for s in lt + dut]
         figs.append(figure(f"{case}: loop-time histogram", svg.histogram(
             hist, title=f"loop time histogram {case}", xlabel="loop time", xunit="µs",
-            colors={s.name: s.color for s in lt + dut}, bins=50)))
+            colors={s.name: s.color for s in lt + dut},
+            dashes={s.name: s.dash for s in dut}, bins=50)))
     resp = series("response_us", width=0.9)
     if resp:
         figs.append(figure(f"{case}: link response time", svg.line_plot(

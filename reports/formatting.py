@@ -30,6 +30,13 @@ def fmt_num(v) -> str:
     return str(v)
 
 
+def fmt_duration(seconds) -> str:
+    """A test's wall time, to three significant digits (``14.2 s``, ``0.000539 s``):
+    a duration is measured to well under 1 %, six digits would claim more and wrap."""
+    v = float(seconds or 0.0)
+    return f"{v:.3g} s" if math.isfinite(v) else f"{fmt_num(v)} s"
+
+
 def fmt_any(v) -> str:
     """A number as :func:`fmt_num`, a dict or list as compact JSON (link statistics,
     point settings), so that any logged value has one printed form."""

@@ -1,10 +1,10 @@
 """The one place where HTML is made: a Jinja2 environment with autoescape on.
 
 Every value reaches a page through a template and is escaped there, whoever computed
-it; nothing builds HTML in Python. The two exceptions are marked
+it; nothing builds HTML in Python. The exceptions are marked
 :class:`markupsafe.Markup` where they are made, with the reason: the SVG of a
-:class:`~reports.figures.Figure` (svg.py escapes its text) and the stylesheets read
-from this package. Numbers print through the filters of :mod:`reports.formatting`.
+:class:`~reports.figures.Figure` (svg.py escapes its text), the stylesheets read
+from this package and the ``breakable`` filter (escapes, then adds ``<wbr>``). Numbers print through the filters of :mod:`reports.formatting`.
 
 A page stays one self-contained file: the CSS is inlined in ``<style>``, the plots are
 inline SVG, links go only to the MCAP files beside the page (relative) and to anchors.
@@ -14,13 +14,14 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import re
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from urllib.parse import quote
 
 from jinja2 import Environment, PackageLoader, StrictUndefined
-from markupsafe import Markup
+from markupsafe import Markup, escape
 
 from reports.formatting import fmt_any, fmt_delta, fmt_num, fmt_pct
 from reports.dut_settings_section import HEADERS as SETTINGS_HEADERS
@@ -30,7 +31,21 @@ from reports.verdict import OUTCOMES
 ENV = Environment(loader=PackageLoader("reports", "templates"), autoescape=True,
                   undefined=StrictUndefined, trim_blocks=True, lstrip_blocks=True,
                   keep_trailing_newline=True)
-ENV.filters.update(num=fmt_num, any=fmt_any, delta=fmt_delta, pct=fmt_pct, triple=triple)
+#: where a name (metric, test id, sweep point) may break across lines: after these,
+#: when a letter or digit follows. Browsers break at none of them by themselves.
+_NAME_BREAK = re.compile(r"(::|[_/\[,=.])(?=[0-9A-Za-z])")
+
+
+def breakable(text) -> Markup:
+    """``text`` escaped, with a ``<wbr>`` after each separator of a name
+    (``itae_pos_<wbr>improvement_pct``): a long name wraps at its parts, never inside a
+    word, while its cell's narrowest width stays its longest part, not one letter.
+    ``<wbr>`` adds no character, so the text copies and searches as written."""
+    return Markup(_NAME_BREAK.sub(lambda m: m[1] + "<wbr>", str(escape(str(text)))))
+
+
+ENV.filters.update(num=fmt_num, any=fmt_any, delta=fmt_delta, pct=fmt_pct, triple=triple,
+                   breakable=breakable)
 ENV.globals.update(outcomes=OUTCOMES, timing_headers=TIMING_HEADERS,
                    settings_headers=SETTINGS_HEADERS)
 

@@ -430,9 +430,14 @@ def step_plot(series: list[Series], **kw) -> str:
 
 def histogram(datasets: list[tuple[str, object]], *, title: str = "", xlabel: str = "",
               xunit: str = "", bins: int = 40, colors: dict | None = None,
-              density: bool = True, height: int = PANEL_HEIGHT) -> str:
-    """Overlaid histograms; y = share of samples in % (``density``) or counts."""
-    colors = dict(colors or {})
+              dashes: dict | None = None, density: bool = True,
+              height: int = PANEL_HEIGHT) -> str:
+    """Overlaid histograms; y = share of samples in % (``density``) or counts.
+
+    ``dashes`` draws a dataset's outline dashed, lightly filled, with the same dash in
+    its legend swatch: two datasets of one colour (a controller's F2812 model and its
+    DUT's measured loop time) stay told apart in the legend as on the plot."""
+    colors, dashes = dict(colors or {}), dict(dashes or {})
     clean = []
     for i, (name, values) in enumerate(datasets):
         v = np.asarray(values, dtype=float).ravel()
@@ -456,7 +461,7 @@ def histogram(datasets: list[tuple[str, object]], *, title: str = "", xlabel: st
             c = c / v.size * 100.0
         counts.append((name, c))
     ymax = max((float(c.max()) for _, c in counts if c.size), default=1.0) or 1.0
-    legend_parts, legend_h = _legend([(n, colors[n], None) for n, _ in clean], 2)
+    legend_parts, legend_h = _legend([(n, colors[n], dashes.get(n)) for n, _ in clean], 2)
     top = MARGIN_T + legend_h + 4
     bottom = top + height
     total_h = bottom + MARGIN_B
@@ -483,7 +488,10 @@ def histogram(datasets: list[tuple[str, object]], *, title: str = "", xlabel: st
             pts.append(f"{xmap(edges[k]):.1f},{ymap(cnt):.1f}")
             pts.append(f"{xmap(edges[k + 1]):.1f},{ymap(cnt):.1f}")
         pts.append(f"{xmap(edges[-1]):.1f},{ymap(0):.1f}")
-        parts.append(f'<polygon points="{" ".join(pts)}" fill="{col}" fill-opacity="0.25" '
+        dash = dashes.get(name)
+        look = (f'fill-opacity="0.08" stroke-dasharray="{esc(dash)}"' if dash
+                else 'fill-opacity="0.25"')
+        parts.append(f'<polygon points="{" ".join(pts)}" fill="{col}" {look} '
                      f'stroke="{col}" stroke-width="1.5"/>')
     _frame(parts, top, bottom)
     xticks = nice_ticks(x0, x1, 9)

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from runrecord.session_log import CATEGORIES
 
 from reports import model
-from reports.formatting import fmt_num
+from reports.formatting import fmt_duration
 
 #: categories that make the page FAIL / INCONCLUSIVE
 FAILING = ("failed", "error", "xpassed")
@@ -101,7 +101,7 @@ def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
             row = TestRow(nodeid=str(o.get("nodeid", "?")), when=str(o.get("when", "")),
                           category=cat, css=CSS.get(cat, "info"),
                           reason=str(o.get("reason") or ""),
-                          duration=f"{fmt_num(model.as_number(o.get('duration_s')) or 0.0)} s",
+                          duration=fmt_duration(model.as_number(o.get('duration_s'))),
                           session=sid)
             sec.rows.append(row)
             {"xfailed": sec.deviations, "skipped": sec.skips,

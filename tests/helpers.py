@@ -96,3 +96,11 @@ def run_in_netns(script: str, cwd=None, timeout_s: float = 300) -> dict:
                          timeout=timeout_s, cwd=cwd)
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def read_page(path) -> str:
+    """A report page's HTML without its ``<wbr>`` break hints (reports.render.breakable
+    puts one after each ``_``, ``/``, ``::`` … of a name), so a test finds a metric or
+    test name as it is written."""
+    from pathlib import Path
+    return Path(path).read_text(encoding="utf-8").replace("<wbr>", "")

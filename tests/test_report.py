@@ -35,7 +35,7 @@ from reports.svg import Panel, Series, decimate_minmax, histogram, line_plot, sw
 from runrecord import RunLog, read_run
 from runrecord.measurements import Limit, Measurement
 
-from helpers import HtmlBalance, fake_dut
+from helpers import HtmlBalance, fake_dut, read_page
 
 SESSION = "test-session-1"
 
@@ -141,7 +141,7 @@ def logs(tmp_path_factory):
         w.add_message(cid, log_time=0, publish_time=0, data=b"{}")
         w.finish()
     out = build_report([root], root / "report" / "report.html", title="Test <report> & co")
-    return {"root": root, "out": out, "html": out.read_text(encoding="utf-8"),
+    return {"root": root, "out": out, "html": read_page(out),
             "measurements": measurements}
 
 
@@ -249,6 +249,21 @@ def test_svg_decimation_keeps_ripple_envelope():
     assert s.count("<polyline") >= 2
     assert "<svg" in histogram([("x", y)], xlabel="v", xunit="V")
     assert "kp=1" in sweep_plot(["kp=1", "kp=2"], [Series("c", None, [1.0, float("nan")])])
+
+
+def test_loop_time_histogram_tells_the_model_from_the_dut_in_its_legend():
+    """Issue 22 item 13: the F2812 model and the DUT of one controller share a colour;
+    the DUT's outline and its legend swatch are dashed, the model's solid."""
+    rng = np.random.default_rng(0)
+    page = histogram([("aave F2812 model", rng.normal(80, 2, 500)),
+                      ("aave DUT", rng.normal(82, 2, 500))],
+                     colors={"aave F2812 model": "#1f77b4", "aave DUT": "#1f77b4"},
+                     dashes={"aave DUT": "2 2"})
+    swatches = re.findall(r"<line [^>]*stroke=\"#1f77b4\"[^>]*/>", page)
+    assert len(swatches) == 2
+    assert sum('stroke-dasharray="2 2"' in sw for sw in swatches) == 1
+    outlines = re.findall(r"<polygon [^>]*/>", page)
+    assert sum('stroke-dasharray="2 2"' in o for o in outlines) == 1
 
 
 def _chromium() -> str | None:
@@ -549,7 +564,7 @@ def test_far_from_paper_rows_are_marked_in_the_tables(tmp_path):
           Measurement("itae_speed", 7.0, "rad/s·s", None, paper=7.931, experiment="E1",
                       controller="aave")]
     _short_e1(tmp_path, "E1-aave", measurements=ms)
-    page = build_report([tmp_path], tmp_path / "r.html").read_text(encoding="utf-8")
+    page = read_page(build_report([tmp_path], tmp_path / "r.html"))
     summary = page.split('<table class="summary">', 1)[1].split("</table>", 1)[0]
     assert "<th>paper</th><th>vs paper</th>" in summary
     rows = {name: tr for tr in summary.split("<tr")[2:]

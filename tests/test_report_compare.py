@@ -20,7 +20,7 @@ from hil.run.log_run import write_run_log
 from reports.cli import main as report_main
 from reports.compare import build_comparison, fmt_delta, fmt_pct
 
-from helpers import HtmlBalance
+from helpers import HtmlBalance, read_page
 from reports import build_report, fmt_num
 
 V2 = {"kp": 250.0}
@@ -73,7 +73,7 @@ def sets(tmp_path_factory):
          {"session": "B", "worker": "gw1"})
     out = build_comparison([root / "A"], [root / "B"], root / "out" / "cmp.html",
                            title="v1 <vs> v2")
-    return {"root": root, "runs": runs, "out": out, "page": out.read_text(encoding="utf-8"),
+    return {"root": root, "runs": runs, "out": out, "page": read_page(out),
             "e4_last": last.label}
 
 
