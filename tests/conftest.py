@@ -15,9 +15,23 @@ import time
 import pytest
 
 from helpers import child_processes
+from parallel_suite import distribute, take_turns
 from plant_rt.numba_cache import cache_dir
 
 os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir().parent))
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_cmdline_main(config):
+    """The whole suite on pytest-xdist workers (tests/parallel_suite.py says when)."""
+    distribute(config)
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers", "timing: the outcome depends on the host keeping time (real time, late "
+                   "periods, CPU claims): under pytest-xdist no other test runs meanwhile")
+    take_turns(config)
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -122,6 +122,7 @@ def test_link_budget_numbers():
     assert "not feasible" in text and "6,750,000 bit/s" in text and "fs ≤ 1,481 Hz" in text
 
 
+@pytest.mark.timing
 def test_realtime_on_an_infeasible_link_is_refused_with_numbers(tmp_path, capsys):
     bench = tmp_path / "slow.toml"
     bench.write_text('[target]\nkind = "hil"\n[link]\ntype = "serial"\nurl = "/dev/ttyS0"\n'

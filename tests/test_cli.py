@@ -112,6 +112,7 @@ def test_help_and_examples_stand_alone():
             assert words not in text, f"{name} cites {words!r}"
 
 
+@pytest.mark.timing
 def test_a_run_the_bench_cannot_stand_behind_is_inconclusive_with_its_own_exit_status(capsys):
     """A DUT that answers every second period 0.2 ms late: it falls behind, most periods
     are late, far above the default 1 % of the bench file's [timing] late_fraction_max,

@@ -165,6 +165,7 @@ def test_wrong_firmware_name_is_refused():
     assert "wrong DUT: expected firmware 'AAVE'" in r.error
 
 
+@pytest.mark.timing
 def test_realtime_mode_counts_late_periods_and_holds_the_state():
     """Paced at 10 kHz against a DUT late by 0.3 ms every third period (the simulated
     DSP alone is on time on an idle host): late periods hold the previous state, and
@@ -207,6 +208,7 @@ def test_ctrl_c_leaves_no_dsp_process_behind():
         open(f"/proc/{dsp}/stat").read().rsplit(")", 1)[1].split()[0] == "Z"
 
 
+@pytest.mark.timing
 def test_realtime_detects_a_dut_that_goes_silent():
     """At 1 kHz (protections off), so that a Python DUT sharing its CPU with the bench
     answers its 50 periods early on any host: at 10 kHz a slow one can trickle those

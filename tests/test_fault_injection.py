@@ -338,6 +338,7 @@ def answer_timing(link: RecordingFaultyLink, n: int):
     return dropped, late_own, seen
 
 
+@pytest.mark.timing
 def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
         recording, tmp_path, record_property):
     """1 kHz real time, E7; the DSP's ACTUATIONs dropped on receive at 2 % (after the

@@ -263,6 +263,7 @@ def test_message_path_parser():
 
 @pytest.mark.parametrize("kind", ["model", "model-trip", "emulated-lockstep",
                                   "emulated-realtime"])
+@pytest.mark.timing
 def test_every_topic_and_field_the_layout_names_is_in_the_run_log(logs, kind):
     path = logs[kind]
     rec = read_run(path)

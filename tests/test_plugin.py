@@ -116,6 +116,7 @@ INFEASIBLE_BENCH = textwrap.dedent("""
 """)
 
 
+@pytest.mark.timing
 def test_an_infeasible_real_time_bench_is_refused_once_before_any_test(pytester):
     """The link budget is checked by the one target factory: pytest refuses as the CLI does."""
     pytester.makefile(".toml", board=INFEASIBLE_BENCH)

@@ -195,6 +195,7 @@ def test_serial_port_closed_under_the_bench(tmp_path, record_property):
             "periods_done": r.periods_done, **figures})
 
 
+@pytest.mark.timing
 def test_serial_port_closed_in_realtime(tmp_path, record_property):
     """The same in real time (1 kHz): the read fails at once, no waiting for silence."""
     leaks = Leaks()

@@ -583,6 +583,7 @@ def test_far_from_paper_rows_are_marked_in_the_tables(tmp_path):
     assert e1.count("far-from-paper") == 1
 
 
+@pytest.mark.timing
 def test_a_real_time_run_shows_how_well_the_bench_held_its_clock(tmp_path):
     """The timing table: late periods against the limit, the longest streak, the
     bench's own lateness, response and DUT loop time; none for lockstep runs."""

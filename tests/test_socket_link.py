@@ -8,6 +8,7 @@ simulated DSP and with the C firmware.
 from __future__ import annotations
 
 import dataclasses
+import os
 import subprocess
 import sys
 
@@ -16,6 +17,7 @@ import pytest
 
 from drivers.registry import open_child_link, open_link, parse_link_spec
 from hil.targets.bench_config import parse_bench
+from hil.dut import cpu_claim
 from hil.dut.dut_process import DutOptions
 from hil.plan.experiments import EXPERIMENTS
 from hil.run.recorder import LINK_COLUMNS
@@ -81,15 +83,48 @@ def test_lockstep_runs_are_the_same_over_pty_and_socket_polling_or_not(dut, exp_
                 np.testing.assert_array_equal(values, r.data[name], err_msg=f"{key} {name}")
 
 
-def test_lockstep_polls_and_real_time_does_not():
+def test_lockstep_polls_and_real_time_does_not(monkeypatch, tmp_path):
+    monkeypatch.setattr(cpu_claim, "lock_dir", lambda: tmp_path)   # this host's claims
     lock = EmulatedTarget(EmulatedOptions(timing="lockstep"))
     rt = EmulatedTarget(EmulatedOptions(timing="realtime"))
-    assert lock.options.spin_us == lock.options.dut.spin_us == LOCKSTEP_SPIN_US
-    assert rt.options.spin_us == rt.options.dut.spin_us == 0.0
+    try:
+        polls = len(os.sched_getaffinity(0)) >= 2
+        assert lock.options.spin_us == lock.options.dut.spin_us == (LOCKSTEP_SPIN_US
+                                                                     if polls else 0.0)
+        assert rt.options.spin_us == rt.options.dut.spin_us == 0.0
+    finally:
+        lock.close()
+        rt.close()
     with pytest.raises(ConfigError, match="spin_us = -1"):
         EmulatedOptions(spin_us=-1)
 
 
+def test_lockstep_sessions_poll_only_while_they_hold_one_of_the_hosts_poll_slots(
+        monkeypatch, tmp_path):
+    """Two polling lockstep sessions on two cores took turns with each other's polls (E7
+    15.5 s each instead of 2.9 s): one session per pair of CPUs polls, the others block at
+    once, and a closed session gives its slot back."""
+    monkeypatch.setattr(cpu_claim, "lock_dir", lambda: tmp_path)
+    slots = len(os.sched_getaffinity(0)) // 2
+    polling = [EmulatedTarget(EmulatedOptions(timing="lockstep")) for _ in range(slots)]
+    extra = EmulatedTarget(EmulatedOptions(timing="lockstep"))
+    try:
+        assert [t.options.spin_us for t in polling] == [LOCKSTEP_SPIN_US] * slots
+        assert extra.options.spin_us == extra.options.dut.spin_us == 0.0
+        given = EmulatedTarget(EmulatedOptions(timing="lockstep", spin_us=50.0))
+        assert given.options.spin_us == 50.0             # what a user sets is kept
+        given.close()
+        if polling:
+            polling.pop().close()
+            again = EmulatedTarget(EmulatedOptions(timing="lockstep"))
+            assert again.options.spin_us == LOCKSTEP_SPIN_US
+            polling.append(again)
+    finally:
+        for t in (*polling, extra):
+            t.close()
+
+
+@pytest.mark.timing
 def test_a_real_time_run_over_a_socket_counts_its_late_periods():
     exp = dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.05)
     opts = EmulatedOptions(timing="realtime", dut=DutOptions(link="socket"))
@@ -108,6 +143,7 @@ def test_the_dut_programs_refuse_a_bad_spin_time(value):
     assert out.returncode == 2 and f"--spin-us {value}" in out.stderr, out.stderr
 
 
+@pytest.mark.timing
 def test_a_real_time_run_can_share_one_cpu_with_its_dut_and_gives_the_others_back():
     import os
     from hil.plan.run_plan import plan_run
@@ -126,6 +162,7 @@ def test_a_real_time_run_can_share_one_cpu_with_its_dut_and_gives_the_others_bac
     assert EmulatedTarget(EmulatedOptions(timing="lockstep", cpu=cpu)).options.dut.cpu is None
 
 
+@pytest.mark.timing
 def test_a_cpu_this_process_cannot_use_is_refused_naming_the_ones_it_can():
     with pytest.raises(ConfigError, match="cpu = 4096 is not a CPU this process may run on"):
         EmulatedOptions(cpu=4096)
@@ -134,6 +171,7 @@ def test_a_cpu_this_process_cannot_use_is_refused_naming_the_ones_it_can():
 
 
 @pytest.mark.parametrize("dut", ["dsp", "sil"])
+@pytest.mark.timing
 def test_real_time_applies_what_lockstep_applies_until_a_period_is_late(dut):
     """Same plant, same DUT, same answers: the paced run differs from the lockstep run
     only from its first late period on (a held state). At 1 kHz late periods are rare,
@@ -155,6 +193,7 @@ def test_real_time_applies_what_lockstep_applies_until_a_period_is_late(dut):
     np.testing.assert_array_equal(rt["theta_rad"][:upto], ls["theta_rad"][:upto])
 
 
+@pytest.mark.timing
 def test_real_time_sessions_on_one_host_claim_different_cpus_and_give_them_back(tmp_path,
                                                                               monkeypatch):
     import os
@@ -184,6 +223,7 @@ def test_real_time_sessions_on_one_host_claim_different_cpus_and_give_them_back(
 
 
 @pytest.mark.parametrize("value, expected", [("auto", "auto"), ("none", None), (0, 0)])
+@pytest.mark.timing
 def test_the_bench_file_cpu_setting(value, expected):
     cfg = parse_bench({"timing": {"mode": "realtime", "cpu": value}}, "b.toml")
     assert cfg.cpu == expected

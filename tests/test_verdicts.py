@@ -184,6 +184,7 @@ late_fraction_max = {limit}
 
 
 @pytest.mark.parametrize("limit, inconclusive", [(0.0, True), (1.0, False)])
+@pytest.mark.timing
 def test_a_realtime_run_late_beyond_the_bench_limit_is_inconclusive(pytester, tmp_path,
                                                                     limit, inconclusive):
     """A DUT late in every second 100 µs period: above [timing] late_fraction_max the

@@ -9,6 +9,14 @@ real-time loops on one CPU would take turns with each other's deadlines. A CPU i
 claimed by an ``flock`` on ``<tempdir>/pmsm-hil-cpu/cpu<N>.lock`` for as long as the
 target lives; the kernel drops the lock of a process that dies, so a killed session
 never keeps its CPU.
+
+Lockstep sessions claim too, differently: a lockstep period is a ping-pong (the bench
+waits while the DUT computes, then the other way round), and each end polls its link
+before it blocks, so a polling session keeps two cores busy. Two polling sessions on a
+2-core host took turns with each other's polls: E7 took 15.5 s each instead of 2.9 s
+alone; with one polling and one blocking, 2.4 s and 4.2 s. So a lockstep session polls
+only when it holds one of the host's ``cpus // 2`` poll slots (``spin<N>.lock``, same
+folder), and otherwise blocks in ``select()`` at once.
 """
 
 from __future__ import annotations
@@ -56,6 +64,17 @@ def claim_cpu(folder: Path | None = None) -> CpuClaim | None:
     """The highest-numbered CPU this process may use that no other live session holds,
     or None when every one is held (the loop then runs unpinned) or locks cannot be
     taken here (not POSIX, no writable temp folder)."""
+    return _claim_first("cpu", sorted(os.sched_getaffinity(0), reverse=True), folder)
+
+
+def claim_poll_slot(folder: Path | None = None) -> CpuClaim | None:
+    """One of this host's ``cpus // 2`` lockstep poll slots that no other live session
+    holds (``cpu`` is the slot's number), or None: every slot is held, the host has one
+    CPU, or locks cannot be taken here. Without a slot a lockstep session does not poll."""
+    return _claim_first("spin", range(len(os.sched_getaffinity(0)) // 2), folder)
+
+
+def _claim_first(kind: str, numbers, folder: Path | None) -> CpuClaim | None:
     try:
         import fcntl
     except ImportError:
@@ -65,9 +84,9 @@ def claim_cpu(folder: Path | None = None) -> CpuClaim | None:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         return None
-    for cpu in sorted(os.sched_getaffinity(0), reverse=True):
+    for n in numbers:
         try:
-            fd = os.open(folder / f"cpu{cpu}.lock", os.O_RDWR | os.O_CREAT, 0o666)
+            fd = os.open(folder / f"{kind}{n}.lock", os.O_RDWR | os.O_CREAT, 0o666)
         except OSError:
             return None
         try:
@@ -75,5 +94,5 @@ def claim_cpu(folder: Path | None = None) -> CpuClaim | None:
         except OSError:
             os.close(fd)
             continue
-        return CpuClaim(cpu, fd)
+        return CpuClaim(n, fd)
     return None

@@ -70,8 +70,10 @@ class EmulatedOptions:
     codec: str = "compiled"
     #: how long both ends poll the link for the next frame before blocking in select():
     #: a process woken from select() runs 50–100 µs later on a VM than one that polled
-    #: (docs/performance.md). None: LOCKSTEP_SPIN_US in lockstep, 0 in real time (there
-    #: the bench spins on its clock anyway and only one process may spin)
+    #: (docs/performance.md). None: LOCKSTEP_SPIN_US in lockstep while this target holds
+    #: one of the host's poll slots (hil/dut/cpu_claim.py: two polling sessions on two
+    #: cores slow each other fivefold), else 0; 0 in real time (there the bench spins on
+    #: its clock anyway and only one process may spin)
     spin_us: float | None = None
     #: real time: run the bench loop and the DUT process it starts on this one CPU (the
     #: others stay free for the kernel). On a 2-core VM this took 10 kHz from 11–27 % to
@@ -215,12 +217,12 @@ class EmulatedTarget:
 
     def __init__(self, options: EmulatedOptions | None = None, name: str = "emulated"):
         options = options or EmulatedOptions()
+        self._claims = []         # CPU or poll-slot claims (a list: shared with the finalizer)
         if options.spin_us is None:
-            options = replace(options, spin_us=LOCKSTEP_SPIN_US
+            options = replace(options, spin_us=self._lockstep_spin_us()
                               if options.timing == "lockstep" else 0.0)
         if options.dut.spin_us != options.spin_us:
             options = replace(options, dut=replace(options.dut, spin_us=options.spin_us))
-        self._claims = []         # the CPU claim, if any (a list: shared with the finalizer)
         cpu = options.cpu if options.timing == "realtime" else None
         if cpu == "auto":
             cpu = None
@@ -240,6 +242,17 @@ class EmulatedTarget:
         self.link = self.options.dut.link
         # a script that never calls close(): its session's DUT still gets STOP at exit
         self._finalizer = weakref.finalize(self, _close_dut, self._duts, self._claims)
+
+    def _lockstep_spin_us(self) -> float:
+        """LOCKSTEP_SPIN_US while this target holds one of the host's poll slots, else 0:
+        two polling lockstep sessions on two cores slow each other down fivefold
+        (hil/dut/cpu_claim.py)."""
+        from hil.dut.cpu_claim import claim_poll_slot
+        claim = claim_poll_slot()
+        if claim is None:
+            return 0.0
+        self._claims.append(claim)
+        return LOCKSTEP_SPIN_US
 
     def describe(self) -> str:
         cpu = self.options.cpu
