@@ -24,8 +24,16 @@ from drivers.protocol import Message
 READ_CHUNK = 65536
 
 
+_pyserial = None
+
+
 def _serial():
-    return require("serial", "pyserial", "serial link")
+    """pyserial, imported once: looked up on every read and write (its exception types),
+    an import per call cost ≈ 4 µs, 8 % of a lockstep E7 period."""
+    global _pyserial
+    if _pyserial is None:
+        _pyserial = require("serial", "pyserial", "serial link")
+    return _pyserial
 
 
 class SerialLink(Link):

@@ -148,7 +148,9 @@ def test_dut_killed_mid_run(tmp_path, record_property):
     def kill(upto):
         if killed:
             return
-        (pid,) = [p for p, cmd in children().items() if "dsp_sim.process" in cmd]
+        # this run's DSP: not one a session of this process keeps between its tests
+        (pid,) = [p for p, cmd in children().items()
+                  if "dsp_sim.process" in cmd and p not in leaks.children]
         os.kill(pid, signal.SIGKILL)
         killed.update(pid=pid, at=time.monotonic(), period=upto)
         deadline = time.monotonic() + 2.0           # dead (a zombie until reaped) before
