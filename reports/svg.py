@@ -165,22 +165,39 @@ def decimate_minmax(x, y, max_points: int = 1500) -> tuple[np.ndarray, np.ndarra
         return x, y
     nb = max(1, max_points // 2)
     edges = np.linspace(0, n, nb + 1).astype(int)
-    xs, ys = [], []
-    for a, b in zip(edges[:-1], edges[1:]):
-        if b <= a:
-            continue
-        seg = y[a:b]
-        ok = np.isfinite(seg)
-        if not ok.any():
-            xs.append(x[a]); ys.append(np.nan)
-            continue
-        i_min = a + int(np.nanargmin(seg))
-        i_max = a + int(np.nanargmax(seg))
-        for i in sorted({i_min, i_max}):
-            xs.append(x[i]); ys.append(y[i])
-        if not ok.all():
-            xs.append(x[b - 1]); ys.append(np.nan)
-    return np.asarray(xs), np.asarray(ys)
+    lo, hi = edges[:-1], edges[1:]             # every bucket has a sample: n > 2·nb
+    width = int((hi - lo).max())
+    step = max(1, _DECIMATE_CELLS // width)    # buckets at a time: bounded scratch memory
+    parts = [_extremes(x, y, lo[i:i + step], hi[i:i + step], width)
+             for i in range(0, nb, step)]
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+
+#: samples a vectorised pass of decimate_minmax looks at in one go (≈ 30 MB of scratch)
+_DECIMATE_CELLS = 1 << 20
+
+
+def _extremes(x, y, lo, hi, width):
+    """decimate_minmax for the buckets [lo, hi): one row per bucket, padded with the
+    bucket's last sample (a repeat after it changes neither its first min/max nor whether
+    it is finite throughout). Vectorised, it was a Python loop of 750 buckets per curve,
+    a fifth of building a report."""
+    nb = lo.size
+    seg = y[np.minimum(lo[:, None] + np.arange(width)[None, :], (hi - 1)[:, None])]
+    finite = np.isfinite(seg)
+    any_finite, all_finite = finite.any(axis=1), finite.all(axis=1)
+    nan = np.isnan(seg)
+    i_min = lo + np.argmin(np.where(nan, np.inf, seg), axis=1)     # nanargmin
+    i_max = lo + np.argmax(np.where(nan, -np.inf, seg), axis=1)    # nanargmax
+    first, second = np.minimum(i_min, i_max), np.maximum(i_min, i_max)
+    # up to three points per bucket, in order: its first extreme (or a gap marker when
+    # nothing in it is finite), its other extreme, a gap marker after a hole in it
+    xs = np.stack([np.where(any_finite, x[first], x[lo]), x[second], x[hi - 1]], axis=1)
+    ys = np.stack([np.where(any_finite, y[first], np.nan), y[second],
+                   np.full(nb, np.nan)], axis=1)
+    keep = np.stack([np.ones(nb, dtype=bool), any_finite & (second != first),
+                     any_finite & ~all_finite], axis=1)
+    return xs[keep], ys[keep]
 
 
 def _step_compress(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

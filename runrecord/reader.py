@@ -161,7 +161,8 @@ def block_arrays(topic: str, m: dict) -> tuple[int, int, dict, np.ndarray]:
     """One block of :func:`iter_blocks` as arrays: ``(k0, length, {name: values},
     time_s)``, values float (NaN where null) — what :func:`read_run` puts into
     ``data[name][k0:k0 + len(values)]`` and ``data["time_s"][k0:k0 + length]``."""
-    values = {name: np.array([np.nan if v is None else v for v in m[name]], dtype=float)
+    # (numpy turns None into NaN itself: a list of numbers and nulls, as validated)
+    values = {name: np.array(m[name], dtype=float)
               for name in BLOCK_CHANNELS[topic] if name in m}
     length = max(len(m[f]) for f in BLOCK_CHANNELS[topic] if f in m)
     ts = m.get("ts_s", 0.0)
@@ -174,6 +175,13 @@ MAX_BLOCK = 10**6
 
 def _number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+#: what a block's value may be once JSON-decoded (json gives exactly these types, never
+#: a subclass but bool, which is refused); checked by type in C, not per value in Python:
+#: the per-value check was half of building a report (22 million values for one default
+#: session)
+_VALUE_TYPES = frozenset((int, float, type(None)))
 
 
 def _valid_block(topic: str, m) -> bool:
@@ -191,7 +199,7 @@ def _valid_block(topic: str, m) -> bool:
     for values in fields:
         if not isinstance(values, list) or len(values) > MAX_BLOCK \
                 or k0 + len(values) > MAX_PERIODS \
-                or not all(v is None or _number(v) for v in values):
+                or not _VALUE_TYPES.issuperset(map(type, values)):
             return False
     return True
 
@@ -255,8 +263,10 @@ def _assemble(blocks: dict) -> dict:
         for m in msgs:
             k0, length, values, t_block = block_arrays(topic, m)
             for name, vals in values.items():
-                arr = out.setdefault(name, np.full(n, np.nan))
-                arr[k0:k0 + vals.size] = vals
-            t = out.setdefault("time_s", np.full(n, np.nan))
-            t[k0:k0 + length] = t_block
+                if name not in out:
+                    out[name] = np.full(n, np.nan)
+                out[name][k0:k0 + vals.size] = vals
+            if "time_s" not in out:
+                out["time_s"] = np.full(n, np.nan)
+            out["time_s"][k0:k0 + length] = t_block
     return out

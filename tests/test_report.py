@@ -251,6 +251,56 @@ def test_svg_decimation_keeps_ripple_envelope():
     assert "kp=1" in sweep_plot(["kp=1", "kp=2"], [Series("c", None, [1.0, float("nan")])])
 
 
+def _decimate_bucket_by_bucket(x, y, max_points):
+    """decimate_minmax as it was written first, one bucket at a time: the reference."""
+    n = min(x.size, y.size)
+    x, y = x[:n], y[:n]
+    if n <= max_points or max_points < 4:
+        return x, y
+    nb = max(1, max_points // 2)
+    edges = np.linspace(0, n, nb + 1).astype(int)
+    xs, ys = [], []
+    for a, b in zip(edges[:-1], edges[1:]):
+        seg = y[a:b]
+        ok = np.isfinite(seg)
+        if not ok.any():
+            xs.append(x[a]); ys.append(np.nan)
+            continue
+        for i in sorted({a + int(np.nanargmin(seg)), a + int(np.nanargmax(seg))}):
+            xs.append(x[i]); ys.append(y[i])
+        if not ok.all():
+            xs.append(x[b - 1]); ys.append(np.nan)
+    return np.asarray(xs), np.asarray(ys)
+
+
+@pytest.mark.parametrize("cells", [None, 1, 64])
+def test_vectorised_decimation_keeps_exactly_what_the_bucket_loop_kept(cells, monkeypatch):
+    """Same points, NaN gap markers and ±inf as a per-bucket loop, also when the buckets
+    are taken a few at a time (bounded scratch memory for long runs)."""
+    import reports.svg as svg
+    if cells is not None:
+        monkeypatch.setattr(svg, "_DECIMATE_CELLS", cells)
+    rng = np.random.default_rng(7)
+    for trial in range(120):
+        n = int(rng.integers(1, 20000))
+        y = rng.normal(size=n)
+        if trial % 3 == 0:
+            y[rng.random(n) < rng.random() * 0.5] = np.nan
+        if trial % 5 == 0:
+            y[rng.random(n) < 0.01] = np.inf
+            y[rng.random(n) < 0.01] = -np.inf
+        if trial % 7 == 0:
+            y[: n // 2] = np.nan
+        if trial % 4 == 0:
+            y = np.round(y)                               # ties: the first one is kept
+        x = np.cumsum(rng.random(n))
+        max_points = int(rng.choice([4, 5, 100, 1500, 3001]))
+        want = _decimate_bucket_by_bucket(x, y, max_points)
+        got = decimate_minmax(x, y, max_points)
+        np.testing.assert_array_equal(got[0], want[0], err_msg=f"trial {trial}")
+        np.testing.assert_array_equal(got[1], want[1], err_msg=f"trial {trial}")
+
+
 def test_loop_time_histogram_tells_the_model_from_the_dut_in_its_legend():
     """Issue 22 item 13: the F2812 model and the DUT of one controller share a colour;
     the DUT's outline and its legend swatch are dashed, the model's solid."""
