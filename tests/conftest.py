@@ -30,7 +30,8 @@ def pytest_cmdline_main(config):
 def pytest_configure(config):
     config.addinivalue_line(
         "markers", "timing: the outcome depends on the host keeping time (real time, late "
-                   "periods, CPU claims): under pytest-xdist no other test runs meanwhile")
+                   "periods, CPU claims, a DUT's answer within a short time-out): under "
+                   "pytest-xdist no other test runs meanwhile")
     take_turns(config)
 
 

@@ -7,7 +7,7 @@ default session, are made once). Most tests are CPU-bound and independent, so tw
 workers on two cores take about half the time.
 
 A test whose outcome depends on the host keeping time (a real-time run, a late-period
-count, a CPU claim) is marked ``@pytest.mark.timing``: it runs while no other test runs
+count, a CPU claim, a DUT that must answer within a short response time-out) is marked ``@pytest.mark.timing``: it runs while no other test runs
 on any worker, so the other core is as idle as in a serial run. Every test takes a turn
 on one lock shared by the workers: shared for ordinary tests, exclusive for timing tests
 (``flock``). A gate lock taken first gives a waiting timing test priority, so it is never

@@ -88,6 +88,7 @@ def test_the_factory_target_keeps_its_dut_and_closes_it():
     assert target._dut is None
 
 
+@pytest.mark.timing
 def test_a_failed_run_ends_the_session_and_the_next_run_starts_a_new_dut():
     from helpers import fake_dut
     target = EmulatedTarget(EmulatedOptions(keep_dut=True, response_timeout_s=0.2, dut=DutOptions(

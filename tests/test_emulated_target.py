@@ -116,6 +116,7 @@ def test_duplicated_and_out_of_order_actuations_are_counted_as_stale():
         assert r.link_stats["stale"] >= 499, flag
 
 
+@pytest.mark.timing
 def test_late_dut_in_lockstep_is_retried_and_the_run_completes():
     exp = short(E1, 0.02)
     model = run_once(exp, exp.cases[0], exp.points()[0], "aave")
@@ -125,6 +126,7 @@ def test_late_dut_in_lockstep_is_retried_and_the_run_completes():
     assert r.link_stats["stale"] >= 1     # the late answer arrives after the retry
 
 
+@pytest.mark.timing
 def test_dut_that_dies_mid_run_gives_a_clear_error_and_keeps_the_data():
     t0 = time.monotonic()
     r = run(short(E1, 0.2), dut_cmd=fake("--die-after 300"), response_timeout_s=0.2)
@@ -136,6 +138,7 @@ def test_dut_that_dies_mid_run_gives_a_clear_error_and_keeps_the_data():
     assert r.metrics["itae_pos"] >= 0     # what was logged up to the failure is kept
 
 
+@pytest.mark.timing
 def test_dut_that_stops_answering_names_link_sequence_and_time():
     t0 = time.monotonic()
     r = run(short(E1, 0.2), dut_cmd=fake("--silent-after 100"), response_timeout_s=0.1,

@@ -39,6 +39,10 @@ from runrecord import read_run
 
 from helpers import plant_1khz_unprotected
 
+#: every test here counts re-sends exactly against a 0.1 s response time-out: a host
+#: stall that long (another xdist worker's load) would add one (tests/parallel_suite.py)
+pytestmark = pytest.mark.timing
+
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 TIMEOUT_S = 0.1           # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
                           # so only a fault, not host jitter (stalls of 25 ms seen), times out
@@ -338,7 +342,6 @@ def answer_timing(link: RecordingFaultyLink, n: int):
     return dropped, late_own, seen
 
 
-@pytest.mark.timing
 def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
         recording, tmp_path, record_property):
     """1 kHz real time, E7; the DSP's ACTUATIONs dropped on receive at 2 % (after the

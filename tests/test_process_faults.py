@@ -140,6 +140,7 @@ def record(record_property, name: str, figures: dict) -> None:
 
 # ------------------------------------------------------------------ serial
 
+@pytest.mark.timing
 def test_dut_killed_mid_run(tmp_path, record_property):
     """SIGKILL to the simulated DSP right after the log's first live flush (period 1000)."""
     leaks = Leaks()
@@ -177,6 +178,7 @@ def test_dut_killed_mid_run(tmp_path, record_property):
             "periods_done": r.periods_done, "periods_planned": r.periods_planned, **figures})
 
 
+@pytest.mark.timing
 def test_serial_port_closed_under_the_bench(tmp_path, record_property):
     """The DUT closes its end of the pty after 300 answers and stays alive."""
     leaks = Leaks()

@@ -341,6 +341,7 @@ def test_report_renders_in_headless_chromium(logs, tmp_path):
         shutil.copy(shot, keep)
 
 
+@pytest.mark.timing
 def test_a_run_whose_dut_died_appears_as_failed_with_its_data(tmp_path):
     """The DUT crashes mid-run: the run's log and the report keep what was logged."""
     from hil.dut.dut_process import DutOptions

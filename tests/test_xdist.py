@@ -101,3 +101,39 @@ def test_threaded_sweep_equals_serial_sweep():
     for a, b in zip(serial, threaded):
         assert a.switching_digest == b.switching_digest
         assert a.metrics["servo_stiffness"] == b.metrics["servo_stiffness"]
+
+
+def _suite_config(args_source="TESTPATHS", **options):
+    """A stand-in for pytest's Config, as far as parallel_suite.suite_workers reads it."""
+    import types
+    defaults = dict(numprocesses=None, tx=None, dist="no", hil=None, bench=None,
+                    usepdb=False)
+    return types.SimpleNamespace(
+        pluginmanager=types.SimpleNamespace(hasplugin=lambda name: name == "xdist"),
+        option=types.SimpleNamespace(**{**defaults, **options}),
+        args_source=getattr(pytest.Config.ArgsSource, args_source))
+
+
+def test_the_whole_suite_alone_gets_workers_and_a_lab_run_never_does(monkeypatch):
+    """A plain `pytest` spreads over the CPUs; paths, -n, --hil or --bench (a lab's own
+    board must never be opened by two workers), --pdb or HIL_SUITE_WORKERS=0 do not."""
+    from parallel_suite import MAX_WORKERS, WORKERS_ENV, suite_workers
+    monkeypatch.delenv(WORKERS_ENV, raising=False)
+    monkeypatch.setattr("parallel_suite._cpus", lambda: 2)
+    assert suite_workers(_suite_config()) == 2
+    monkeypatch.setattr("parallel_suite._cpus", lambda: 64)
+    assert suite_workers(_suite_config()) == MAX_WORKERS
+    monkeypatch.setattr("parallel_suite._cpus", lambda: 1)
+    assert suite_workers(_suite_config()) == 0
+    monkeypatch.setattr("parallel_suite._cpus", lambda: 2)
+    for config in (_suite_config("ARGS"), _suite_config(numprocesses=3),
+                   _suite_config(hil=True), _suite_config(bench=["board.toml"]),
+                   _suite_config(usepdb=True), _suite_config(dist="loadfile")):
+        assert suite_workers(config) == 0
+    monkeypatch.setenv(WORKERS_ENV, "0")
+    assert suite_workers(_suite_config()) == 0
+    monkeypatch.setenv(WORKERS_ENV, "3")
+    assert suite_workers(_suite_config()) == 3
+    monkeypatch.setenv(WORKERS_ENV, "many")
+    with pytest.raises(pytest.UsageError, match="HIL_SUITE_WORKERS='many'"):
+        suite_workers(_suite_config())
