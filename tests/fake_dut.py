@@ -32,7 +32,7 @@ from drivers.protocol import (Actuation, Ident, Nack, NackReason, ParamGet,  # n
                               ParamSet, ParamValue)
 from dsp_sim.controllers.wire_parameters import BY_NAME, decode_value, encode_value  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
-from dsp_sim.process import SimulatedDsp  # noqa: E402
+from dsp_sim.process import SimulatedDsp, warm_up  # noqa: E402
 
 
 def main() -> int:
@@ -54,6 +54,10 @@ def main() -> int:
     ap.add_argument("--without-controller")
     a = ap.parse_args()
     controller = BY_NAME["controller"]
+    # as the simulated DSP does: the kernels are compiled (or loaded from numba's cache)
+    # before the first frame, else a cold cache makes the first answer seconds late and
+    # a test with a short response time-out sees re-sends that no fault of its made
+    warm_up("reference")
     dsp = SimulatedDsp()
     link = open_link(a.link, role="dut")
     answered = 0
