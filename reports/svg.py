@@ -151,6 +151,10 @@ def _range(values: list[np.ndarray], pad: float = 0.05) -> tuple[float, float]:
 
 # ------------------------------------------------------------------ decimation
 
+#: samples a vectorised pass of decimate_minmax looks at in one go (≈ 30 MB of scratch)
+_DECIMATE_CELLS = 1 << 20
+
+
 def decimate_minmax(x, y, max_points: int = 1500) -> tuple[np.ndarray, np.ndarray]:
     """At most ``max_points`` samples: each bucket keeps its min and its max, in order.
 
@@ -171,10 +175,6 @@ def decimate_minmax(x, y, max_points: int = 1500) -> tuple[np.ndarray, np.ndarra
     parts = [_extremes(x, y, lo[i:i + step], hi[i:i + step], width)
              for i in range(0, nb, step)]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-
-
-#: samples a vectorised pass of decimate_minmax looks at in one go (≈ 30 MB of scratch)
-_DECIMATE_CELLS = 1 << 20
 
 
 def _extremes(x, y, lo, hi, width):

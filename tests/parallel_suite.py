@@ -3,12 +3,14 @@
 ``pytest`` with no paths (the README's second command) runs ``tests/`` and ``testcases/``
 on pytest-xdist workers, one per CPU (at most ``MAX_WORKERS``), each test file on one
 worker (``--dist loadfile``: a module's fixtures, such as a firmware build or a whole
-default session, are made once). Most tests are CPU-bound and independent, so two
-workers on two cores take about half the time.
+default session, are made once). The gain is small on two cores (750 s serial, 687 s
+on two workers, docs/performance.md): most tests are a bench and a DUT process handing
+each period to each other, and two such pairs get in each other's way.
 
 A test whose outcome depends on the host keeping time (a real-time run, a late-period
-count, a CPU claim, a DUT that must answer within a short response time-out) is marked ``@pytest.mark.timing``: it runs while no other test runs
-on any worker, so the other core is as idle as in a serial run. Every test takes a turn
+count, a CPU claim, a DUT that must answer within a short response time-out) is marked
+``@pytest.mark.timing``: it runs while no other test runs on any worker, so the other
+core is as idle as in a serial run. Every test takes a turn
 on one lock shared by the workers: shared for ordinary tests, exclusive for timing tests
 (``flock``). A gate lock taken first gives a waiting timing test priority, so it is never
 starved by the other worker's stream of ordinary tests.
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -83,6 +86,9 @@ class TurnController:
     def pytest_configure_node(self, node) -> None:
         node.workerinput[LOCK_DIR_KEY] = str(self.folder)
 
+    def pytest_unconfigure(self, config) -> None:
+        shutil.rmtree(self.folder, ignore_errors=True)    # the workers have ended
+
 
 class Turns:
     """On a worker: a shared turn for every test, an exclusive one for timing tests."""
@@ -107,6 +113,10 @@ class Turns:
             return (yield)
         finally:
             fcntl.flock(self.turn, fcntl.LOCK_UN)
+
+    def pytest_unconfigure(self, config) -> None:
+        self.gate.close()
+        self.turn.close()
 
 
 def take_turns(config) -> None:
