@@ -49,9 +49,26 @@ def load_thresholds(path: str | Path, data: bytes | None = None
     return entries
 
 
+#: the top-level table of a thresholds file that is not an experiment: how a campaign
+#: (``--campaign N``) judges these limits (hil/session/campaign_rules.py reads it)
+CAMPAIGN_TABLE = "campaign"
+
+
+def campaign_table(path: str | Path, data: bytes | None = None) -> dict:
+    """The file's ``[campaign]`` table as written ({} when it has none); checked by
+    :mod:`hil.session.campaign_rules`, which knows what a campaign varies."""
+    doc = read_toml(Path(path), "thresholds file", data=data)
+    table = doc.get(CAMPAIGN_TABLE, {})
+    if not isinstance(table, dict):
+        raise ConfigError(f"{path}: [{CAMPAIGN_TABLE}] must be a table")
+    return table
+
+
 def parse_thresholds(doc: dict, where: str = "<thresholds>") -> dict:
     out = {}
     for exp, metrics in doc.items():
+        if exp == CAMPAIGN_TABLE:
+            continue
         if not isinstance(metrics, dict):
             raise ConfigError(f"{where}: [{exp}] must be a table of metrics")
         for metric, controllers in metrics.items():

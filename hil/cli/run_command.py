@@ -15,6 +15,7 @@ import os
 import sys
 from pathlib import Path
 
+from plant_rt.errors import ConfigError
 from runrecord.measurements import FAIL
 from runrecord.provenance import file_sha256
 
@@ -88,7 +89,13 @@ def cmd_run(args) -> int:
     from hil.session.session import Session
     exp = get_experiment(args.experiment)
     overrides = controller_overrides(args)
+    if (args.scheduler or args.campaign_workers is not None) and not args.campaign:
+        raise ConfigError(f"{'--scheduler' if args.scheduler else '--campaign-workers'} "
+                          "applies to a campaign: add --campaign N")
     settings = session_settings(args)
+    if args.campaign:
+        from hil.cli.campaign_command import cmd_campaign
+        return cmd_campaign(args, exp, overrides, settings)
 
     def progress(line):
         print(line, file=sys.stderr, flush=True)
@@ -106,7 +113,7 @@ def cmd_run(args) -> int:
         _book(session, results, reader, judged)
     finally:
         session.close()
-        page = _finish(session, results)
+        page = finish_session(session, results)
     target = session.target.name
     if args.json:
         json.dump({"experiment": exp.id, "target": target,
@@ -161,7 +168,7 @@ def _book(session, results, reader: str, judged) -> None:
                          f"refused by the DUT: {x.reason}", 0.0, x.experiment, hil=True)
 
 
-def _finish(session, results):
+def finish_session(session, results):
     """The session log's summary and the report (when a run left a log); None without.
 
     The summary's exit status reads as pytest's would (the report knows those): 0 every

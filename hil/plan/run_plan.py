@@ -29,6 +29,9 @@ class RunPlan:
     controller: str
     plant: PlantConfig
     control: ControllerParams
+    #: a campaign's run: which draw of its perturbations (hil.plan.perturbations.Draw);
+    #: None for an ordinary run
+    draw: object = None
 
     @property
     def ts_s(self) -> float:
@@ -49,7 +52,8 @@ class RunPlan:
     @property
     def label(self) -> str:
         return (f"{self.experiment.id} case={self.case.label} point={self.point.label} "
-                f"controller={self.controller}")
+                f"controller={self.controller}"
+                + (f" draw={self.draw.index}" if self.draw is not None else ""))
 
 
 def build_configs(exp: Experiment, controller: str, point: SweepPoint,

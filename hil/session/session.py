@@ -60,6 +60,7 @@ class Session:
         self.logs: dict[int, object] = {}       # id(RunResult) → its RunLog
         self._logs_by_group: dict[str, list] = {}  # group → logs of the runs it made
         self._thresholds = None
+        self._campaign_rules = None
         self._target = None
         #: who reads results now (a pytest node id; ``hil run E1``): runs it reads are
         #: noted for it
@@ -131,6 +132,20 @@ class Session:
                                 if s.thresholds else {})
         return self._thresholds
 
+    @property
+    def campaign_rules(self):
+        """The ``[campaign]`` rules of the thresholds file as loaded (defaults without
+        one): hil/session/campaign_rules.py."""
+        if self._campaign_rules is None:
+            from hil.session.campaign_rules import CampaignRules, campaign_rules
+            from runrecord.thresholds import campaign_table
+            s = self.settings
+            self._campaign_rules = (campaign_rules(campaign_table(s.thresholds,
+                                                                  s.thresholds_data),
+                                                   str(s.thresholds))
+                                    if s.thresholds else CampaignRules())
+        return self._campaign_rules
+
     # --- running
     @property
     def target(self):
@@ -193,6 +208,20 @@ class Session:
         self._note_group([r for _, _, r in outcomes], test)
         self._cache[key] = results
         return results
+
+    def run_campaign(self, experiment, runs: int, controllers=None, overrides=None, *,
+                     full=None, test: str = "", scheduler: str | None = None,
+                     workers: int = 0):
+        """``runs`` draws of ``experiment`` (hil/session/campaign_run.py), its record and
+        measurements beside the run logs; returns (CampaignResult, measurements)."""
+        from hil.session.campaign_run import run_campaign, write_campaign_record
+        exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
+        test = test or self.current_test
+        result = run_campaign(self, exp, runs, tuple(dict.fromkeys(controllers))
+                              if controllers else None, overrides,
+                              full=self.settings.full if full is None else full,
+                              test=test, scheduler=scheduler, workers=workers)
+        return result, write_campaign_record(self, result, test)
 
     def _run_meta(self, exp: Experiment, test: str) -> dict:
         """What every run log of this session says beyond the run itself: who asked

@@ -153,6 +153,12 @@ def resolve_thresholds(path: Path, given: str | None, where: str
         entries = load_thresholds(path, data)
     except HilError as err:
         raise ConfigError(str(err)) from None
+    from hil.session.campaign_rules import campaign_rules
+    from runrecord.thresholds import campaign_table
+    try:                            # [campaign]: checked now too, not at the first campaign
+        campaign_rules(campaign_table(path, data), str(path))
+    except HilError as err:
+        raise ConfigError(str(err)) from None
     unknown = sorted({e for e, _, _ in entries if e not in EXPERIMENTS})
     if unknown:
         raise ConfigError(f"{path}: experiment(s) {', '.join(unknown)} unknown; the "

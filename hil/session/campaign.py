@@ -1,0 +1,216 @@
+"""A campaign: one experiment run N times over declared perturbations.
+
+Each run of a campaign is an ordinary run — its own plan, its own MCAP log with its
+switching digest — whose true plant and load are draw ``i`` of
+:mod:`hil.plan.perturbations`. What makes it a campaign is here: the plans (every case ×
+point × controller × draw, the same draw for every controller so that gains are
+paired), the key of each plan, and the result cache that makes a campaign resumable.
+
+**Resumable.** A deterministic run (model target, or a DUT in lockstep) is a function of
+its plan and the code. Its key is the SHA-256 of the complete plan, the target request
+and the code version (:func:`code_version`); when its log is finished, a copy goes to
+``runs/cache/<key>.mcap`` with a small JSON summary beside it. A campaign started again
+(after a SIGKILL half way, or the same one next week on unchanged code) takes every run
+it finds there — the log is copied into the new session folder, so the session holds
+each run once — and runs only the others. Real-time runs and INCONCLUSIVE runs are never
+cached: they are not a function of their plan.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hil.plan.experiments import Experiment
+from hil.plan.perturbations import draw, perturbed
+from hil.plan.run_plan import RunPlan, plan_experiment
+from hil.session.campaign_rules import CampaignRules
+
+#: the packages and the firmware whose source decides a run's numbers
+_CODE_ROOTS = ("plant_rt", "dsp_sim", "drivers", "hil/plan", "hil/run", "hil/targets",
+               "hil/dut", "firmware/src", "firmware/host", "firmware/pil")
+_CODE_VERSION = None
+
+
+def code_version() -> str:
+    """SHA-256 over the source files that decide a run's numbers (the installed
+    packages and, in a checkout, the firmware sources): a cached run of other code is
+    never taken, and a worker of a cluster with other code is refused."""
+    global _CODE_VERSION
+    if _CODE_VERSION is None:
+        import plant_rt
+        top = Path(plant_rt.__file__).resolve().parent.parent
+        h = hashlib.sha256()
+        for root in _CODE_ROOTS:
+            base = top / root
+            if not base.is_dir():
+                continue
+            for f in sorted(base.rglob("*")):
+                if f.is_file() and f.suffix in (".py", ".c", ".h", ".ld") \
+                        and "__pycache__" not in f.parts:
+                    h.update(f.relative_to(top).as_posix().encode())
+                    h.update(b"\0")
+                    h.update(f.read_bytes())
+        _CODE_VERSION = h.hexdigest()[:16]
+    return _CODE_VERSION
+
+
+def campaign_plans(exp: Experiment, runs: int, rules: CampaignRules,
+                   controllers: tuple | None = None, *, full: bool = False,
+                   overrides: dict | None = None) -> list[RunPlan]:
+    """Draw-major: draw 0 of every case × point × controller, then draw 1, …; so a
+    campaign stopped early still has whole pairs, and every controller of a draw gets
+    the same perturbed plant (the gain is paired)."""
+    base = plan_experiment(exp, controllers, full=full, overrides=overrides)
+    out = []
+    for i in range(runs):
+        d = draw(rules.perturbations, rules.seed, i)
+        out.extend(perturbed(p, d, rules.perturbations) for p in base)
+    return out
+
+
+def plan_key(plan: RunPlan, target_request: str) -> str:
+    """The identity of a run: the complete plan (its frozen dataclasses' repr holds
+    every setting, the reference, the load and the draw), the target asked for and the
+    code version."""
+    h = hashlib.sha256()
+    for part in (repr(plan), target_request, code_version()):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()[:24]
+
+
+@dataclass(frozen=True)
+class CampaignRun:
+    """One run of a campaign as the statistics and ``--json`` see it."""
+
+    key: str
+    draw: int
+    experiment: str
+    case: str
+    point: str
+    controller: str
+    metrics: dict
+    switching_digest: str
+    complete: bool
+    status: str
+    inconclusive: tuple
+    log: str                    # the log's file name in the session folder
+    cached: bool = False        # taken from the result cache, not run by this session
+    error: str | None = None
+    trip: str | None = None
+
+    @classmethod
+    def of(cls, key: str, plan: RunPlan, r, log: Path, cached: bool = False):
+        return cls(key=key, draw=plan.draw.index, experiment=r.experiment, case=r.case,
+                   point=r.point, controller=r.controller, metrics=dict(r.metrics),
+                   switching_digest=r.switching_digest, complete=r.complete,
+                   status=r.status, inconclusive=tuple(r.inconclusive), log=log.name,
+                   cached=cached, error=r.error, trip=r.trip)
+
+    def to_json(self) -> dict:
+        return {"key": self.key, "draw": self.draw, "experiment": self.experiment,
+                "case": self.case, "point": self.point, "controller": self.controller,
+                "metrics": self.metrics, "switching_digest": self.switching_digest,
+                "complete": self.complete, "status": self.status,
+                "inconclusive": list(self.inconclusive), "log": self.log,
+                "cached": self.cached, "error": self.error, "trip": self.trip}
+
+    @classmethod
+    def from_json(cls, d: dict, log: str, cached: bool) -> "CampaignRun":
+        return cls(key=d["key"], draw=int(d["draw"]), experiment=d["experiment"],
+                   case=d["case"], point=d["point"], controller=d["controller"],
+                   metrics=dict(d["metrics"]), switching_digest=d["switching_digest"],
+                   complete=bool(d["complete"]), status=d["status"],
+                   inconclusive=tuple(d["inconclusive"]), log=log, cached=cached,
+                   error=d.get("error"), trip=d.get("trip"))
+
+    def summary(self) -> dict:
+        """Its entry in ``hil run --json``."""
+        return self.to_json()
+
+
+@dataclass
+class CampaignResult:
+    """Every run of one campaign, in plan order, and the ones the DUT refused."""
+
+    experiment: Experiment
+    runs: int                           # draws asked for
+    rules: CampaignRules
+    items: list = field(default_factory=list)     # CampaignRun
+    refused: list = field(default_factory=list)   # results.RefusedRun
+    ran: int = 0                                  # made by this session
+    cached: int = 0                               # taken from the cache
+
+    def values(self, metric: str, controller: str, case: str, point: str) -> list:
+        """``metric`` of each draw (None where the run has none), in draw order."""
+        by_draw = {x.draw: x for x in self.items if x.controller == controller
+                   and x.case == case and x.point == point}
+        return [by_draw[i].metrics.get(metric) if i in by_draw and by_draw[i].complete
+                else None for i in range(self.runs)]
+
+    def cells(self) -> list[tuple[str, str]]:
+        """(case, point) of the campaign, in plan order."""
+        return list(dict.fromkeys((x.case, x.point) for x in self.items))
+
+    def controllers(self) -> list[str]:
+        return list(dict.fromkeys(x.controller for x in self.items))
+
+
+class RunCache:
+    """``runs/cache/``: finished logs of deterministic runs by plan key, each with its
+    :class:`CampaignRun` as JSON. Written atomically (a temporary file, then a rename),
+    the JSON last: an entry whose JSON is there is whole; a half-written one is not
+    seen. Shared by the sessions of one runs folder on purpose — its entries are
+    read-only facts about a plan, and two sessions writing one key write the same run."""
+
+    def __init__(self, folder: Path):
+        self.folder = Path(folder)
+
+    def _paths(self, key: str) -> tuple[Path, Path]:
+        return self.folder / f"{key}.mcap", self.folder / f"{key}.json"
+
+    def get(self, key: str) -> tuple[Path, dict] | None:
+        log, meta = self._paths(key)
+        if not (log.is_file() and meta.is_file()):
+            return None
+        try:
+            d = json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        return (log, d) if d.get("key") == key else None
+
+    def put(self, key: str, log_path: Path, run: CampaignRun) -> None:
+        self.folder.mkdir(parents=True, exist_ok=True)
+        log, meta = self._paths(key)
+        _atomic_copy(log_path, log)
+        tmp = meta.with_name(f".{meta.name}.{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(run.to_json(), allow_nan=True), encoding="utf-8")
+        os.replace(tmp, meta)
+
+
+def _atomic_copy(src: Path, dst: Path) -> None:
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    shutil.copyfile(src, tmp)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, dst)
+
+
+def take_from_cache(cached_log: Path, dst: Path) -> None:
+    """A cached run's log into the session folder: a hard link where the folders share
+    a file system (no bytes copied), else a copy."""
+    try:
+        os.link(cached_log, dst)
+    except OSError:
+        _atomic_copy(cached_log, dst)
+
+
+def cacheable(r) -> bool:
+    """Only what is a function of its plan: simulated or lockstep timing, a run the
+    bench stands behind."""
+    return r.timing in ("simulated", "lockstep") and not r.inconclusive

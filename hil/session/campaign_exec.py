@@ -1,0 +1,144 @@
+"""Where a campaign's runs are made: in this process, or on a Dask cluster.
+
+Runs of a campaign are deterministic, independent and CPU-bound — what a Dask
+``distributed`` cluster does well, so the bench uses one instead of a pool of its own:
+
+* ``workers = 0``: every run in this process on the session's target, one after another;
+* no ``--scheduler``: a :class:`distributed.LocalCluster` of ``workers`` processes on
+  this machine, listening on 127.0.0.1 only;
+* ``--scheduler tcp://HOST:8786`` (or ``tls://``): the cluster started there with
+  ``dask scheduler`` / ``dask worker``; TLS comes from Dask's own configuration
+  (``distributed.comm.tls.*``, docs/scale-out.md).
+
+Each worker process opens the target once (the model target in-process; an emulated
+or SIL target starts its own DUT process) and keeps it for the runs it gets. A worker
+answers with its code version: a worker with other code would give other numbers, so
+its runs are refused by name. Logs are written here, by the session, as each result
+arrives; a worker that dies mid-run has its run made again elsewhere by the scheduler,
+and a result is taken once per plan key, so no run is logged twice.
+"""
+
+from __future__ import annotations
+
+import atexit
+import logging
+from typing import Iterator
+
+from plant_rt.errors import ConfigError
+
+from hil.errors import DutCannotConfigure
+
+_WORKER_TARGETS: dict = {}
+
+
+def run_on_worker(request, plan):
+    """A Dask task: ``plan`` on this worker process's target for ``request``.
+
+    Returns (code version, RunResult or None, refusal text or None): a refused run is
+    an answer, not an error to retry."""
+    from hil.session.campaign import code_version
+    key = repr(request)
+    target = _WORKER_TARGETS.get(key)
+    if target is None:
+        from hil.targets.factory import open_target
+        target = _WORKER_TARGETS[key] = open_target(request)
+        atexit.register(target.close)
+    try:
+        return code_version(), target.run(plan), None
+    except DutCannotConfigure as err:
+        return code_version(), None, str(err)
+
+
+class InProcessRuns:
+    """``workers = 0``: the session's own target, in plan order."""
+
+    def __init__(self, target):
+        self.target = target
+
+    def describe(self) -> str:
+        return "in this process"
+
+    def run(self, keyed: list) -> Iterator:
+        """(key, plan) pairs → (key, plan, RunResult or None, refusal or None)."""
+        for key, plan in keyed:
+            try:
+                yield key, plan, self.target.run(plan), None
+            except DutCannotConfigure as err:
+                yield key, plan, None, str(err)
+
+    def close(self) -> None:
+        pass
+
+
+class DaskRuns:
+    """A Dask client: of a local cluster it starts, or of ``scheduler``'s cluster."""
+
+    def __init__(self, request, *, scheduler: str | None, workers: int):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as err:      # a dependency: only a broken install lacks it
+            raise ConfigError(f"--campaign needs Dask distributed ({err}); "
+                              "pip install distributed") from None
+        self.request = request
+        self.scheduler = scheduler
+        self._cluster = None
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError) as err:
+                raise ConfigError(f"--scheduler {scheduler}: cannot reach a Dask scheduler "
+                                  f"there ({err}); start one with `dask scheduler` and "
+                                  "workers with `dask worker " + scheduler + "`") from None
+        else:
+            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                         processes=True, host="127.0.0.1",
+                                         dashboard_address=None,
+                                         silence_logs=logging.WARNING)
+            self.client = Client(self._cluster)
+
+    def describe(self) -> str:
+        n = len(self.client.scheduler_info().get("workers", {}))
+        where = self.scheduler or "a local cluster (127.0.0.1)"
+        return f"on {where}: {n} Dask worker(s)"
+
+    def run(self, keyed: list) -> Iterator:
+        from distributed import as_completed
+        from hil.session.campaign import code_version
+        mine = code_version()
+        futures = {}
+        for key, plan in keyed:
+            fut = self.client.submit(run_on_worker, self.request, plan, key=f"hil-run-{key}",
+                                     pure=False)
+            futures[fut] = (key, plan)
+        try:
+            for fut in as_completed(list(futures)):
+                key, plan = futures.pop(fut)
+                version, result, refused = fut.result()
+                if version != mine:
+                    who = self.client.who_has(fut).get(fut.key, ("?",))
+                    raise ConfigError(
+                        f"a Dask worker ({', '.join(map(str, who))}) runs other code (code "
+                        f"version {version}, this bench {mine}): install this checkout on "
+                        "every worker; no run of it was kept")
+                fut.release()
+                yield key, plan, result, refused
+        finally:
+            for fut in futures:         # stopped early (an error, Ctrl-C): leave no work
+                fut.cancel()
+
+    def close(self) -> None:
+        try:
+            self.client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
+
+
+def open_executor(target_factory, request, *, scheduler: str | None, workers: int):
+    """The executor a campaign's options ask for (``target_factory`` gives the
+    session's own target, only opened for ``workers = 0``)."""
+    if scheduler is None and workers == 0:
+        return InProcessRuns(target_factory())
+    if workers < 0:
+        raise ConfigError(f"--campaign-workers {workers}: give 0 (in this process) or more")
+    return DaskRuns(request, scheduler=scheduler, workers=workers)

@@ -1,0 +1,121 @@
+"""How a campaign judges: the ``[campaign]`` table of the thresholds file, checked.
+
+    [campaign]
+    seed = 0                 # draw i of seed s is always the same plant
+    confidence = 0.90        # of every bound and interval
+    pass_rate = 0.90         # a limit holds when ≥ 90 % of runs meet it (lower bound)
+    rule = "pass_rate"       # or "quantile": the q-quantile's bound within the limit
+    quantile = 0.95
+
+    [campaign.claims.E1]     # a comparative claim; default for every experiment with
+    metric = "itae_pos"      # two controllers: the first beats the second on its first
+    proposed = "aave"        # report metric by more than 0 %
+    baseline = "nmpsc"
+    min_gain_pct = 0.0
+
+    [campaign.perturbations] # what is varied (hil/plan/perturbations.py: defaults)
+    tolerance_pct = { rs = 5.0 }
+
+It lives in the thresholds file because it is part of what a signed verdict rests on:
+the sign-off names that file's hash, so it names these rules too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from plant_rt.errors import ConfigError
+
+from hil.plan.experiments import EXPERIMENTS, Experiment
+from hil.plan.perturbations import Perturbations
+
+RULES = ("pass_rate", "quantile")
+_KEYS = {"seed", "confidence", "pass_rate", "rule", "quantile", "claims", "perturbations"}
+_CLAIM_KEYS = {"metric", "proposed", "baseline", "min_gain_pct"}
+
+
+@dataclass(frozen=True)
+class Claim:
+    """The proposed controller's ``metric`` is lower than the baseline's by more than
+    ``min_gain_pct`` %, draw by draw."""
+
+    metric: str
+    proposed: str
+    baseline: str
+    min_gain_pct: float = 0.0
+
+    def text(self) -> str:
+        return (f"{self.proposed} beats {self.baseline} on {self.metric} by more than "
+                f"{self.min_gain_pct:g} %")
+
+
+@dataclass(frozen=True)
+class CampaignRules:
+    seed: int = 0
+    confidence: float = 0.90
+    pass_rate: float = 0.90
+    rule: str = "pass_rate"
+    quantile: float = 0.95
+    claims: dict = field(default_factory=dict)        # experiment id → Claim
+    perturbations: Perturbations = field(default_factory=Perturbations)
+
+    def claim_for(self, exp: Experiment) -> Claim | None:
+        """The declared claim of ``exp``, else the paper's own: its first controller
+        beats its second on its first report metric (None with one controller)."""
+        if exp.id in self.claims:
+            return self.claims[exp.id]
+        if len(exp.controllers) >= 2 and exp.report_metrics:
+            return Claim(exp.report_metrics[0], exp.controllers[0], exp.controllers[1])
+        return None
+
+    def describe(self) -> dict:
+        return {"seed": self.seed, "confidence": self.confidence, "pass_rate": self.pass_rate,
+                "rule": self.rule, "quantile": self.quantile,
+                "claims": {e: vars(c) for e, c in self.claims.items()},
+                "perturbations": self.perturbations.describe()}
+
+
+def _fraction(where, name, v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+        raise ConfigError(f"{where}: [campaign] {name} = {v!r} must be a number between 0 "
+                          "and 1 (e.g. 0.90)")
+    return float(v)
+
+
+def campaign_rules(table: dict, where: str) -> CampaignRules:
+    """Check ``[campaign]`` of the thresholds file ``where``; every error names the key."""
+    unknown = set(table) - _KEYS
+    if unknown:
+        raise ConfigError(f"{where}: [campaign] has unknown key(s) {', '.join(sorted(unknown))}"
+                          f"; known are {', '.join(sorted(_KEYS))}")
+    kw = {}
+    if "seed" in table:
+        s = table["seed"]
+        if isinstance(s, bool) or not isinstance(s, int) or s < 0:
+            raise ConfigError(f"{where}: [campaign] seed = {s!r} must be an integer ≥ 0")
+        kw["seed"] = s
+    for name in ("confidence", "pass_rate", "quantile"):
+        if name in table:
+            kw[name] = _fraction(where, name, table[name])
+    if "rule" in table:
+        if table["rule"] not in RULES:
+            raise ConfigError(f"{where}: [campaign] rule = {table['rule']!r}: use one of "
+                              f"{', '.join(RULES)}")
+        kw["rule"] = table["rule"]
+    claims = {}
+    for exp, c in (table.get("claims") or {}).items():
+        if exp not in EXPERIMENTS:
+            raise ConfigError(f"{where}: [campaign.claims.{exp}]: no such experiment; the "
+                              f"experiments are {', '.join(EXPERIMENTS)}")
+        if not isinstance(c, dict) or set(c) - _CLAIM_KEYS or not {"metric", "proposed",
+                                                                    "baseline"} <= set(c):
+            raise ConfigError(f"{where}: [campaign.claims.{exp}] needs metric, proposed and "
+                              "baseline (and may have min_gain_pct), nothing else")
+        claims[exp] = Claim(str(c["metric"]), str(c["proposed"]), str(c["baseline"]),
+                            float(c.get("min_gain_pct", 0.0)))
+    kw["claims"] = claims
+    if "perturbations" in table:
+        if not isinstance(table["perturbations"], dict):
+            raise ConfigError(f"{where}: [campaign.perturbations] must be a table")
+        kw["perturbations"] = Perturbations.from_table(table["perturbations"], where)
+    return CampaignRules(**kw)

@@ -1,0 +1,136 @@
+"""Running a campaign inside a session: plans, cache, executor, logs, the campaign record.
+
+Every run's log is written and finished in the session folder the moment its result
+arrives (so a SIGKILL loses at most the runs in flight), then copied into the result
+cache. Runs found in the cache are taken first, before anything runs. At the end the
+campaign record — ``campaign_<E>.mcap``: the rules, every run's draw, digest and
+metrics, the distributions, the gains and the campaign's measurements — goes beside the
+run logs; the report reads it like any other log.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from runrecord import RunLog
+
+from hil.errors import BenchSetupError
+from hil.plan.experiments import Experiment
+from hil.run.log_run import log_name, write_run_log
+from hil.session.campaign import (CampaignResult, CampaignRun, RunCache, cacheable,
+                                  campaign_plans, code_version, plan_key, take_from_cache)
+from hil.session.campaign_exec import open_executor
+from hil.session.campaign_verdicts import judge, gains, perturbation_text, statistics
+from hil.session.results import RefusedRun
+
+#: the name of a campaign record (a log that is not a run: reports.model.is_campaign)
+CAMPAIGN_KIND = "campaign"
+
+
+def campaign_log_name(plan) -> str:
+    return log_name(plan).removesuffix(".mcap") + f"__d{plan.draw.index:04d}.mcap"
+
+
+def run_campaign(session, exp: Experiment, runs: int, controllers=None, overrides=None, *,
+                 full: bool = False, rules=None, test: str = "",
+                 scheduler: str | None = None, workers: int = 0) -> CampaignResult:
+    """``runs`` draws of every case × point × controller of ``exp``; see the module."""
+    s = session.settings
+    rules = rules or session.campaign_rules
+    t0 = time.monotonic()
+    plans = campaign_plans(exp, runs, rules, controllers, full=full, overrides=overrides)
+    request_text = repr(s.request)
+    keyed = [(plan_key(p, request_text), p) for p in plans]
+    result = CampaignResult(experiment=exp, runs=runs, rules=rules)
+    cache = RunCache(s.runs_dir / "cache")
+    extra = session._run_meta(exp, test)
+    done: dict[str, CampaignRun] = {}
+    if not s.worker:
+        session.book.open()
+    s.session_dir.mkdir(parents=True, exist_ok=True)
+    for key, plan in keyed:                           # what an earlier campaign left
+        hit = cache.get(key)
+        if hit is not None:
+            dst = s.session_dir / campaign_log_name(plan)
+            take_from_cache(hit[0], dst)
+            done[key] = CampaignRun.from_json(hit[1], dst.name, cached=True)
+    missing = [(k, p) for k, p in keyed if k not in done]
+    session.progress(f"{exp.id} campaign: {runs} draw(s) × {len(plans) // max(runs, 1)} "
+                     f"run(s) = {len(plans)}; {len(done)} from the result cache, "
+                     f"{len(missing)} to run")
+    refused = []
+    if missing:
+        executor = open_executor(lambda: session.target, s.request, scheduler=scheduler,
+                                 workers=workers)
+        session.progress(f"{exp.id} campaign: running {executor.describe()}")
+        try:
+            for i, (key, plan, r, refusal) in enumerate(executor.run(missing), 1):
+                if r is None:
+                    refused.append(RefusedRun.of(plan, refusal))
+                    session.progress(f"{exp.id} draw {plan.draw.index} {plan.controller}: "
+                                     f"REFUSED by the DUT: {refusal}")
+                    continue
+                path = s.session_dir / campaign_log_name(plan)
+                log = write_run_log(r, exp, path, {**extra, "campaign": {
+                    "key": key, "draw": plan.draw.describe(), "runs": runs,
+                    "code_version": code_version(),
+                    "perturbations": rules.perturbations.describe()}})
+                log.finish()
+                item = CampaignRun.of(key, plan, r, path)
+                done[key] = item
+                if cacheable(r):
+                    cache.put(key, path, item)
+                result.ran += 1
+                session.progress(
+                    f"{exp.id} campaign [{len(done)}/{len(plans)}] draw={plan.draw.index} "
+                    f"case={r.case} point={r.point} controller={r.controller}: "
+                    f"itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} {r.status}")
+        except BenchSetupError:
+            if not done:
+                session.book.discard()
+            raise
+        finally:
+            executor.close()
+    result.items = [done[k] for k, _ in keyed if k in done]
+    result.cached = sum(1 for x in result.items if x.cached)
+    result.refused = refused
+    session.progress(f"{exp.id} campaign done in {time.monotonic() - t0:.1f} s "
+                     f"({result.ran} run, {result.cached} from the cache)")
+    return result
+
+
+def write_campaign_record(session, result: CampaignResult, test: str):
+    """The campaign's statistics and measurements as ``campaign_<E>.mcap``; returns
+    the measurements."""
+    exp = result.experiment
+    measurements, used = judge(result, session.thresholds)
+    session.thresholds_used.setdefault(test, set()).update(used)
+    metrics = list(dict.fromkeys([*exp.report_metrics, *(
+        m for (e, m, _c) in session.thresholds if e == exp.id)]))
+    meta = {**session._run_meta(exp, test), "kind": CAMPAIGN_KIND, "experiment": exp.id,
+            "title": exp.title, "figure": exp.figure, "controller": "",
+            "campaign": {"runs": result.runs, "rules": result.rules.describe(),
+                         "perturbation_text": perturbation_text(result.rules),
+                         "code_version": code_version(), "ran": result.ran,
+                         "cached": result.cached,
+                         "items": [x.to_json() for x in result.items],
+                         "statistics": statistics(result, metrics),
+                         "gains": gains(result)}}
+    path = Path(session.settings.session_dir) / f"campaign_{exp.id}.mcap"
+    n = 1
+    while path.exists():
+        n += 1
+        path = path.with_name(f"campaign_{exp.id}__{n}.mcap")
+    log = RunLog(path, meta)
+    for m in measurements:
+        log.measurement(m)
+    complete = len(result.items) == result.runs * max(1, len(
+        {(x.case, x.point, x.controller) for x in result.items})) and all(
+        x.complete for x in result.items)
+    log.write_result({"complete": complete, "periods": 0, "periods_planned": 0,
+                      "metrics": {}, "campaign": True,
+                      "error": None if complete else "not every run of the campaign "
+                                                     "completed (see its runs)"})
+    log.finish()
+    return measurements
