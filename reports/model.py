@@ -180,11 +180,30 @@ def natural_key(text: str) -> tuple:
     return tuple(out)
 
 
+def draw(rec) -> int | None:
+    """A campaign run's draw index (None for an ordinary run)."""
+    c = meta(rec, "campaign", {})
+    d = c.get("draw") if isinstance(c, dict) else None
+    i = d.get("index") if isinstance(d, dict) else None
+    return i if isinstance(i, int) and not isinstance(i, bool) else None
+
+
+def judged_by_campaign(rec) -> bool:
+    """A campaign run that ended on the plant's protection: a data point of its
+    campaign's pass rate, which counts it as outside every limit (a run that ended on
+    an error — the DUT died, the link broke — is not: the bench failed, not the draw)."""
+    res = result(rec)
+    return draw(rec) is not None and bool(res.get("trip")) and not res.get("error")
+
+
 def run_key(rec) -> tuple[str, str, str, str]:
     """What identifies a run across sessions and machines: (experiment, case, point,
-    controller). Two logs with the same key are the same run made twice (two machines,
-    two workers, a rerun): the report shows both, the comparison matches them."""
-    return (exp_id(rec), case(rec), point(rec), controller(rec))
+    controller); a campaign's run adds its draw to the point. Two logs with the same key
+    are the same run made twice (two machines, two workers, a rerun): the report shows
+    both, the comparison matches them."""
+    d = draw(rec)
+    return (exp_id(rec), case(rec), point(rec) + (f" draw {d}" if d is not None else ""),
+            controller(rec))
 
 
 def duplicate_keys(runs: list) -> set:

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from reports import model, svg
 from reports.attachments import failed_checks
+from reports.campaign_section import adopted_logs, block as campaign_block, is_campaign
 from reports.figures import sweep_plots, time_plots
 from reports.heatmap import heatmap_plots
 from reports.formatting import fmt_any, fmt_num, list_text, sorted_values
@@ -226,9 +227,12 @@ def signoff(runs: list, judged_with=None) -> dict:
     return {"lines": lines, "signatures": SIGNATURES}
 
 
-def header(runs: list, bad: list, files: list, base: Path, judged_with=None) -> dict:
+def header(runs: list, bad: list, files: list, base: Path, judged_with=None,
+           campaigns=()) -> dict:
     items = [("generated", generated_now()),
-             ("MCAP files", f"{len(files)} ({len(runs)} run logs, {len(bad)} unreadable)")]
+             ("MCAP files", f"{len(files)} ({len(runs)} run logs, "
+                            + (f"{len(campaigns)} campaign record(s), " if campaigns else "")
+                            + f"{len(bad)} unreadable)")]
     items += provenance_items(runs, skip=SIGNOFF_KEYS)
     dup = model.duplicate_keys(runs)
     if dup:
@@ -244,6 +248,9 @@ def header(runs: list, bad: list, files: list, base: Path, judged_with=None) -> 
                                                          "command(s)"))
     status = {os.path.abspath(r.path): ("ok" if r.complete else "INCOMPLETE", r)
               for r in runs}
+    status.update({os.path.abspath(c.path): ("campaign record" if c.complete
+                                             else "INCOMPLETE campaign", c)
+                   for c in campaigns})
     status.update({os.path.abspath(b.path): ("unreadable", None) for b in bad})
     entries = []
     for f in files:
@@ -271,8 +278,12 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
     tests = tests_section(list(sessions), rows)
     tests.rejudged = rejudged
     known = {str(s.meta.get("session")) for s in sessions}
+    adopted = adopted_logs([r for r in runs if is_campaign(r)
+                            and str(model.meta(r, "session")) in known])
     missing = sorted({str(model.meta(r, "session")) for r in runs
-                      if model.meta(r, "session") and str(model.meta(r, "session")) not in known})
+                      if model.meta(r, "session") and str(model.meta(r, "session")) not in known
+                      and (str(Path(r.path).resolve().parent), Path(r.path).name)
+                      not in adopted})
     # a re-judgement changes measurements; it cannot pass a test that failed or errored,
     # so pytest's outcomes count in its verdict too
     return {"verdict": verdict([m for m, _ in meas], runs, bad, tests, missing),
@@ -435,12 +446,18 @@ class Section:
     timing: list = field(default_factory=list)  # timing_section.TimingRow (real time)
     #: dut_settings_section.SettingsRow per run with a DUT: confirmed beside planned
     dut_settings: list = field(default_factory=list)
+    #: campaign_section.CampaignBlock per campaign of this experiment
+    campaigns: list = field(default_factory=list)
 
 
-def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
+def section(exp: str, runs: list, base: Path, hints: Hints, campaigns=()) -> Section:
+    """``campaigns``: the experiment's campaign records. Of a campaign's runs only the
+    first draw is drawn as curves (N runs of one key are a distribution, which the
+    campaign's block shows); every run stays in the runs table."""
     runs = hints.sort_runs(runs)
     first = runs[0]
     n_inc = sum(1 for r in runs if not r.complete)
+    drawn = [r for r in runs if model.draw(r) in (None, 0)] or runs
     items = [("target", distinct_text(runs, "target")),
              ("timing", distinct_text(runs, "timing")),
              ("link", distinct_text(runs, "link")),
@@ -469,17 +486,21 @@ def section(exp: str, runs: list, base: Path, hints: Hints) -> Section:
         time_series=hints.plot_kind(exp, runs) == TIME_SERIES, events=events_of(runs),
         checks=failed_checks(runs), timing=timing_rows(runs),
         dut_settings=settings_rows(runs))
-    cases = list(dict.fromkeys(model.case(r) for r in runs))
+    s.campaigns = [campaign_block(c, base, hints) for c in campaigns]
+    if len(drawn) < len(runs):
+        items.append(("curves", f"of draw 0 of each campaign ({len(drawn)} of {len(runs)} "
+                                "runs); every run is a point of the campaign's plots"))
+    cases = list(dict.fromkeys(model.case(r) for r in drawn))
     if s.time_series:
         for case in cases:
             heading = (case or "—") if len(cases) > 1 or case else None
-            s.plots.append((heading, time_plots([r for r in runs if model.case(r) == case],
+            s.plots.append((heading, time_plots([r for r in drawn if model.case(r) == case],
                                                 case, hints)))
     else:
-        s.heatmap = heatmap_plots(exp, runs)
-        s.sweep = sweep_plots(exp, runs, hints)
-        pt, case = model.point(first), model.case(first)
-        rep = [r for r in runs if model.point(r) == pt and model.case(r) == case]
+        s.heatmap = heatmap_plots(exp, drawn)
+        s.sweep = sweep_plots(exp, drawn, hints)
+        pt, case = model.point(drawn[0]), model.case(drawn[0])
+        rep = [r for r in drawn if model.point(r) == pt and model.case(r) == case]
         s.representative = (pt, case, time_plots(rep, case, hints, max_points=800,
                                                  compact=True))
     return s
@@ -500,6 +521,9 @@ def _page(runs, bad, files, title, base, sessions, banner,
     ``judged_with``: (file, SHA-256) of the thresholds a re-judgement applied."""
     base = Path(base)
     svg.reset_ids()
+    campaigns = [r for r in runs if is_campaign(r)]
+    records = runs                          # every log read: measurements, verdict
+    runs = [r for r in runs if not is_campaign(r)]
     hints = Hints(runs)
     runs = hints.sort_runs(runs)            # the page never depends on the order of files
     bad = sorted(bad, key=lambda b: (os.path.abspath(b.path), b.reason))
@@ -511,13 +535,15 @@ def _page(runs, bad, files, title, base, sessions, banner,
     sections = []
     for e in order:
         try:
-            sections.append(fragment("report_section.html.j2",
-                                     s=section(e, by_exp[e], base, hints)))
+            sections.append(fragment("report_section.html.j2", s=section(
+                e, by_exp[e], base, hints,
+                sorted((c for c in campaigns if model.exp_id(c) == e),
+                       key=lambda c: c.path))))
         except Exception as err:  # noqa: BLE001 — one odd log must not lose the page
             sections.append(section_error(e, err))
-    summ = summary(runs, bad, base, hints, sessions, rejudged)
+    summ = summary(hints.sort_runs(records), bad, base, hints, sessions, rejudged)
     page = render("report.html.j2", title=title, css=stylesheet("report.css"),
-                  header=header(runs, bad, files, base, judged_with),
+                  header=header(runs, bad, files, base, judged_with, campaigns),
                   banner=list(banner),
                   nav=[("summary", "Summary")]
                   + ([("tests", "Tests")] if summ["tests"].sessions else [])

@@ -630,3 +630,57 @@ def sweep_plot(x, series: list[Series], *, title: str = "", xlabel: str = "",
                      f'{esc(_axis_label(xlabel, xunit) + (" (log)" if logx else ""))}</text>')
     parts.append('</svg>')
     return "\n".join(parts)
+
+
+def strip_plot(groups: list[tuple[str, object, str | None, tuple | None]], *,
+               title: str = "", ylabel: str = "", yunit: str = "",
+               height: int = PANEL_HEIGHT) -> str:
+    """One column of points per group (a campaign's runs of one controller), with its
+    median as a bar and ``interval`` (low, high) as a whisker when given.
+
+    ``groups``: (label, values, colour or None, interval or None). The points of a
+    column are spread sideways by their rank, so equal values stay countable."""
+    clean = []
+    for i, (label, values, color, interval) in enumerate(groups):
+        v = np.asarray(values, dtype=float).ravel()
+        clean.append((label, v[np.isfinite(v)], color or PALETTE[i % len(PALETTE)],
+                      interval))
+    allv = [v for _, v, _, _ in clean if v.size]
+    allv += [np.asarray([x for x in iv if x is not None and math.isfinite(x)])
+             for _, _, _, iv in clean if iv]
+    y0, y1 = _range([a for a in allv if a.size] or [np.array([0.0, 1.0])])
+    top, bottom = MARGIN_T + 4, MARGIN_T + 4 + height
+    total_h = bottom + MARGIN_B
+    parts = _svg_open(total_h, title or "strip plot")
+
+    def ymap(v):
+        return bottom - (v - y0) / (y1 - y0) * (bottom - top)
+
+    _y_axis(parts, nice_ticks(y0, y1, 5), ymap, top, bottom, ylabel, yunit)
+    span = (WIDTH - MARGIN_L - MARGIN_R) / max(1, len(clean))
+    for k, (label, v, color, interval) in enumerate(clean):
+        cx = MARGIN_L + span * (k + 0.5)
+        col = esc(color)
+        order = np.argsort(np.argsort(v, kind="stable"), kind="stable") if v.size else v
+        for val, rank in zip(v, order):
+            dx = ((rank % 9) - 4) * min(6.0, span / 20)
+            parts.append(f'<circle cx="{cx + dx:.1f}" cy="{ymap(val):.1f}" r="2.6" '
+                         f'fill="{col}" fill-opacity="0.55"/>')
+        if v.size:
+            my = ymap(float(np.median(v)))
+            parts.append(f'<line x1="{cx - span * 0.3:.1f}" y1="{my:.1f}" '
+                         f'x2="{cx + span * 0.3:.1f}" y2="{my:.1f}" stroke="{col}" '
+                         'stroke-width="2.5"/>')
+        if interval and all(x is not None and math.isfinite(x) for x in interval):
+            lo_y, hi_y = ymap(interval[0]), ymap(interval[1])
+            wx = cx + span * 0.34
+            parts.append(f'<line x1="{wx:.1f}" y1="{lo_y:.1f}" x2="{wx:.1f}" y2="{hi_y:.1f}" '
+                         f'stroke="#333" stroke-width="1.5"/>')
+            for yy in (lo_y, hi_y):
+                parts.append(f'<line x1="{wx - 4:.1f}" y1="{yy:.1f}" x2="{wx + 4:.1f}" '
+                             f'y2="{yy:.1f}" stroke="#333" stroke-width="1.5"/>')
+        parts.append(f'<text x="{cx:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                     f'text-anchor="middle">{esc(label)} ({v.size})</text>')
+    _frame(parts, top, bottom)
+    parts.append('</svg>')
+    return "\n".join(parts)

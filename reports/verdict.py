@@ -163,7 +163,7 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
     # a run the bench cannot stand behind may end early because of that (late periods
     # hold a state until the motor trips): it is INCONCLUSIVE, not a FAIL
     incomplete = [r for r in runs if not r.complete and not inconclusive_reasons(r)
-                  and r not in killed]
+                  and r not in killed and not model.judged_by_campaign(r)]
     totals = tests.totals if tests is not None else {}
     failing = sum(totals.get(c, 0) for c in FAILING)
     inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)
