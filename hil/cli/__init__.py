@@ -118,7 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def add_campaign_options(parser) -> None:
     """--campaign, --scheduler, --campaign-workers (docs/scale-out.md)."""
-    from hil.cli.options import campaign_count, campaign_workers
+    from hil.session.campaign_rules import campaign_count, campaign_workers
     parser.add_argument("--campaign", type=campaign_count, metavar="N",
                         help="run the experiment N times over the perturbations of "
                              "[campaign] in the thresholds file and judge each limit "

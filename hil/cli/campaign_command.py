@@ -16,7 +16,7 @@ import sys
 from runrecord.measurements import FAIL, INCONCLUSIVE, PASS
 
 from hil.cli.options import (EXIT_FAILED, EXIT_INCOMPLETE, EXIT_INCONCLUSIVE, EXIT_OK,
-                             EXIT_REFUSED, default_campaign_workers)
+                             EXIT_REFUSED)
 
 
 def _fmt(v) -> str:
@@ -83,14 +83,14 @@ def cmd_campaign(args, exp, overrides, settings) -> int:
     session = Session(settings, progress)
     reader = session.current_test = f"hil run {exp.id} --campaign {args.campaign}"
     result = measurements = None
-    workers = args.campaign_workers if args.campaign_workers is not None \
-        else default_campaign_workers()
     try:
         result, measurements = session.run_campaign(
             exp, args.campaign, tuple(args.controller) if args.controller else None,
-            overrides, full=args.full, scheduler=args.scheduler, workers=workers)
+            overrides, full=args.full)
         if overrides:       # limits were written for the experiment's own settings
             measurements = []
+        for m in measurements:      # hil run judges every one
+            session.record_campaign_measurement(result, m)
         _book(session, result, measurements, reader)
     finally:
         session.close()

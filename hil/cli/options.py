@@ -37,33 +37,3 @@ def controller_overrides(args) -> dict:
             overrides[field] = value
     return overrides
 
-
-def campaign_count(text: str) -> int:
-    """``--campaign N``: 1 … 10 000 draws (argparse names the option on an error)."""
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of runs") from None
-    if not 1 <= n <= 10_000:
-        raise argparse.ArgumentTypeError(f"{n}: give 1 … 10000 runs")
-    return n
-
-
-def campaign_workers(text: str) -> int:
-    """``--campaign-workers K``: 0 (in this process) … 256."""
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 0 <= n <= 256:
-        raise argparse.ArgumentTypeError(f"{n}: give 0 (in this process) … 256")
-    return n
-
-
-def default_campaign_workers() -> int:
-    """One local Dask worker per CPU this process may use."""
-    import os
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
-        else (os.cpu_count() or 1)

@@ -82,7 +82,9 @@ def session_settings(args):
         thresholds_data=thresholds[1] if thresholds else None,
         bench_sha256=file_sha256(args.bench),
         sil_numeric=args.sil_numeric, operator=args.operator or getattr(bench, "operator", None),
-        station=args.station or getattr(bench, "station", None), front_end="hil run")
+        station=args.station or getattr(bench, "station", None), front_end="hil run",
+        campaign_runs=args.campaign, scheduler=args.scheduler,
+        campaign_workers=args.campaign_workers)
 
 
 def cmd_run(args) -> int:

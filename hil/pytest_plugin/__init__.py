@@ -17,6 +17,7 @@ report is built from the session's MCAP files and its path printed.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import pytest
 
@@ -63,6 +64,8 @@ def pytest_configure(config):
     options.keep_files_together(config)
     config.addinivalue_line("markers", "hil_only: needs the real board (--hil)")
     config.addinivalue_line("markers", "experiment(id): the paper experiment a test checks")
+    config.addinivalue_line("markers", "campaign(runs=N): the test judges a campaign of N "
+                                       "draws (the campaign fixture; --campaign N overrides)")
     config.addinivalue_line("markers", "known_deviation(claim): a paper claim this bench "
                                        "measurably does not reproduce (strict: XFAIL with "
                                        "this run's numbers, FAIL once it holds)")
@@ -124,6 +127,49 @@ def measure(request, hil_session):
         return m
 
     return _measure
+
+
+@pytest.fixture
+def campaign(request, hil_session):
+    """``campaign(experiment, controllers=None, overrides=None)`` →
+    :class:`hil.session.campaign_outcome.CampaignOutcome`: the experiment run as a
+    campaign (docs/scale-out.md) of ``--campaign N`` draws, else the test's
+    ``@pytest.mark.campaign(runs=N)``, else ``[campaign] runs``; one campaign per request
+    and session. ``.get(name, controller)`` gives one of its measurements (a limit as a
+    pass rate, a claim as a paired gain); a claim within the noise makes the test that
+    reads it INCONCLUSIVE with the interval."""
+    from hil.session.campaign_outcome import CampaignOutcome
+    marker = request.node.get_closest_marker("campaign")
+    runs = marker.kwargs.get("runs") if marker is not None else None
+    reader = request.node.nodeid
+
+    def _campaign(experiment, controllers=None, overrides=None):
+        try:
+            result, measurements = hil_session.run_campaign(
+                experiment, runs, controllers, overrides, test=reader)
+        except TargetUnavailable as err:
+            pytest.skip(f"--target {hil_session.settings.target}: {err}")
+        except BenchSetupError as err:
+            pytest.exit(f"hil: no test can run on {hil_session.settings.describe()}: {err}",
+                        returncode=pytest.ExitCode.USAGE_ERROR)
+        if result.refused:
+            pytest.skip(result.refused[0].reason)
+
+        def on_read(m):
+            m = replace(m, expected_fail=request.node.get_closest_marker(
+                "known_deviation") is not None)
+            hil_session.record_campaign_measurement(result, m)
+            junit = {k: v for k, v in m.to_dict().items() if k != "attachment"}
+            request.node.user_properties.append(
+                (f"{m.experiment}.{m.name}.{m.controller}", json.dumps(junit)))
+            if m.inconclusive:
+                hil_session.note_inconclusive(reader, f"{m.name}[{m.controller}]: "
+                                                      f"{m.inconclusive}")
+            return m
+
+        return CampaignOutcome(result, measurements, on_read)
+
+    return _campaign
 
 
 @pytest.fixture

@@ -201,6 +201,17 @@ def _atomic_copy(src: Path, dst: Path) -> None:
     os.replace(tmp, dst)
 
 
+def write_atomically(dst: Path, data: bytes) -> None:
+    """``data`` to ``dst`` through a temporary name, synced, then renamed: a reader (or a
+    SIGKILL) never sees half a file."""
+    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, dst)
+
+
 def take_from_cache(cached_log: Path, dst: Path) -> None:
     """A cached run's log into the session folder: a hard link where the folders share
     a file system (no bytes copied), else a copy."""
@@ -210,7 +221,7 @@ def take_from_cache(cached_log: Path, dst: Path) -> None:
         _atomic_copy(cached_log, dst)
 
 
-def cacheable(r) -> bool:
+def cacheable(item: CampaignRun, timing: str) -> bool:
     """Only what is a function of its plan: simulated or lockstep timing, a run the
     bench stands behind."""
-    return r.timing in ("simulated", "lockstep") and not r.inconclusive
+    return timing in ("simulated", "lockstep") and not item.inconclusive

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import atexit
 import logging
+from pathlib import Path
 from typing import Iterator
 
 from plant_rt.errors import ConfigError
@@ -31,26 +32,41 @@ from hil.errors import DutCannotConfigure
 _WORKER_TARGETS: dict = {}
 
 
-def run_on_worker(request, plan):
-    """A Dask task: ``plan`` on this worker process's target for ``request``.
+def make_run(target, plan, key: str, path: Path, extra_meta: dict):
+    """Run ``plan`` on ``target`` and write its finished log to ``path``; the run as a
+    :class:`~hil.session.campaign.CampaignRun`. Where the run is made, so that N workers
+    write N logs at once (writing a log costs more than an E1 run on the model target)."""
+    from hil.run.log_run import write_run_log
+    from hil.session.campaign import CampaignRun
+    r = target.run(plan)
+    write_run_log(r, plan.experiment, path, extra_meta).finish()
+    return CampaignRun.of(key, plan, r, path), r.timing
 
-    Returns (code version, RunResult or None, refusal text or None): a refused run is
-    an answer, not an error to retry."""
+
+def run_on_worker(request, plan, key: str, log_name: str, extra_meta: dict):
+    """A Dask task: ``plan`` on this worker process's target for ``request``, its log
+    written here and sent back as bytes (the worker may be another machine).
+
+    Returns (code version, CampaignRun or None, timing, log bytes, refusal or None): a
+    refused run is an answer, not an error to retry."""
+    import tempfile
     from hil.session.campaign import code_version
-    key = repr(request)
-    target = _WORKER_TARGETS.get(key)
+    target = _WORKER_TARGETS.get(repr(request))
     if target is None:
         from hil.targets.factory import open_target
-        target = _WORKER_TARGETS[key] = open_target(request)
+        target = _WORKER_TARGETS[repr(request)] = open_target(request)
         atexit.register(target.close)
-    try:
-        return code_version(), target.run(plan), None
-    except DutCannotConfigure as err:
-        return code_version(), None, str(err)
+    with tempfile.TemporaryDirectory(prefix="hil-campaign-") as tmp:
+        path = Path(tmp) / log_name
+        try:
+            item, timing = make_run(target, plan, key, path, extra_meta)
+        except DutCannotConfigure as err:
+            return code_version(), None, None, None, str(err)
+        return code_version(), item, timing, path.read_bytes(), None
 
 
 class InProcessRuns:
-    """``workers = 0``: the session's own target, in plan order."""
+    """``workers = 0``: the session's own target, in plan order, logs written in place."""
 
     def __init__(self, target):
         self.target = target
@@ -58,13 +74,15 @@ class InProcessRuns:
     def describe(self) -> str:
         return "in this process"
 
-    def run(self, keyed: list) -> Iterator:
-        """(key, plan) pairs → (key, plan, RunResult or None, refusal or None)."""
-        for key, plan in keyed:
+    def run(self, jobs: list) -> Iterator:
+        """(key, plan, log path, extra meta) → (key, plan, CampaignRun or None, timing,
+        refusal or None), the log finished at its path."""
+        for key, plan, path, extra in jobs:
             try:
-                yield key, plan, self.target.run(plan), None
+                item, timing = make_run(self.target, plan, key, path, extra)
+                yield key, plan, item, timing, None
             except DutCannotConfigure as err:
-                yield key, plan, None, str(err)
+                yield key, plan, None, None, str(err)
 
     def close(self) -> None:
         pass
@@ -101,27 +119,30 @@ class DaskRuns:
         where = self.scheduler or "a local cluster (127.0.0.1)"
         return f"on {where}: {n} Dask worker(s)"
 
-    def run(self, keyed: list) -> Iterator:
+    def run(self, jobs: list) -> Iterator:
+        """As :meth:`InProcessRuns.run`; each log comes back as bytes and is written to
+        its path here (a temporary name, then a rename: whole or not there)."""
         from distributed import as_completed
-        from hil.session.campaign import code_version
+        from hil.session.campaign import code_version, write_atomically
         mine = code_version()
         futures = {}
-        for key, plan in keyed:
-            fut = self.client.submit(run_on_worker, self.request, plan, key=f"hil-run-{key}",
-                                     pure=False)
-            futures[fut] = (key, plan)
+        for key, plan, path, extra in jobs:
+            fut = self.client.submit(run_on_worker, self.request, plan, key, path.name, extra,
+                                     key=f"hil-run-{key}", pure=False)
+            futures[fut] = (key, plan, path)
         try:
             for fut in as_completed(list(futures)):
-                key, plan = futures.pop(fut)
-                version, result, refused = fut.result()
+                key, plan, path = futures.pop(fut)
+                version, item, timing, data, refused = fut.result()
                 if version != mine:
-                    who = self.client.who_has(fut).get(fut.key, ("?",))
                     raise ConfigError(
-                        f"a Dask worker ({', '.join(map(str, who))}) runs other code (code "
-                        f"version {version}, this bench {mine}): install this checkout on "
-                        "every worker; no run of it was kept")
+                        f"a Dask worker runs other code (code version {version}, this bench "
+                        f"{mine}): install this checkout on every worker; no run of it was "
+                        "kept")
                 fut.release()
-                yield key, plan, result, refused
+                if data is not None:
+                    write_atomically(path, data)
+                yield key, plan, item, timing, refused
         finally:
             for fut in futures:         # stopped early (an error, Ctrl-C): leave no work
                 fut.cancel()
@@ -132,6 +153,13 @@ class DaskRuns:
         finally:
             if self._cluster is not None:
                 self._cluster.close()
+
+
+def cpus() -> int:
+    """The CPUs this process may use: one local Dask worker each, by default."""
+    import os
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+        else (os.cpu_count() or 1)
 
 
 def open_executor(target_factory, request, *, scheduler: str | None, workers: int):

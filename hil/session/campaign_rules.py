@@ -1,6 +1,7 @@
 """How a campaign judges: the ``[campaign]`` table of the thresholds file, checked.
 
     [campaign]
+    runs = 22                # draws when neither --campaign N nor the test says
     seed = 0                 # draw i of seed s is always the same plant
     confidence = 0.90        # of every bound and interval
     pass_rate = 0.90         # a limit holds when ≥ 90 % of runs meet it (lower bound)
@@ -30,7 +31,7 @@ from hil.plan.experiments import EXPERIMENTS, Experiment
 from hil.plan.perturbations import Perturbations
 
 RULES = ("pass_rate", "quantile")
-_KEYS = {"seed", "confidence", "pass_rate", "rule", "quantile", "claims", "perturbations"}
+_KEYS = {"runs", "seed", "confidence", "pass_rate", "rule", "quantile", "claims", "perturbations"}
 _CLAIM_KEYS = {"metric", "proposed", "baseline", "min_gain_pct"}
 
 
@@ -51,6 +52,9 @@ class Claim:
 
 @dataclass(frozen=True)
 class CampaignRules:
+    #: draws of a campaign that neither --campaign N nor its test sets; 22 is the
+    #: fewest whose all-pass Clopper–Pearson bound reaches 90 % at 90 % confidence
+    runs: int = 22
     seed: int = 0
     confidence: float = 0.90
     pass_rate: float = 0.90
@@ -69,7 +73,7 @@ class CampaignRules:
         return None
 
     def describe(self) -> dict:
-        return {"seed": self.seed, "confidence": self.confidence, "pass_rate": self.pass_rate,
+        return {"runs": self.runs, "seed": self.seed, "confidence": self.confidence, "pass_rate": self.pass_rate,
                 "rule": self.rule, "quantile": self.quantile,
                 "claims": {e: vars(c) for e, c in self.claims.items()},
                 "perturbations": self.perturbations.describe()}
@@ -89,6 +93,11 @@ def campaign_rules(table: dict, where: str) -> CampaignRules:
         raise ConfigError(f"{where}: [campaign] has unknown key(s) {', '.join(sorted(unknown))}"
                           f"; known are {', '.join(sorted(_KEYS))}")
     kw = {}
+    if "runs" in table:
+        n = table["runs"]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 10_000:
+            raise ConfigError(f"{where}: [campaign] runs = {n!r} must be an integer 1 … 10000")
+        kw["runs"] = n
     if "seed" in table:
         s = table["seed"]
         if isinstance(s, bool) or not isinstance(s, int) or s < 0:
@@ -119,3 +128,29 @@ def campaign_rules(table: dict, where: str) -> CampaignRules:
             raise ConfigError(f"{where}: [campaign.perturbations] must be a table")
         kw["perturbations"] = Perturbations.from_table(table["perturbations"], where)
     return CampaignRules(**kw)
+
+
+def campaign_count(text: str) -> int:
+    """``--campaign N`` of both front ends: 1 … 10 000 draws (argparse and pytest name
+    the option on an error)."""
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of runs") from None
+    if not 1 <= n <= 10_000:
+        raise argparse.ArgumentTypeError(f"{n}: give 1 … 10000 runs")
+    return n
+
+
+def campaign_workers(text: str) -> int:
+    """``--campaign-workers K``: 0 (in this process) … 256."""
+    import argparse
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if not 0 <= n <= 256:
+        raise argparse.ArgumentTypeError(f"{n}: give 0 (in this process) … 256")
+    return n
+

@@ -17,7 +17,7 @@ from runrecord import RunLog
 
 from hil.errors import BenchSetupError
 from hil.plan.experiments import Experiment
-from hil.run.log_run import log_name, write_run_log
+from hil.run.log_run import log_name
 from hil.session.campaign import (CampaignResult, CampaignRun, RunCache, cacheable,
                                   campaign_plans, code_version, plan_key, take_from_cache)
 from hil.session.campaign_exec import open_executor
@@ -65,27 +65,26 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
                                  workers=workers)
         session.progress(f"{exp.id} campaign: running {executor.describe()}")
         try:
-            for i, (key, plan, r, refusal) in enumerate(executor.run(missing), 1):
-                if r is None:
+            jobs = [(key, plan, s.session_dir / campaign_log_name(plan), {
+                **extra, "campaign": {"key": key, "draw": plan.draw.describe(),
+                                      "runs": runs, "code_version": code_version(),
+                                      "perturbations": rules.perturbations.describe()}})
+                    for key, plan in missing]
+            for key, plan, item, timing, refusal in executor.run(jobs):
+                if item is None:
                     refused.append(RefusedRun.of(plan, refusal))
                     session.progress(f"{exp.id} draw {plan.draw.index} {plan.controller}: "
                                      f"REFUSED by the DUT: {refusal}")
                     continue
-                path = s.session_dir / campaign_log_name(plan)
-                log = write_run_log(r, exp, path, {**extra, "campaign": {
-                    "key": key, "draw": plan.draw.describe(), "runs": runs,
-                    "code_version": code_version(),
-                    "perturbations": rules.perturbations.describe()}})
-                log.finish()
-                item = CampaignRun.of(key, plan, r, path)
                 done[key] = item
-                if cacheable(r):
-                    cache.put(key, path, item)
+                if cacheable(item, timing):
+                    cache.put(key, s.session_dir / item.log, item)
                 result.ran += 1
                 session.progress(
                     f"{exp.id} campaign [{len(done)}/{len(plans)}] draw={plan.draw.index} "
-                    f"case={r.case} point={r.point} controller={r.controller}: "
-                    f"itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} {r.status}")
+                    f"case={item.case} point={item.point} controller={item.controller}: "
+                    f"itae_pos={item.metrics.get('itae_pos', float('nan')):.4f} "
+                    f"{item.status}")
         except BenchSetupError:
             if not done:
                 session.book.discard()
@@ -101,8 +100,11 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
 
 
 def write_campaign_record(session, result: CampaignResult, test: str):
-    """The campaign's statistics and measurements as ``campaign_<E>.mcap``; returns
-    the measurements."""
+    """The campaign's statistics as ``campaign_<E>.mcap``; returns (its open log, the
+    campaign's measurements). A measurement goes into the log when a reader takes it
+    (``hil run`` all of them, a test the ones it asserts on), so that the report counts
+    what was judged, as pytest does; the log is finished with the run logs of the
+    reader's group (Session.finish_logs_of, Session.close)."""
     exp = result.experiment
     measurements, used = judge(result, session.thresholds)
     session.thresholds_used.setdefault(test, set()).update(used)
@@ -123,8 +125,6 @@ def write_campaign_record(session, result: CampaignResult, test: str):
         n += 1
         path = path.with_name(f"campaign_{exp.id}__{n}.mcap")
     log = RunLog(path, meta)
-    for m in measurements:
-        log.measurement(m)
     complete = len(result.items) == result.runs * max(1, len(
         {(x.case, x.point, x.controller) for x in result.items})) and all(
         x.complete for x in result.items)
@@ -132,5 +132,5 @@ def write_campaign_record(session, result: CampaignResult, test: str):
                       "metrics": {}, "campaign": True,
                       "error": None if complete else "not every run of the campaign "
                                                      "completed (see its runs)"})
-    log.finish()
-    return measurements
+    session.keep_log(result, log, test)
+    return log, measurements

@@ -67,6 +67,8 @@ class Session:
         self.current_test = ""
         #: reader → the INCONCLUSIVE runs it used (id → RunResult)
         self._inconclusive: dict[str, dict] = {}
+        #: reader → INCONCLUSIVE reasons that are no run's (note_inconclusive)
+        self._noted: dict[str, list] = {}
         #: group → the INCONCLUSIVE runs its readers asked for (id → RunResult)
         self._inconclusive_groups: dict[str, dict] = {}
         #: reader → the runs it read (id → RunResult)
@@ -112,6 +114,7 @@ class Session:
         group = {k: r for k, r in self._inconclusive_groups.get(group_of(reader), {}).items()
                  if k not in own}
         out = [f"{run_label(r)}: {x}" for r in own.values() for x in r.inconclusive]
+        out += self._noted.get(reader, [])
         out += [f"{run_label(r)}, a run of this test file this test did not read: {x}"
                 for r in group.values() for x in r.inconclusive]
         return list(dict.fromkeys(out))
@@ -209,19 +212,48 @@ class Session:
         self._cache[key] = results
         return results
 
-    def run_campaign(self, experiment, runs: int, controllers=None, overrides=None, *,
-                     full=None, test: str = "", scheduler: str | None = None,
-                     workers: int = 0):
-        """``runs`` draws of ``experiment`` (hil/session/campaign_run.py), its record and
-        measurements beside the run logs; returns (CampaignResult, measurements)."""
+    def run_campaign(self, experiment, runs: int | None = None, controllers=None,
+                     overrides=None, *, full=None, test: str = ""):
+        """A campaign of ``experiment`` (hil/session/campaign_run.py): --campaign N, else
+        ``runs``, else [campaign] runs; its record and measurements beside the run logs.
+        Returns (CampaignResult, measurements); the same request runs once a session."""
         from hil.session.campaign_run import run_campaign, write_campaign_record
         exp = experiment if isinstance(experiment, Experiment) else get_experiment(experiment)
         test = test or self.current_test
-        result = run_campaign(self, exp, runs, tuple(dict.fromkeys(controllers))
-                              if controllers else None, overrides,
-                              full=self.settings.full if full is None else full,
-                              test=test, scheduler=scheduler, workers=workers)
-        return result, write_campaign_record(self, result, test)
+        s = self.settings
+        runs = s.campaign_runs or runs or self.campaign_rules.runs
+        full = s.full if full is None else full
+        controllers = tuple(dict.fromkeys(controllers)) if controllers else None
+        key = ("campaign", exp, runs, controllers or (),
+               tuple(sorted((overrides or {}).items())), full)
+        if key not in self._cache:
+            result = run_campaign(self, exp, runs, controllers, overrides, full=full,
+                                  test=test, scheduler=s.scheduler,
+                                  workers=s.campaign_worker_count())
+            self._cache[key] = (result, write_campaign_record(self, result, test)[1])
+        return self._cache[key]
+
+    def keep_log(self, owner, log, test: str) -> None:
+        """``log`` stays open for measurements of ``owner`` (a run, a campaign) until the
+        readers of ``test``'s group are done."""
+        self.logs[id(owner)] = log
+        self._logs_by_group.setdefault(group_of(test), []).append(log)
+
+    def record_campaign_measurement(self, result, m) -> None:
+        """A reader took campaign measurement ``m``: into the campaign record, so the
+        report counts it (ConfigError once the record was finished, as for a run)."""
+        log = self.logs.get(id(result))
+        if log is None or log.finished:
+            raise ConfigError(
+                f"campaign measurement {m.name!r}: the campaign record of "
+                f"{result.experiment.id} was finished when the tests of the file that ran "
+                "it were done; read a campaign in the test file that runs it")
+        log.measurement(m)
+
+    def note_inconclusive(self, reader: str, reason: str) -> None:
+        """``reader`` read a result the bench cannot call PASS or FAIL that is no run's
+        (a campaign's claim within its noise): the reader is INCONCLUSIVE with it."""
+        self._noted.setdefault(reader, []).append(reason)
 
     def _run_meta(self, exp: Experiment, test: str) -> dict:
         """What every run log of this session says beyond the run itself: who asked

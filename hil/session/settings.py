@@ -54,6 +54,22 @@ class SessionSettings:
     thresholds_data: bytes | None = None
     #: the bench file's SHA-256, taken once when the session loaded it
     bench_sha256: str | None = None
+    #: --campaign N: every campaign of the session runs N draws (None: the test's
+    #: @pytest.mark.campaign(runs=…), else [campaign] runs of the thresholds file)
+    campaign_runs: int | None = None
+    #: --scheduler: a Dask scheduler's address for the campaigns' runs (None: local)
+    scheduler: str | None = None
+    #: --campaign-workers: local Dask worker processes (0: in this process; None: one
+    #: per CPU, or 0 in a pytest-xdist worker, whose siblings have the CPUs already)
+    campaign_workers: int | None = None
+
+    def campaign_worker_count(self) -> int:
+        if self.campaign_workers is not None:
+            return self.campaign_workers
+        if self.worker:
+            return 0
+        from hil.session.campaign_exec import cpus
+        return cpus()
 
     @property
     def thresholds_sha256(self) -> str | None:
