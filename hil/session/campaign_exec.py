@@ -101,8 +101,10 @@ class DaskRuns:
         self.scheduler = scheduler
         self._cluster = None
         if scheduler:
-            try:
-                self.client = Client(scheduler, timeout="20s")
+            import dask
+            try:        # Dask's own connect time-out (DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT)
+                self.client = Client(scheduler, timeout=dask.config.get(
+                    "distributed.comm.timeouts.connect"))
             except (OSError, TimeoutError) as err:
                 raise ConfigError(f"--scheduler {scheduler}: cannot reach a Dask scheduler "
                                   f"there ({err}); start one with `dask scheduler` and "

@@ -1,0 +1,302 @@
+"""Campaigns: seeded draws, statistics from scipy.stats, a resumable cache, Dask clusters.
+
+The runs are E1 on the model target (a fraction of a second each), so the campaign
+machinery is what is under test: the same campaign gives the same digests serially, on
+a local cluster, through a real ``dask scheduler`` with two ``dask worker`` processes,
+and after a SIGKILL half way and a resume.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from hil.plan.experiments import get_experiment
+from hil.plan.perturbations import Perturbations, draw, perturbed
+from hil.plan.run_plan import plan_experiment
+from hil.session.campaign import campaign_plans, plan_key
+from hil.session.campaign_rules import CampaignRules, campaign_rules
+from hil.targets.model import ModelTarget
+from plant_rt.errors import ConfigError
+from reports import campaign_stats as cs
+from runrecord import read_run
+
+RUNS = 3
+
+
+def hil_run(*args, timeout=300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hil.cli", "run", *args],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def campaign_json(runs_dir: Path, *extra: str) -> dict:
+    p = hil_run("E1", "--target", "model", "--campaign", str(RUNS), "--runs-dir",
+                str(runs_dir), "--json", *extra)
+    assert p.returncode in (0, 1), p.stderr[-3000:]
+    return json.loads(p.stdout)
+
+
+def digests(doc: dict) -> list:
+    return [(r["draw"], r["controller"], r["switching_digest"]) for r in doc["runs"]]
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory) -> dict:
+    """The reference: the campaign in the hil process, one run after another."""
+    return campaign_json(tmp_path_factory.mktemp("serial"), "--campaign-workers", "0")
+
+
+# ------------------------------------------------------------------ draws and plans
+
+def test_draws_depend_on_seed_and_index_only():
+    p = Perturbations()
+    assert draw(p, 0, 5) == draw(p, 0, 5)
+    assert draw(p, 0, 5) != draw(p, 0, 6) and draw(p, 0, 5) != draw(p, 1, 5)
+    exp = get_experiment("E2")                # a load step to move
+    a = campaign_plans(exp, 4, CampaignRules())
+    b = campaign_plans(exp, 4, CampaignRules())
+    assert [plan_key(x, "model") for x in a] == [plan_key(x, "model") for x in b]
+    # every controller of a draw gets the same plant: the gain is paired
+    by_draw = {}
+    for plan in a:
+        by_draw.setdefault((plan.draw.index, plan.case.label), set()).add(
+            (plan.plant, plan.case.load))
+    assert all(len(v) == 1 for v in by_draw.values())
+    # and the controller's model stays the nameplate motor
+    nominal = plan_experiment(exp)[0]
+    assert all(plan.control.model == nominal.control.model for plan in a)
+    assert any(plan.plant.motor != nominal.plant.motor for plan in a)
+    shifted = [plan.case.load.times_s for plan in a]
+    assert len(set(shifted)) > 1 and nominal.case.load.times_s not in shifted[:1]
+
+
+def test_every_perturbation_switched_off_gives_the_experiment_s_own_run():
+    off = Perturbations(noise_std_a=0.0, load_jitter_s=0.0, substeps=(),
+                        tolerance_pct={k: 0.0 for k in ("rs", "ls", "psi_m", "j", "b")})
+    exp = get_experiment("E1")
+    plan = plan_experiment(exp, ("aave",))[0]
+    twin = perturbed(plan, draw(off, 7, 3), off)
+    assert twin.plant.motor == plan.plant.motor and twin.case == plan.case
+    target = ModelTarget()
+    assert target.run(twin).switching_digest == target.run(plan).switching_digest
+
+
+def test_perturbation_tables_are_checked_and_name_the_key():
+    with pytest.raises(ConfigError, match=r"t\.toml: \[campaign\.perturbations\] has "
+                                          r"unknown key\(s\) noise_std"):
+        Perturbations.from_table({"noise_std": 0.1}, "t.toml")
+    with pytest.raises(ConfigError, match="tolerance_pct.rs = 80"):
+        Perturbations.from_table({"tolerance_pct": {"rs": 80}}, "t.toml")
+    with pytest.raises(ConfigError, match=r"\[campaign\] confidence = 1.5"):
+        campaign_rules({"confidence": 1.5}, "t.toml")
+    with pytest.raises(ConfigError, match=r"\[campaign.claims.E99\]: no such experiment"):
+        campaign_rules({"claims": {"E99": {}}}, "t.toml")
+    rules = campaign_rules({"runs": 8, "perturbations": {"tolerance_pct": {"rs": 1.0}}},
+                           "t.toml")
+    assert rules.runs == 8 and rules.perturbations.tolerance_pct["rs"] == 1.0
+    assert rules.perturbations.tolerance_pct["ls"] == 5.0      # the others keep defaults
+
+
+def test_a_bad_campaign_table_is_one_usage_error_naming_the_file(tmp_path):
+    bad = tmp_path / "thresholds.toml"
+    bad.write_text('[E1.itae_pos.aave]\nmax = 1.0\nunit = "rad·s²"\nwhy = "x"\n\n'
+                   '[campaign]\nconfidance = 0.9\n', encoding="utf-8")
+    p = hil_run("E1", "--target", "model", "--thresholds", str(bad), "--runs-dir",
+                str(tmp_path / "runs"))
+    assert p.returncode == 2
+    assert f"{bad}: [campaign] has unknown key(s) confidance" in p.stderr
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").rglob("*.mcap"))
+
+
+# ------------------------------------------------------------------ statistics
+
+def test_clopper_pearson_bound_of_runs_that_all_passed():
+    assert cs.pass_rate(22, 22, 0.90).lower_bound == pytest.approx(0.1 ** (1 / 22))
+    assert cs.runs_needed(0.90, 0.90) == 22
+    assert cs.pass_rate(21, 21, 0.90).lower_bound < 0.90 <= cs.pass_rate(22, 22, 0.90).lower_bound
+    assert math.isnan(cs.pass_rate(0, 0, 0.9).lower_bound)
+
+
+def test_a_claim_holds_fails_or_lies_within_the_noise():
+    base = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    better = cs.paired_gain([0.80, 0.81, 0.79, 0.80, 0.82, 0.78], base, 0.9)
+    assert better.verdict == cs.HOLDS and better.low_pct > 0
+    worse = cs.paired_gain([1.20, 1.21, 1.19, 1.2, 1.22, 1.18], base, 0.9)
+    assert worse.verdict == cs.FAILS and worse.high_pct < 0
+    noisy = cs.paired_gain([0.95, 1.04, 0.99, 1.03, 0.97, 1.01], base, 0.9)
+    assert noisy.verdict == cs.WITHIN_NOISE and noisy.low_pct < 0 < noisy.high_pct
+    assert noisy.text().startswith("INCONCLUSIVE (within noise: gain ")
+    one = cs.paired_gain([0.8], [1.0], 0.9)
+    assert one.verdict == cs.WITHIN_NOISE and "1 paired runs" in one.text()
+    # a tripped draw has no ITAE: it leaves the pair out
+    assert cs.paired_gain([0.8, None, 0.8], [1.0, 1.0, float("nan")], 0.9).n == 1
+
+
+def test_the_median_s_interval_comes_from_order_statistics():
+    d = cs.distribution(list(range(1, 23)), 0.90)
+    assert d.n == 22 and d.median == 11.5 and d.low < 11.5 < d.high
+    assert math.isnan(cs.quantile_bound([1.0, 2.0, 3.0], 0.95, 0.90, upper=True))
+
+
+# ------------------------------------------------------------------ end to end
+
+def test_hil_run_campaign_lists_every_run_with_its_draw_and_digest(serial, tmp_path):
+    runs = serial["runs"]
+    assert [(r["draw"], r["controller"]) for r in runs] == [
+        (i, c) for i in range(RUNS) for c in ("aave", "nmpsc")]
+    assert len({r["switching_digest"] for r in runs}) == len(runs)   # the draws differ
+    session = Path(serial["session"])
+    logs = sorted(p.name for p in session.glob("E1_*.mcap"))
+    assert logs == sorted(r["log"] for r in runs) and len(logs) == 2 * RUNS
+    rec = read_run(session / runs[0]["log"])
+    assert rec.meta["campaign"]["draw"]["index"] == 0 and rec.complete
+    assert (session / "campaign_E1.mcap").is_file() and (session / "report.html").is_file()
+    gain = next(m for m in serial["measurements"] if "gain over nmpsc" in m["name"])
+    assert gain["outcome"] == "PASS" and "HOLDS: gain +" in gain["note"]
+    rate = next(m for m in serial["measurements"] if m["name"].startswith("itae_pos pass"))
+    # 3 runs cannot show 90 % at 90 % confidence, however well they did
+    assert rate["outcome"] == "FAIL" and "22 can" in rate["note"]
+    page = (session / "report.html").read_text(encoding="utf-8")
+    assert "Campaign" in page and "HOLDS" in page and serial["verdict"] == "FAIL"
+    # the same campaign again, in another runs folder (nothing cached): the same runs
+    again = campaign_json(tmp_path / "runs", "--campaign-workers", "0")
+    assert digests(again) == digests(serial) and again["statistics"] == serial["statistics"]
+
+
+def test_a_local_cluster_gives_exactly_the_serial_campaign(serial, tmp_path):
+    doc = campaign_json(tmp_path / "runs", "--campaign-workers", "2")
+    assert digests(doc) == digests(serial)
+    assert doc["statistics"] == serial["statistics"] and doc["gains"] == serial["gains"]
+
+
+def test_a_campaign_killed_half_way_resumes_with_the_runs_it_lacks(tmp_path):
+    """SIGKILL while it runs; started again, it takes the finished runs from the cache,
+    makes the others, and ends as an uninterrupted campaign would, each run once."""
+    n = 8
+    runs_dir = tmp_path / "runs"
+    args = ["E1", "--target", "model", "--campaign", str(n), "--campaign-workers", "0",
+            "--runs-dir", str(runs_dir), "--json"]
+    proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cache = runs_dir / "cache"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None:
+        if cache.is_dir() and len(list(cache.glob("*.json"))) >= n // 2:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, "the campaign ended before it could be killed half way"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    cached = len(list(cache.glob("*.json")))
+    assert n // 2 <= cached < 2 * n
+    p = hil_run(*args)
+    assert p.returncode in (0, 1), p.stderr[-3000:]
+    resumed = json.loads(p.stdout)
+    assert resumed["campaign"]["cached"] == cached
+    assert resumed["campaign"]["ran"] == 2 * n - cached
+    whole = campaign_json(tmp_path / "whole", "--campaign-workers", "0", "--campaign", str(n))
+    assert digests(resumed) == digests(whole)
+    assert resumed["statistics"] == whole["statistics"] and resumed["gains"] == whole["gains"]
+    session = Path(resumed["session"])
+    logs = sorted(session.glob("E1_*.mcap"))
+    assert len(logs) == 2 * n            # each run logged once in the resumed session
+    assert len({read_run(f).meta["campaign"]["key"] for f in logs}) == 2 * n
+    # the resumed session's report stands on its own: the runs it took from the cache
+    # are booked by its campaign, not by the killed session
+    assert resumed["verdict"] == whole["verdict"]
+
+
+def _dask(*args) -> list[str]:
+    """The `dask` command installed beside this interpreter (the project's dependency)."""
+    exe = Path(sys.executable).with_name("dask")
+    if not exe.is_file():
+        pytest.skip(f"no `dask` command beside {sys.executable}: pip install -e '.[dev]'")
+    return [str(exe), *args]
+
+
+def test_a_scheduler_and_two_dask_workers_give_exactly_the_serial_campaign(serial, tmp_path):
+    from distributed import Client
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen(_dask("scheduler", "--host", "127.0.0.1", "--port", "0",
+                                    "--no-dashboard", "--scheduler-file", str(sched_file)),
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              cwd=tmp_path)]
+    try:
+        deadline = time.monotonic() + 60
+        while not sched_file.is_file() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert sched_file.is_file(), "dask scheduler did not start in 60 s"
+        address = json.loads(sched_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(subprocess.Popen(
+                _dask("worker", address, "--nthreads", "1", "--no-dashboard",
+                      "--local-directory", str(tmp_path)),
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path))
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=120)
+        doc = campaign_json(tmp_path / "runs", "--scheduler", address)
+        assert digests(doc) == digests(serial)
+        assert doc["statistics"] == serial["statistics"] and doc["gains"] == serial["gains"]
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_campaign_options_without_a_campaign_are_a_usage_error(tmp_path):
+    p = hil_run("E1", "--scheduler", "tcp://127.0.0.1:1", "--runs-dir", str(tmp_path))
+    assert p.returncode == 2 and "--scheduler applies to a campaign: add --campaign N" in p.stderr
+    p = hil_run("E1", "--campaign", "0", "--runs-dir", str(tmp_path))
+    assert p.returncode == 2 and "argument --campaign: 0: give 1 … 10000 runs" in p.stderr
+
+
+def test_an_unreachable_scheduler_is_a_usage_error_naming_it(tmp_path):
+    env = {**os.environ, "DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "2s"}
+    p = subprocess.run([sys.executable, "-m", "hil.cli", "run", "E1", "--target", "model",
+                        "--campaign", "2", "--scheduler", "tcp://127.0.0.1:9", "--runs-dir",
+                        str(tmp_path)], capture_output=True, text=True, timeout=120, env=env)
+    assert p.returncode == 2, p.stderr[-2000:]
+    assert "--scheduler tcp://127.0.0.1:9: cannot reach a Dask scheduler" in p.stderr
+
+
+PYTEST_CAMPAIGN = '''
+import pytest
+
+@pytest.mark.campaign(runs=3)
+def test_gain_beyond_noise(campaign):
+    m = campaign("E1").get("itae_pos gain over nmpsc", "aave")
+    assert m.passed, m.describe()
+'''
+
+
+def test_a_claim_within_the_noise_makes_its_pytest_test_inconclusive(tmp_path):
+    """The claim's threshold set on the measured gain itself: the interval straddles it,
+    so the test is neither PASS nor FAIL, in pytest's summary and in the report."""
+    thresholds = tmp_path / "thresholds.toml"
+    thresholds.write_text('[E1.itae_pos.aave]\nmax = 1.0\nunit = "rad·s²"\nwhy = "x"\n\n'
+                          '[campaign.claims.E1]\nmetric = "itae_pos"\nproposed = "aave"\n'
+                          'baseline = "nmpsc"\nmin_gain_pct = 22.7\n', encoding="utf-8")
+    (tmp_path / "test_claim.py").write_text(PYTEST_CAMPAIGN, encoding="utf-8")
+    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-q",
+                        str(tmp_path / "test_claim.py"), "--target", "model",
+                        "--thresholds", str(thresholds), "--runs-dir", str(tmp_path / "runs"),
+                        "--campaign-workers", "0", "--rootdir", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    out = p.stdout + p.stderr
+    assert "1 inconclusive" in out, out[-3000:]
+    assert "within noise: gain +22." in out
+    page = next((tmp_path / "runs").glob("2*/report.html")).read_text(encoding="utf-8")
+    assert "Overall: INCONCLUSIVE" in page or ">INCONCLUSIVE<" in page
