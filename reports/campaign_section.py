@@ -46,6 +46,15 @@ def adopted_logs(records: list) -> set:
     return out
 
 
+def curves_wanted(meta: dict) -> bool:
+    """Whether a report reads a run's per-period data: not for a campaign's draws after
+    the first, which are points of the campaign's plots, never curves (the report of a
+    64-run campaign read 15 s of blocks it did not draw)."""
+    c = meta.get("campaign") if isinstance(meta, dict) else None
+    d = c.get("draw") if isinstance(c, dict) else None
+    return not isinstance(d, dict) or d.get("index") in (None, 0)
+
+
 def _num(v) -> float | None:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) \
         and math.isfinite(v) else None

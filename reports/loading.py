@@ -65,13 +65,14 @@ def load_sessions(files) -> tuple[list, list[Unreadable]]:
     return sessions, bad
 
 
-def load_runs(files) -> tuple[list, list[Unreadable]]:
-    """Read every file; never raises: what cannot be read goes to the second list."""
+def load_runs(files, keep_data=None) -> tuple[list, list[Unreadable]]:
+    """Read every file; never raises: what cannot be read goes to the second list.
+    ``keep_data(meta)``: whether a run's per-period blocks are read (default: all)."""
     from runrecord import RunLogError, read_run
     runs, bad = [], []
     for f in files:
         try:
-            runs.append(read_run(f))
+            runs.append(read_run(f, keep_data))
         except RunLogError as err:
             bad.append(Unreadable(str(f), str(err)))
         except Exception as err:  # noqa: BLE001 — a report never aborts on one file

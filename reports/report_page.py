@@ -28,7 +28,8 @@ from pathlib import Path
 
 from reports import model, svg
 from reports.attachments import failed_checks
-from reports.campaign_section import adopted_logs, block as campaign_block, is_campaign
+from reports.campaign_section import (adopted_logs, block as campaign_block, curves_wanted,
+                                      is_campaign)
 from reports.figures import sweep_plots, time_plots
 from reports.heatmap import heatmap_plots
 from reports.formatting import fmt_any, fmt_num, list_text, sorted_values
@@ -575,7 +576,7 @@ def write_report(paths, out, title: str = DEFAULT_TITLE, *, rejudge=None,
     """
     out = Path(out)
     files = collect_mcap(paths)
-    runs, bad = load_runs(files)
+    runs, bad = load_runs(files, keep_data=curves_wanted)
     # a run log named on its own brings its session's outcomes along (same folder)
     from runrecord.session_log import SESSION_LOG_NAME
     siblings = [Path(f).parent / SESSION_LOG_NAME for f in files]

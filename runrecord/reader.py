@@ -30,6 +30,9 @@ class RunRecord:
     measurements: list = field(default_factory=list)
     link_stats: dict = field(default_factory=dict)
     truncated: bool = False
+    #: the per-period blocks were not read (``read_run(keep_data=…)`` said so): ``data``
+    #: is empty on purpose, and a truncated file then counts as incomplete
+    data_skipped: bool = False
     read_error: str | None = None
     malformed: int = 0              # messages of an unexpected shape, skipped
 
@@ -39,7 +42,7 @@ class RunRecord:
         up to the result record is on disk — the writer puts it there before the result
         — and the data cover every period the result counts: the run itself is whole."""
         periods = self.result.get("periods")
-        return (self.truncated and bool(self.result.get("complete"))
+        return (self.truncated and not self.data_skipped and bool(self.result.get("complete"))
                 and isinstance(periods, int) and not isinstance(periods, bool)
                 and len(self.data.get("time_s", ())) >= periods)
 
@@ -63,18 +66,22 @@ class RunRecord:
         return None
 
 
-def read_run(path: str | Path) -> RunRecord:
+def read_run(path: str | Path, keep_data=None) -> RunRecord:
     """Read one run log. A truncated file is read up to its last complete chunk and
-    marked ``truncated``; a file that is not an MCAP of ours raises :class:`RunLogError`."""
+    marked ``truncated``; a file that is not an MCAP of ours raises :class:`RunLogError`.
+
+    ``keep_data(meta) -> bool``, when given, is asked once the ``run`` metadata is read
+    (the writer puts it first): False skips decoding the per-period blocks, which is
+    most of a read (a report draws the curves of one draw of a campaign, not of all)."""
     rec = RunRecord(path=str(path))
     blocks: dict[str, list] = {}
-    for topic, payload in iter_blocks(path, rec):
+    for topic, payload in iter_blocks(path, rec, keep_data):
         blocks.setdefault(topic, []).append(payload)
     rec.data = _assemble(blocks)
     return rec
 
 
-def iter_blocks(path: str | Path, record: RunRecord | None = None):
+def iter_blocks(path: str | Path, record: RunRecord | None = None, keep_data=None):
     """The per-period block messages of a run log, ``(topic, payload)``, in file order.
 
     Yields exactly the blocks :func:`read_run` assembles its arrays from (validated by
@@ -110,6 +117,10 @@ def iter_blocks(path: str | Path, record: RunRecord | None = None):
                     channels[record_.id] = record_.topic
                 elif isinstance(record_, Message):
                     topic = channels.get(record_.channel_id)
+                    if topic in BLOCK_CHANNELS and keep_data is not None:
+                        if rec.data_skipped or (profile_ok and not keep_data(rec.meta)):
+                            rec.data_skipped = True
+                            continue
                     payload = json.loads(record_.data)
                     if topic in BLOCK_CHANNELS:
                         # the writer writes periods in order, so a block starts at most

@@ -193,6 +193,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        if args.command == "run" and args.campaign:
+            from hil.cli.campaign_command import cmd_campaign
+            return cmd_campaign(args)
         if args.command == "run":
             from hil.cli.run_command import cmd_run    # deferred: `hil --help` stays quick
             return cmd_run(args)

@@ -73,9 +73,14 @@ def _book(session, result, measurements, reader: str) -> None:
                          f"refused by the DUT: {x.reason}", 0.0, x.experiment, hil=True)
 
 
-def cmd_campaign(args, exp, overrides, settings) -> int:
-    from hil.cli.run_command import finish_session
+def cmd_campaign(args) -> int:
+    from hil.cli.options import controller_overrides
+    from hil.cli.run_command import finish_session, session_settings
+    from hil.plan.experiments import get_experiment
     from hil.session.session import Session
+    exp = get_experiment(args.experiment)
+    overrides = controller_overrides(args)
+    settings = session_settings(args)
 
     def progress(line):
         print(line, file=sys.stderr, flush=True)
@@ -98,8 +103,10 @@ def cmd_campaign(args, exp, overrides, settings) -> int:
     if args.json:
         from hil.session.campaign_verdicts import gains, statistics
         json.dump({"experiment": exp.id, "target": settings.target,
-                   "campaign": {"runs": result.runs, "ran": result.ran,
-                                "cached": result.cached, **result.rules.describe()},
+                   "campaign": {**result.rules.describe(), "runs": result.runs,
+                                "ran": result.ran, "cached": result.cached,
+                                "elapsed_s": result.elapsed_s,
+                                "first_result_s": result.first_result_s},
                    "runs": [x.summary() for x in result.items],
                    "refused": [x.summary() for x in result.refused],
                    "statistics": statistics(result, exp.report_metrics or ("itae_pos",)),

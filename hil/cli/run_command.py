@@ -95,9 +95,6 @@ def cmd_run(args) -> int:
         raise ConfigError(f"{'--scheduler' if args.scheduler else '--campaign-workers'} "
                           "applies to a campaign: add --campaign N")
     settings = session_settings(args)
-    if args.campaign:
-        from hil.cli.campaign_command import cmd_campaign
-        return cmd_campaign(args, exp, overrides, settings)
 
     def progress(line):
         print(line, file=sys.stderr, flush=True)

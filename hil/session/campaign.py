@@ -145,6 +145,10 @@ class CampaignResult:
     refused: list = field(default_factory=list)   # results.RefusedRun
     ran: int = 0                                  # made by this session
     cached: int = 0                               # taken from the cache
+    #: from the campaign's start to its first result (executor start-up: a cluster's
+    #: worker processes, their imports and numba cache loads), and to its last
+    first_result_s: float | None = None
+    elapsed_s: float = 0.0
 
     def values(self, metric: str, controller: str, case: str, point: str) -> list:
         """``metric`` of each draw (None where the run has none), in draw order."""
@@ -185,9 +189,16 @@ class RunCache:
         return (log, d) if d.get("key") == key else None
 
     def put(self, key: str, log_path: Path, run: CampaignRun) -> None:
+        """A finished log into the cache: a hard link where it can (no bytes copied,
+        and the session's log is never written again), else a synced copy."""
         self.folder.mkdir(parents=True, exist_ok=True)
         log, meta = self._paths(key)
-        _atomic_copy(log_path, log)
+        tmp = log.with_name(f".{log.name}.{os.getpid()}.tmp")
+        try:
+            os.link(log_path, tmp)
+            os.replace(tmp, log)
+        except OSError:
+            _atomic_copy(log_path, log)
         tmp = meta.with_name(f".{meta.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(run.to_json(), allow_nan=True), encoding="utf-8")
         os.replace(tmp, meta)

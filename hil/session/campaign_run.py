@@ -77,6 +77,8 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
                                      f"REFUSED by the DUT: {refusal}")
                     continue
                 done[key] = item
+                if result.first_result_s is None:
+                    result.first_result_s = time.monotonic() - t0
                 if cacheable(item, timing):
                     cache.put(key, s.session_dir / item.log, item)
                 result.ran += 1
@@ -94,8 +96,11 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
     result.items = [done[k] for k, _ in keyed if k in done]
     result.cached = sum(1 for x in result.items if x.cached)
     result.refused = refused
-    session.progress(f"{exp.id} campaign done in {time.monotonic() - t0:.1f} s "
-                     f"({result.ran} run, {result.cached} from the cache)")
+    result.elapsed_s = time.monotonic() - t0
+    first = (f"; first result after {result.first_result_s:.1f} s"
+             if result.first_result_s is not None else "")
+    session.progress(f"{exp.id} campaign done in {result.elapsed_s:.1f} s "
+                     f"({result.ran} run, {result.cached} from the cache{first})")
     return result
 
 

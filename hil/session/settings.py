@@ -64,12 +64,17 @@ class SessionSettings:
     campaign_workers: int | None = None
 
     def campaign_worker_count(self) -> int:
+        """--campaign-workers, else one local Dask worker per CPU — per two CPUs where a
+        run keeps a DUT process busy beside the bench's — and none (in this process)
+        where that makes one worker, or in a pytest-xdist worker, whose siblings have
+        the CPUs already (measured in benchmarks/campaign.py)."""
         if self.campaign_workers is not None:
             return self.campaign_workers
         if self.worker:
             return 0
         from hil.session.campaign_exec import cpus
-        return cpus()
+        n = cpus() // (2 if TARGET_KINDS[self.target].has_dut else 1)
+        return n if n >= 2 else 0
 
     @property
     def thresholds_sha256(self) -> str | None:
