@@ -9,8 +9,8 @@
     quantile = 0.95
 
     [campaign.claims.E1]     # a comparative claim; default for every experiment with
-    metric = "itae_pos"      # two controllers: the first beats the second on its first
-    proposed = "aave"        # report metric by more than 0 %
+    metric = "itae_pos"      # two controllers or more: each beats the second (the
+    proposed = "aave"        # baseline) on its first report metric by more than 0 %
     baseline = "nmpsc"
     min_gain_pct = 0.0
 
@@ -63,14 +63,16 @@ class CampaignRules:
     claims: dict = field(default_factory=dict)        # experiment id → Claim
     perturbations: Perturbations = field(default_factory=Perturbations)
 
-    def claim_for(self, exp: Experiment) -> Claim | None:
-        """The declared claim of ``exp``, else the paper's own: its first controller
-        beats its second on its first report metric (None with one controller)."""
+    def claims_for(self, exp: Experiment) -> list[Claim]:
+        """The declared claim of ``exp``, else the paper's own: each of its controllers
+        beats the second, the baseline (the experiments list the proposed controller
+        first, then the baseline, then variants), on its first report metric."""
         if exp.id in self.claims:
-            return self.claims[exp.id]
-        if len(exp.controllers) >= 2 and exp.report_metrics:
-            return Claim(exp.report_metrics[0], exp.controllers[0], exp.controllers[1])
-        return None
+            return [self.claims[exp.id]]
+        if len(exp.controllers) < 2 or not exp.report_metrics:
+            return []
+        base = exp.controllers[1]
+        return [Claim(exp.report_metrics[0], c, base) for c in exp.controllers if c != base]
 
     def describe(self) -> dict:
         return {"runs": self.runs, "seed": self.seed, "confidence": self.confidence, "pass_rate": self.pass_rate,

@@ -64,21 +64,23 @@ def statistics(result: CampaignResult, metrics) -> list[dict]:
 
 
 def gains(result: CampaignResult) -> list[dict]:
-    """Per cell: the claim's paired gain and its verdict."""
-    claim = result.rules.claim_for(result.experiment)
-    if claim is None or not {claim.proposed, claim.baseline} <= set(result.controllers()):
-        return []
+    """Per claim and cell where both of its controllers ran: the paired gain and its
+    verdict."""
     out = []
-    for case, point in result.cells():
-        g = paired_gain(result.values(claim.metric, claim.proposed, case, point),
-                        result.values(claim.metric, claim.baseline, case, point),
-                        result.rules.confidence, claim.min_gain_pct)
-        out.append({"case": case, "point": point, "metric": claim.metric,
-                    "proposed": claim.proposed, "baseline": claim.baseline,
-                    "n": g.n, "mean_pct": g.mean_pct, "low_pct": g.low_pct,
-                    "high_pct": g.high_pct, "claim_pct": g.claim_pct,
-                    "confidence": g.confidence, "gains_pct": list(g.gains_pct),
-                    "verdict": g.verdict, "text": g.text()})
+    for claim in result.rules.claims_for(result.experiment):
+        for case, point in result.cells():
+            ran = {x.controller for x in result.items if x.case == case and x.point == point}
+            if not {claim.proposed, claim.baseline} <= ran:
+                continue
+            g = paired_gain(result.values(claim.metric, claim.proposed, case, point),
+                            result.values(claim.metric, claim.baseline, case, point),
+                            result.rules.confidence, claim.min_gain_pct)
+            out.append({"case": case, "point": point, "metric": claim.metric,
+                        "proposed": claim.proposed, "baseline": claim.baseline,
+                        "n": g.n, "mean_pct": g.mean_pct, "low_pct": g.low_pct,
+                        "high_pct": g.high_pct, "claim_pct": g.claim_pct,
+                        "confidence": g.confidence, "gains_pct": list(g.gains_pct),
+                        "verdict": g.verdict, "text": g.text()})
     return out
 
 
