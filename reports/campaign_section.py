@@ -77,6 +77,7 @@ class StatRow:
 @dataclass
 class GainRow:
     cell: str
+    claim: str
     text: str
     verdict: str
     cls: str
@@ -125,8 +126,9 @@ def block(rec, base: Path, hints) -> CampaignBlock:
                                int(s.get("n", 0) or 0), runs))
     for g in gains:
         v = str(g.get("verdict"))
-        b.gains.append(GainRow(_cell(g, several), str(g.get("text")), v,
-                               VERDICT_CLASS.get(v, "info"), int(g.get("n", 0) or 0)))
+        b.gains.append(GainRow(_cell(g, several), f"{g.get('proposed')} vs {g.get('baseline')}",
+                               str(g.get("text")), v, VERDICT_CLASS.get(v, "info"),
+                               int(g.get("n", 0) or 0)))
     b.plots = _plots(stats, gains, hints, several)
     return b
 
@@ -156,14 +158,16 @@ def _plots(stats: list, gains: list, hints, several: bool) -> Plots | None:
                     "its confidence interval (whisker)"
             figures.append(figure(title, svg.strip_plot(groups, title=title,
                                                         ylabel=metric, yunit=unit)))
-    if gains:
-        groups = [(_cell(g, several) if len(gains) > 1 else str(g.get("proposed")),
+    claims = list(dict.fromkeys(str(g.get("proposed")) for g in gains))
+    for proposed in claims:
+        mine = [g for g in gains if str(g.get("proposed")) == proposed]
+        groups = [(_cell(g, several) if len(mine) > 1 else proposed,
                    [v for v in g.get("gains_pct", ()) if _num(v) is not None],
                    "#7f7f7f" if g.get("verdict") == "INCONCLUSIVE" else
                    "#2ca02c" if g.get("verdict") == "HOLDS" else "#d62728",
                    (_num(g.get("low_pct")), _num(g.get("high_pct"))))
-                  for g in gains]
-        g0 = gains[0]
+                  for g in mine]
+        g0 = mine[0]
         title = (f"paired gain of {g0.get('proposed')} over {g0.get('baseline')} on "
                  f"{g0.get('metric')} per draw (green HOLDS, red FAILS, grey within noise)")
         figures.append(figure(title, svg.strip_plot(groups, title=title, ylabel="gain",

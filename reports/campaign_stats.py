@@ -24,6 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 
 HOLDS, FAILS, WITHIN_NOISE = "HOLDS", "FAILS", "INCONCLUSIVE"
+#: the end of every campaign measurement's name: it judges many runs, not one
+CAMPAIGN_SUFFIX = "[campaign]"
+
+
+def is_campaign_measurement(name) -> bool:
+    return str(name).endswith(CAMPAIGN_SUFFIX)
 
 
 def _stats():

@@ -23,8 +23,13 @@ from reports.figures import Plots, figure
 class Cell:
     row: str
     col: str
-    gain: float | None          # %
+    gain: float | None          # % (a campaign's: the mean paired gain)
     why: str = ""               # no gain: "trip", "incomplete", "not run"
+    #: a campaign's cell: the interval's half width (%), HOLDS / FAILS / INCONCLUSIVE
+    #: and the paired runs it rests on
+    half_width: float | None = None
+    verdict: str | None = None
+    n: int | None = None
 
 
 @dataclass(frozen=True)
@@ -41,7 +46,12 @@ class GainMap:
 
     @property
     def holds(self) -> list:
-        return [c for c in self.cells.values() if c.gain is not None and c.gain > 0]
+        """Cells where the claim holds: gain > 0 of one run, or a campaign's HOLDS."""
+        return [c for c in self.cells.values() if c.gain is not None and (
+            c.verdict == "HOLDS" if c.verdict is not None else c.gain > 0)]
+
+    def count(self, verdict: str) -> int:
+        return sum(1 for c in self.cells.values() if c.verdict == verdict)
 
 
 def spec_of(runs: list) -> dict | None:
@@ -122,6 +132,44 @@ def gain_maps(runs: list, spec: dict) -> list[GainMap]:
     return maps
 
 
+def campaign_maps(gains: list, spec: dict) -> list[GainMap]:
+    """The maps of a campaign: each cell its paired gain's mean, interval and verdict
+    (hil/session/campaign_verdicts.py wrote them into the campaign record)."""
+    rows_by = [str(n) for n in (spec.get("rows") or [])]
+    cols_by = spec.get("cols")
+    cols_by = [str(cols_by)] if isinstance(cols_by, str) else [str(n) for n in cols_by or []]
+    paper = spec.get("paper_gain_pct")
+    paper = float(paper) if isinstance(paper, (int, float)) else None
+    maps = []
+    for ctrl in dict.fromkeys(str(g.get("proposed")) for g in gains):
+        mine = [g for g in gains if str(g.get("proposed")) == ctrl]
+        cells, rows, cols = {}, [], []
+        base, metric = str(mine[0].get("baseline")), str(mine[0].get("metric"))
+        for g in mine:
+            parts = _parts(str(g.get("point")))
+            row, col = _key(parts, rows_by), _key(parts, cols_by)
+            if row is None or col is None:
+                continue
+            rows.append(row)
+            cols.append(col)
+            mean, n = g.get("mean_pct"), int(g.get("n") or 0)
+            ok = isinstance(mean, (int, float)) and math.isfinite(mean) and n > 0
+            low, high = g.get("low_pct"), g.get("high_pct")
+            hw = (high - low) / 2 if all(isinstance(v, (int, float)) and math.isfinite(v)
+                                         for v in (low, high)) else None
+            cells[(row, col)] = Cell(row, col, float(mean) if ok else None,
+                                     "" if ok else "trip (every draw)", hw,
+                                     str(g.get("verdict")) if ok else None, n)
+        rows = _ordered(rows, spec.get("rows_order"))
+        cols = _ordered(cols, spec.get("cols_order"))
+        for row in rows:
+            for col in cols:
+                cells.setdefault((row, col), Cell(row, col, None, "not run"))
+        maps.append(GainMap(ctrl, base, metric, rows, cols, cells, paper,
+                            str(spec.get("paper_note", "")), str(spec.get("claim", ""))))
+    return maps
+
+
 def _colour(g: float, span: float) -> str:
     """Diverging: red (worse) — white (0) — blue (better), saturating at ±span."""
     t = max(-1.0, min(1.0, g / span))
@@ -155,10 +203,18 @@ def heatmap_svg(m: GainMap, title: str) -> str:
             else:
                 fill = _colour(c.gain, span)
                 star = " ★" if m.paper_pct is not None and c.gain >= m.paper_pct else ""
-                text, cls = f"{c.gain:+.1f} %{star}", ("cell holds" if c.gain > 0
-                                                       else "cell fails")
+                spread = f" ± {c.half_width:.1f}" if c.half_width is not None else ""
+                text = f"{c.gain:+.1f}{spread} %{star}"
+                if c.verdict is not None:     # a campaign's: the interval decides
+                    cls = {"HOLDS": "cell holds", "FAILS": "cell fails"}.get(
+                        c.verdict, "cell noise")
+                else:
+                    cls = "cell holds" if c.gain > 0 else "cell fails"
+                if cls == "cell noise":       # within noise: the colour, faded
+                    fill = _colour(c.gain * 0.35, span)
             stroke = ('stroke="#000" stroke-width="3"' if cls == "cell holds"
-                      else 'stroke="#fff" stroke-width="1"')
+                      else 'stroke="#777" stroke-width="2" stroke-dasharray="5 3"'
+                      if cls == "cell noise" else 'stroke="#fff" stroke-width="1"')
             parts.append(f'<rect class="{cls}" x="{x}" y="{y}" width="{cw}" height="{ch}" '
                          f'fill="{fill}" {stroke}><title>{svg.esc(row)}, {svg.esc(col)}: '
                          f'{svg.esc(text)}</title></rect>')
@@ -184,28 +240,47 @@ def heatmap_svg(m: GainMap, title: str) -> str:
                      f'{svg.esc(f"paper {m.paper_pct:+.1f} %")}</text>')
     parts.append(f'<text x="{x0 - 8}" y="{y0 + 10}" font-size="11" text-anchor="end">'
                  f'{svg.esc(f"gain in {m.metric}")}</text>')
-    parts.append(f'<text x="{x0}" y="{height - 8}" font-size="11">{svg.esc("outlined: the claim holds (gain > 0); ★: the paper’s gain reached")}</text>')
+    legend = ("outlined: the claim HOLDS (its whole interval above 0); dashed, faded: "
+              "within the noise; ★: the paper’s gain reached" if any(
+                  c.verdict for c in m.cells.values()) else
+              "outlined: the claim holds (gain > 0); ★: the paper’s gain reached")
+    parts.append(f'<text x="{x0}" y="{height - 8}" font-size="11">{svg.esc(legend)}</text>')
     parts.append("</svg>")
     return "\n".join(parts)
 
 
-def heatmap_plots(exp: str, runs: list) -> Plots | None:
-    """The gain heat maps of ``exp``'s runs, or None when the logs ask for none."""
+def heatmap_plots(exp: str, runs: list, campaign_gains=()) -> Plots | None:
+    """The gain heat maps of ``exp``'s runs, or None when the logs ask for none; with a
+    campaign's gains (its record), the campaign's maps: mean ± half interval per cell."""
     spec = spec_of(runs)
     if spec is None:
         return None
     figs = []
-    for m in gain_maps(runs, spec):
+    maps = campaign_maps(list(campaign_gains), spec) if campaign_gains else \
+        gain_maps(runs, spec)
+    for m in maps:
         if not m.rows or not m.cols:
             continue
         holds = m.holds
-        cap = (f"{exp}: gain of {m.controller} over {m.baseline} in {m.metric}, "
-               f"100·(1 − {m.controller}/{m.baseline}); the claim ({m.claim}) holds in "
-               f"{len(holds)} of {len(m.cells)} cells"
-               + (f"; paper: {m.paper_note}" if m.paper_note else ""))
+        if campaign_gains:
+            n = sorted({c.n for c in m.cells.values() if c.n})
+            cap = (f"{exp} campaign: paired gain of {m.controller} over {m.baseline} in "
+                   f"{m.metric}, mean ± half its interval over "
+                   f"{n[-1] if n else 0} draws per cell"
+                   + (f" (fewer where draws tripped: {n[0]} at least)" if len(n) > 1 else "")
+                   + f"; the claim ({m.claim}) HOLDS in {len(holds)}, FAILS in "
+                   f"{m.count('FAILS')}, is within the noise in {m.count('INCONCLUSIVE')} "
+                   f"of {len(m.cells)} cells"
+                   + (f"; paper: {m.paper_note}" if m.paper_note else ""))
+        else:
+            cap = (f"{exp}: gain of {m.controller} over {m.baseline} in {m.metric}, "
+                   f"100·(1 − {m.controller}/{m.baseline}); the claim ({m.claim}) holds in "
+                   f"{len(holds)} of {len(m.cells)} cells"
+                   + (f"; paper: {m.paper_note}" if m.paper_note else ""))
         figs.append(figure(cap, heatmap_svg(m, f"{exp} sensing map: {m.controller} vs "
                                                 f"{m.baseline}")))
     return Plots(figs, compact=True) if figs else None
 
 
-__all__ = ["Cell", "GainMap", "spec_of", "gain_maps", "heatmap_svg", "heatmap_plots"]
+__all__ = ["Cell", "GainMap", "spec_of", "gain_maps", "campaign_maps", "heatmap_svg",
+           "heatmap_plots"]

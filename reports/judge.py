@@ -27,6 +27,8 @@ from pathlib import Path
 from plant_rt.errors import HilError
 from runrecord.provenance import file_sha256
 
+from reports.campaign_stats import is_campaign_measurement
+
 EXIT_USAGE = 2
 
 
@@ -48,12 +50,20 @@ def build_parser(prog: str = "hil judge") -> argparse.ArgumentParser:
     return p
 
 
+#: what a re-judged page says of a campaign's measurement, which it leaves as it was
+KEPT_NOTE = ("[not re-judged: a campaign's verdict is made from all its runs; run the "
+             "campaign again with the new thresholds file — its runs come from runs/cache]")
+
+
 def rejudger(new: dict, new_name: str):
     """measurement dict → the same measurement judged against ``new`` (Threshold map)."""
     from runrecord.measurements import Measurement
     used: set = set()
 
     def rejudge(m: dict) -> dict:
+        if is_campaign_measurement(m.get("name")):
+            return {**m, "note": " ".join(x for x in (str(m.get("note") or ""), KEPT_NOTE)
+                                          if x)}
         try:
             old = Measurement.from_dict(m)
         except (KeyError, TypeError, ValueError, HilError):
@@ -100,7 +110,10 @@ def main(argv=None, prog: str = "hil judge") -> int:
                    str(r.meta.get("thresholds_sha256") or "not logged")) for r in records})
     rejudge, used = rejudger(new, new_path.name)
     logged = {(m.get("experiment"), m.get("name"), m.get("controller")): bool(m.get("limit"))
-              for r in records for m in r.measurements}
+              for r in records for m in r.measurements
+              if not is_campaign_measurement(m.get("name"))}
+    kept = sum(1 for r in records for m in r.measurements
+               if is_campaign_measurement(m.get("name")))
     unmatched = sorted(f"[{e}.\"{m}\".{c}]" for (e, m, c) in new if (e, m, c) not in logged)
     lost = sorted(f"[{e}.\"{m}\".{c}]" for (e, m, c), had in logged.items()
                   if had and (e, m, c) not in new)
@@ -109,6 +122,10 @@ def main(argv=None, prog: str = "hil judge") -> int:
               ("old thresholds", [f"{f} (sha256 {h})" for f, h in old] or ["—"]),
               ("new thresholds", f"{new_path} (sha256 {new_hash})"),
               ("re-judged", _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))]
+    if kept:
+        banner.append(("campaign verdicts kept as judged", f"{kept}: a campaign's verdict "
+                       "rests on all its runs and its [campaign] rules; run it again with "
+                       "the new file to re-judge it (its runs come from runs/cache)"))
     if lost:
         banner.append(("measurements that lost their limit (now INFO; exit status 1)", lost))
     if unmatched:

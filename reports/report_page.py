@@ -28,8 +28,8 @@ from pathlib import Path
 
 from reports import model, svg
 from reports.attachments import failed_checks
-from reports.campaign_section import (adopted_logs, block as campaign_block, curves_wanted,
-                                      is_campaign)
+from reports.campaign_section import (adopted_logs, block as campaign_block, campaign,
+                                      curves_wanted, is_campaign)
 from reports.figures import sweep_plots, time_plots
 from reports.heatmap import heatmap_plots
 from reports.formatting import fmt_any, fmt_num, list_text, sorted_values
@@ -498,7 +498,9 @@ def section(exp: str, runs: list, base: Path, hints: Hints, campaigns=()) -> Sec
             s.plots.append((heading, time_plots([r for r in drawn if model.case(r) == case],
                                                 case, hints)))
     else:
-        s.heatmap = heatmap_plots(exp, drawn)
+        s.heatmap = heatmap_plots(exp, drawn, [g for c in campaigns
+                                               for g in campaign(c).get("gains", ())
+                                               if isinstance(g, dict)])
         s.sweep = sweep_plots(exp, drawn, hints)
         pt, case = model.point(drawn[0]), model.case(drawn[0])
         rep = [r for r in drawn if model.point(r) == pt and model.case(r) == case]

@@ -12,6 +12,8 @@ insert the result as markup as it is (:func:`reports.figures.figure`).
   a tolerance band under the curves (a signal check's plot).
 * :func:`histogram` — overlaid histograms of several named data sets.
 * :func:`sweep_plot` — x–y lines with markers for sweeps; x numeric or categorical.
+* :func:`strip_plot` — a column of points per group (a campaign's runs), with the
+  median as a bar and its confidence interval as a whisker.
 
 Long series (15 000 – 30 000 samples) are decimated to ``max_points`` with a
 min/max-preserving scheme: every bucket contributes its minimum and its maximum in
@@ -650,7 +652,9 @@ def strip_plot(groups: list[tuple[str, object, str | None, tuple | None]], *,
              for _, _, _, iv in clean if iv]
     y0, y1 = _range([a for a in allv if a.size] or [np.array([0.0, 1.0])])
     top, bottom = MARGIN_T + 4, MARGIN_T + 4 + height
-    total_h = bottom + MARGIN_B
+    slanted = len(clean) > 6        # many columns: labels at a slant, below the axis
+    longest = max((len(f"{g[0]} ({g[1].size})") for g in clean), default=0)
+    total_h = bottom + (MARGIN_B if not slanted else 16 + 4.6 * longest)
     parts = _svg_open(total_h, title or "strip plot")
 
     def ymap(v):
@@ -679,8 +683,13 @@ def strip_plot(groups: list[tuple[str, object, str | None, tuple | None]], *,
             for yy in (lo_y, hi_y):
                 parts.append(f'<line x1="{wx - 4:.1f}" y1="{yy:.1f}" x2="{wx + 4:.1f}" '
                              f'y2="{yy:.1f}" stroke="#333" stroke-width="1.5"/>')
-        parts.append(f'<text x="{cx:.1f}" y="{bottom + 16:.1f}" font-size="11" '
-                     f'text-anchor="middle">{esc(label)} ({v.size})</text>')
+        if slanted:
+            parts.append(f'<text x="{cx:.1f}" y="{bottom + 10:.1f}" font-size="10" '
+                         f'text-anchor="end" transform="rotate(-50 {cx:.1f} '
+                         f'{bottom + 10:.1f})">{esc(label)} ({v.size})</text>')
+        else:
+            parts.append(f'<text x="{cx:.1f}" y="{bottom + 16:.1f}" font-size="11" '
+                         f'text-anchor="middle">{esc(label)} ({v.size})</text>')
     _frame(parts, top, bottom)
     parts.append('</svg>')
     return "\n".join(parts)

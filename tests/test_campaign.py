@@ -300,3 +300,17 @@ def test_a_claim_within_the_noise_makes_its_pytest_test_inconclusive(tmp_path):
     assert "within noise: gain +22." in out
     page = next((tmp_path / "runs").glob("2*/report.html")).read_text(encoding="utf-8")
     assert "Overall: INCONCLUSIVE" in page or ">INCONCLUSIVE<" in page
+
+
+def test_hil_judge_keeps_a_campaign_s_verdicts_and_says_so(serial, tmp_path):
+    session = Path(serial["session"])
+    thresholds = Path(__file__).resolve().parent.parent / "testcases" / "thresholds.toml"
+    out = tmp_path / "rejudged.html"
+    p = subprocess.run([sys.executable, "-m", "hil.cli", "judge", str(session),
+                        "--thresholds", str(thresholds), "-o", str(out)],
+                       capture_output=True, text=True, timeout=300)
+    assert "that measurement had a limit and is now INFO" not in p.stderr, p.stderr
+    page = out.read_text(encoding="utf-8")
+    assert "campaign verdicts kept as judged" in page
+    assert "not re-judged: a campaign&#39;s verdict is made from all its runs" in page \
+        or "not re-judged: a campaign's verdict is made from all its runs" in page

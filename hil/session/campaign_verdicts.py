@@ -21,13 +21,11 @@ from __future__ import annotations
 
 from runrecord.measurements import Limit, Measurement
 
-from reports.campaign_stats import (WITHIN_NOISE, distribution, paired_gain, pass_rate,
-                                    quantile_bound, runs_needed)
+from reports.campaign_stats import (CAMPAIGN_SUFFIX, WITHIN_NOISE, distribution,
+                                    paired_gain, pass_rate, quantile_bound, runs_needed)
 
 from hil.plan.experiments import paper_value
 from hil.session.campaign import CampaignResult
-
-CAMPAIGN_SUFFIX = "[campaign]"
 
 
 def perturbation_text(rules) -> str:
