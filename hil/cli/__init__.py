@@ -95,7 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--thresholds", help="thresholds TOML the runs are judged against "
                                           "(default: testcases/thresholds.toml here, else "
                                           "the checkout's)")
-    add_campaign_options(run)
+    from hil.session.campaign_rules import CAMPAIGN_OPTIONS
+    for flag, kwargs in CAMPAIGN_OPTIONS:
+        run.add_argument(flag, **kwargs)
     run.add_argument("--operator", help="who runs the session (the report's sign-off)")
     run.add_argument("--station", help="which bench (the report's sign-off)")
     sub.add_parser("sil", add_help=False,
@@ -114,21 +116,6 @@ def build_parser() -> argparse.ArgumentParser:
                          help="the simulated DSP build as a process (see hil dsp-sim --help)")
     dsp.add_argument("rest", nargs=argparse.REMAINDER)
     return parser
-
-
-def add_campaign_options(parser) -> None:
-    """--campaign, --scheduler, --campaign-workers (docs/scale-out.md)."""
-    from hil.session.campaign_rules import campaign_count, campaign_workers
-    parser.add_argument("--campaign", type=campaign_count, metavar="N",
-                        help="run the experiment N times over the perturbations of "
-                             "[campaign] in the thresholds file and judge each limit "
-                             "and claim with its confidence (docs/scale-out.md)")
-    parser.add_argument("--scheduler", metavar="ADDRESS",
-                        help="--campaign: send the runs to the Dask scheduler there "
-                             "(tcp://HOST:8786, tls://…) instead of a local cluster")
-    parser.add_argument("--campaign-workers", type=campaign_workers, metavar="K",
-                        help="--campaign without --scheduler: K local Dask worker "
-                             "processes (default: one per CPU; 0: in this process)")
 
 
 def _option_values(argv: list[str], option: str) -> list[str]:

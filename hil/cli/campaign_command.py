@@ -75,7 +75,7 @@ def _book(session, result, measurements, reader: str) -> None:
 
 def cmd_campaign(args) -> int:
     from hil.cli.options import controller_overrides
-    from hil.cli.run_command import finish_session, session_settings
+    from hil.cli.run_command import finish_session, session_settings, where_it_went
     from hil.plan.experiments import get_experiment
     from hil.session.session import Session
     exp = get_experiment(args.experiment)
@@ -112,10 +112,7 @@ def cmd_campaign(args) -> int:
                    "statistics": statistics(result, exp.report_metrics or ("itae_pos",)),
                    "gains": gains(result),
                    "measurements": [m.to_dict() for m in measurements],
-                   "session": str(settings.session_dir),
-                   "report": str(settings.report) if page else None,
-                   "verdict": page.verdict if page else None},
-                  sys.stdout, indent=2, allow_nan=True)
+                   **where_it_went(settings, page)}, sys.stdout, indent=2, allow_nan=True)
         print()
     else:
         print_campaign(result, measurements, sys.stdout)

@@ -118,10 +118,7 @@ def cmd_run(args) -> int:
         json.dump({"experiment": exp.id, "target": target,
                    "runs": [r.summary() for r in results],
                    "refused": [r.summary() for r in results.refused],
-                   "session": str(settings.session_dir),
-                   "report": str(settings.report) if page else None,
-                   "verdict": page.verdict if page else None},
-                  sys.stdout, indent=2, allow_nan=True)
+                   **where_it_went(settings, page)}, sys.stdout, indent=2, allow_nan=True)
         print()
     else:
         _print_table(results, exp, sys.stdout)
@@ -165,6 +162,13 @@ def _book(session, results, reader: str, judged) -> None:
     for x in results.refused:
         session.book.add(f"{reader}::{x.case}/{x.point}/{x.controller}", "setup", "skipped",
                          f"refused by the DUT: {x.reason}", 0.0, x.experiment, hil=True)
+
+
+def where_it_went(settings, page) -> dict:
+    """The end of ``hil run --json``: the session folder, the report and its verdict."""
+    return {"session": str(settings.session_dir),
+            "report": str(settings.report) if page else None,
+            "verdict": page.verdict if page else None}
 
 
 def finish_session(session, results):

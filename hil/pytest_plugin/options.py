@@ -15,7 +15,7 @@ from drivers.registry import KINDS as LINK_KINDS
 from plant_rt.errors import HilError
 from runrecord.provenance import file_sha256
 
-from hil.session.campaign_rules import campaign_count, campaign_workers
+from hil.session.campaign_rules import CAMPAIGN_OPTIONS
 from hil.session.settings import (SessionSettings, check_runs_dir, new_session_dir,
                                   resolve_thresholds)
 from hil.targets.kinds import BOARD_KIND, TARGET_KINDS
@@ -51,16 +51,8 @@ def addoption(parser) -> None:
                 help="the paper's full sweep grids (slow)")
     g.addoption("--sweep-workers", type=int, default=1,
                 help="model target: run sweep points on this many threads (default 1)")
-    g.addoption("--campaign", type=campaign_count, metavar="N",
-                help="every campaign test (@pytest.mark.campaign, the campaign fixture) runs "
-                     "N draws of the [campaign] perturbations (default: the test's runs, "
-                     "else [campaign] runs of the thresholds file)")
-    g.addoption("--scheduler", metavar="ADDRESS",
-                help="campaigns: send the runs to the Dask scheduler there (tcp://HOST:8786) "
-                     "instead of a local cluster")
-    g.addoption("--campaign-workers", type=campaign_workers, metavar="K",
-                help="campaigns without --scheduler: K local Dask worker processes "
-                     "(default one per CPU, 0 under pytest-xdist; 0: in this process)")
+    for flag, kwargs in CAMPAIGN_OPTIONS:
+        g.addoption(flag, **kwargs)
     for name, default, help_ in (("hil_target", "emulated", "default target"),
                                  ("hil_runs_dir", "runs", "default MCAP folder"),
                                  ("hil_thresholds", "", "thresholds TOML (default: "

@@ -132,27 +132,42 @@ def campaign_rules(table: dict, where: str) -> CampaignRules:
     return CampaignRules(**kw)
 
 
-def campaign_count(text: str) -> int:
-    """``--campaign N`` of both front ends: 1 … 10 000 draws (argparse and pytest name
-    the option on an error)."""
-    import argparse
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number of runs") from None
-    if not 1 <= n <= 10_000:
-        raise argparse.ArgumentTypeError(f"{n}: give 1 … 10000 runs")
-    return n
 
-
-def campaign_workers(text: str) -> int:
-    """``--campaign-workers K``: 0 (in this process) … 256."""
-    import argparse
+def _whole(text: str, low: int, high: int, what: str) -> int:
+    import argparse             # argparse and pytest both name the option on this error
     try:
         n = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if not 0 <= n <= 256:
-        raise argparse.ArgumentTypeError(f"{n}: give 0 (in this process) … 256")
+    if not low <= n <= high:
+        raise argparse.ArgumentTypeError(f"{n}: give {what}")
     return n
 
+
+def campaign_count(text: str) -> int:
+    """``--campaign N``: 1 … 10 000 draws."""
+    return _whole(text, 1, 10_000, "1 … 10000 runs")
+
+
+def campaign_workers(text: str) -> int:
+    """``--campaign-workers K``: 0 (in this process) … 256."""
+    return _whole(text, 0, 256, "0 (in this process) … 256")
+
+
+#: the campaign options of both front ends (``hil run`` and pytest), one definition
+CAMPAIGN_OPTIONS = (
+    ("--campaign", dict(type=campaign_count, metavar="N",
+                        help="run each experiment (pytest: each campaign test) N times over "
+                             "the perturbations of [campaign] in the thresholds file and "
+                             "judge each limit and claim with its confidence (default for "
+                             "a test: its @pytest.mark.campaign(runs=…), else [campaign] "
+                             "runs; docs/scale-out.md)")),
+    ("--scheduler", dict(metavar="ADDRESS",
+                         help="campaigns: send the runs to the Dask scheduler there "
+                              "(tcp://HOST:8786, tls://…) instead of a local cluster")),
+    ("--campaign-workers", dict(type=campaign_workers, metavar="K",
+                                help="campaigns without --scheduler: K local Dask worker "
+                                     "processes (default: one per CPU, per two CPUs for "
+                                     "a target with a DUT process, 0 under pytest-xdist; "
+                                     "0: in this process)")),
+)
