@@ -132,9 +132,19 @@ class Gain:
     claim_pct: float        # the claim: gain > claim_pct
     confidence: float
     gains_pct: tuple        # per draw
+    #: draws without a pair: only the baseline completed (the proposed controller
+    #: tripped or stopped), only the proposed one, neither
+    only_baseline: int = 0
+    only_proposed: int = 0
+    neither: int = 0
 
     @property
     def verdict(self) -> str:
+        """On the paired draws; with none, FAILS when the baseline completed draws the
+        proposed controller could not (it cannot be better where it does not finish),
+        else no comparison: INCONCLUSIVE."""
+        if self.n == 0 and self.only_baseline > 0:
+            return FAILS
         if self.n < 2 or not (math.isfinite(self.low_pct) and math.isfinite(self.high_pct)):
             return WITHIN_NOISE
         if self.low_pct > self.claim_pct:
@@ -147,10 +157,23 @@ class Gain:
     def half_width_pct(self) -> float:
         return (self.high_pct - self.low_pct) / 2
 
+    def unpaired_text(self) -> str:
+        parts = [f"{k} draw(s) {what}" for k, what in (
+            (self.only_baseline, "where only the baseline completed"),
+            (self.only_proposed, "where only the proposed controller completed"),
+            (self.neither, "where neither completed")) if k]
+        return "; ".join(parts)
+
     def text(self) -> str:
+        unpaired = self.unpaired_text()
+        if self.n == 0:
+            core = f"no paired run: {unpaired or 'no draws'}"
+            return (f"FAILS: {core}" if self.verdict == FAILS
+                    else f"INCONCLUSIVE (no comparison: {core})")
         core = (f"gain {self.mean_pct:+.2f} ± {self.half_width_pct:.2f} % "
                 f"({self.confidence:.0%} CI {self.low_pct:+.2f} … {self.high_pct:+.2f} %, "
-                f"{self.n} paired runs; claim > {self.claim_pct:+g} %)")
+                f"{self.n} paired runs; claim > {self.claim_pct:+g} %"
+                + (f"; left out: {unpaired}" if unpaired else "") + ")")
         if self.verdict == WITHIN_NOISE:
             return f"INCONCLUSIVE (within noise: {core})"
         return f"{self.verdict}: {core}"
@@ -160,16 +183,25 @@ def paired_gain(proposed, baseline, confidence: float, claim_pct: float = 0.0) -
     """Gain 100·(1 − proposed/baseline) per draw (lower metric = better), and the t
     interval of its mean. Draws where either value is missing or not finite are left
     out (a tripped run has no ITAE to compare)."""
-    pairs = [(p, b) for p, b in zip(proposed, baseline)
-             if p is not None and b is not None and math.isfinite(p) and math.isfinite(b)
-             and b != 0]
+    def ok(v):
+        return v is not None and math.isfinite(v)
+
+    pairs = [(p, b) for p, b in zip(proposed, baseline) if ok(p) and ok(b) and b != 0]
+    unpaired = dict(only_baseline=sum(1 for p, b in zip(proposed, baseline)
+                                      if not ok(p) and ok(b)),
+                    only_proposed=sum(1 for p, b in zip(proposed, baseline)
+                                      if ok(p) and not ok(b)),
+                    neither=sum(1 for p, b in zip(proposed, baseline)
+                                if not ok(p) and not ok(b)))
     g = np.array([100.0 * (1.0 - p / b) for p, b in pairs], dtype=float)
     if len(g) < 2:
         m = float(g[0]) if len(g) else math.nan
-        return Gain(len(g), m, math.nan, math.nan, claim_pct, confidence, tuple(g.tolist()))
+        return Gain(len(g), m, math.nan, math.nan, claim_pct, confidence, tuple(g.tolist()),
+                    **unpaired)
     if np.ptp(g) == 0.0:            # every draw the same gain: no spread, exact interval
         low = high = float(g[0])
     else:
         ci = _stats().ttest_1samp(g, 0.0).confidence_interval(confidence)
         low, high = float(ci.low), float(ci.high)
-    return Gain(len(g), float(g.mean()), low, high, claim_pct, confidence, tuple(g.tolist()))
+    return Gain(len(g), float(g.mean()), low, high, claim_pct, confidence, tuple(g.tolist()),
+                **unpaired)

@@ -50,8 +50,11 @@ class GainMap:
         return [c for c in self.cells.values() if c.gain is not None and (
             c.verdict == "HOLDS" if c.verdict is not None else c.gain > 0)]
 
-    def count(self, verdict: str) -> int:
-        return sum(1 for c in self.cells.values() if c.verdict == verdict)
+    def count(self, verdict: str, with_gain: bool | None = None) -> int:
+        """Cells of a campaign's ``verdict`` (``with_gain``: only those with / without
+        a gain — a cell without one has no paired draw)."""
+        return sum(1 for c in self.cells.values() if c.verdict == verdict and (
+            with_gain is None or (c.gain is not None) == with_gain))
 
 
 def spec_of(runs: list) -> dict | None:
@@ -157,9 +160,10 @@ def campaign_maps(gains: list, spec: dict) -> list[GainMap]:
             low, high = g.get("low_pct"), g.get("high_pct")
             hw = (high - low) / 2 if all(isinstance(v, (int, float)) and math.isfinite(v)
                                          for v in (low, high)) else None
-            cells[(row, col)] = Cell(row, col, float(mean) if ok else None,
-                                     "" if ok else "trip (every draw)", hw,
-                                     str(g.get("verdict")) if ok else None, n)
+            why = "" if ok else (f"{ctrl} trips" if g.get("only_baseline") else
+                                 "both trip" if g.get("neither") else "not run")
+            cells[(row, col)] = Cell(row, col, float(mean) if ok else None, why, hw,
+                                     str(g.get("verdict")), n)
         rows = _ordered(rows, spec.get("rows_order"))
         cols = _ordered(cols, spec.get("cols_order"))
         for row in rows:
@@ -183,7 +187,7 @@ def _colour(g: float, span: float) -> str:
 def heatmap_svg(m: GainMap, title: str) -> str:
     cw, ch, left, top = 118, 30, 190, 44
     width = max(svg.WIDTH, left + cw * len(m.cols) + 20)
-    height = top + ch * len(m.rows) + 96
+    height = top + ch * len(m.rows) + 110
     gains = [c.gain for c in m.cells.values() if c.gain is not None]
     span = max([abs(g) for g in gains] + [abs(m.paper_pct or 0.0), 1.0])
     parts = [f'<svg viewBox="0 0 {width} {height}" width="100%" role="img" class="plot heatmap" '
@@ -240,11 +244,13 @@ def heatmap_svg(m: GainMap, title: str) -> str:
                      f'{svg.esc(f"paper {m.paper_pct:+.1f} %")}</text>')
     parts.append(f'<text x="{x0 - 8}" y="{y0 + 10}" font-size="11" text-anchor="end">'
                  f'{svg.esc(f"gain in {m.metric}")}</text>')
-    legend = ("outlined: the claim HOLDS (its whole interval above 0); dashed, faded: "
-              "within the noise; ★: the paper’s gain reached" if any(
-                  c.verdict for c in m.cells.values()) else
-              "outlined: the claim holds (gain > 0); ★: the paper’s gain reached")
-    parts.append(f'<text x="{x0}" y="{height - 8}" font-size="11">{svg.esc(legend)}</text>')
+    legend = (["outlined: the claim HOLDS (its whole interval above 0);",
+               "dashed, faded: within the noise; ★: the paper’s gain reached"]
+              if any(c.verdict for c in m.cells.values()) else
+              ["outlined: the claim holds (gain > 0); ★: the paper’s gain reached"])
+    for k, line in enumerate(legend):
+        parts.append(f'<text x="{x0}" y="{height - 8 - 14 * (len(legend) - 1 - k)}" '
+                     f'font-size="11">{svg.esc(line)}</text>')
     parts.append("</svg>")
     return "\n".join(parts)
 
@@ -269,8 +275,13 @@ def heatmap_plots(exp: str, runs: list, campaign_gains=()) -> Plots | None:
                    f"{n[-1] if n else 0} draws per cell"
                    + (f" (fewer where draws tripped: {n[0]} at least)" if len(n) > 1 else "")
                    + f"; the claim ({m.claim}) HOLDS in {len(holds)}, FAILS in "
-                   f"{m.count('FAILS')}, is within the noise in {m.count('INCONCLUSIVE')} "
-                   f"of {len(m.cells)} cells"
+                   f"{m.count('FAILS')}"
+                   + (f" ({m.count('FAILS', False)} of them: {m.controller} trips where "
+                      f"{m.baseline} completes)" if m.count('FAILS', False) else "")
+                   + f", is within the noise in {m.count('INCONCLUSIVE', True)}"
+                   + (f", has no comparison in {m.count('INCONCLUSIVE', False)} (both trip)"
+                      if m.count('INCONCLUSIVE', False) else "")
+                   + f" of {len(m.cells)} cells"
                    + (f"; paper: {m.paper_note}" if m.paper_note else ""))
         else:
             cap = (f"{exp}: gain of {m.controller} over {m.baseline} in {m.metric}, "

@@ -73,6 +73,10 @@ def read_run(path: str | Path, keep_data=None) -> RunRecord:
     ``keep_data(meta) -> bool``, when given, is asked once the ``run`` metadata is read
     (the writer puts it first): False skips decoding the per-period blocks, which is
     most of a read (a report draws the curves of one draw of a campaign, not of all)."""
+    if keep_data is not None:
+        quick = _without_blocks(path, keep_data)
+        if quick is not None:
+            return quick
     rec = RunRecord(path=str(path))
     blocks: dict[str, list] = {}
     for topic, payload in iter_blocks(path, rec, keep_data):
@@ -131,25 +135,10 @@ def iter_blocks(path: str | Path, record: RunRecord | None = None, keep_data=Non
                             yield topic, payload
                         else:
                             rec.malformed += 1
-                    elif not isinstance(payload, dict):
-                        rec.malformed += 1
-                    elif topic == EVENT_TOPIC:
-                        rec.events.append(payload)
-                    elif topic == MEASUREMENT_TOPIC:
-                        rec.measurements.append(payload)
-                    elif topic == LINK_STATS_TOPIC:
-                        rec.link_stats = payload
+                    else:
+                        _take_message(rec, topic, payload)
                 elif isinstance(record_, Metadata):
-                    values = {k: _loads_or_text(v) for k, v in record_.metadata.items()}
-                    if record_.name == "run":
-                        rec.meta.update(values)
-                        profile_ok = True
-                    elif record_.name == "result":
-                        rec.result = values
-                    elif record_.name == "dut":  # what the DUT said in the handshake
-                        for key in ("dut", "dut_build", "dut_settings"):
-                            if key in values:
-                                rec.meta[key] = values[key]
+                    profile_ok = _take_metadata(rec, record_) or profile_ok
                 elif isinstance(record_, Footer):
                     seen_footer = True
         except (McapError, EOFError, ValueError, KeyError, OSError) as err:
@@ -166,6 +155,61 @@ def iter_blocks(path: str | Path, record: RunRecord | None = None, keep_data=Non
                           "metadata record)")
     if not seen_footer:
         rec.truncated = True
+
+
+def _take_message(rec: RunRecord, topic: str, payload) -> None:
+    """A message that is not a per-period block, into ``rec``."""
+    if not isinstance(payload, dict):
+        rec.malformed += 1
+    elif topic == EVENT_TOPIC:
+        rec.events.append(payload)
+    elif topic == MEASUREMENT_TOPIC:
+        rec.measurements.append(payload)
+    elif topic == LINK_STATS_TOPIC:
+        rec.link_stats = payload
+
+
+def _take_metadata(rec: RunRecord, record_) -> bool:
+    """A metadata record into ``rec``; True for the ``run`` record (our profile)."""
+    values = {k: _loads_or_text(v) for k, v in record_.metadata.items()}
+    if record_.name == "run":
+        rec.meta.update(values)
+        return True
+    if record_.name == "result":
+        rec.result = values
+    elif record_.name == "dut":          # what the DUT said in the handshake
+        for key in ("dut", "dut_build", "dut_settings"):
+            if key in values:
+                rec.meta[key] = values[key]
+    return False
+
+
+def _without_blocks(path, keep_data) -> RunRecord | None:
+    """A finished log whose blocks ``keep_data`` does not want, through its index: the
+    metadata records and the few non-block messages only, no chunk of blocks
+    decompressed. None — read it the long way — when the file has no summary (cut
+    short), is not ours, or its blocks are wanted."""
+    from mcap.reader import make_reader
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            summary = reader.get_summary()
+            if summary is None or not summary.metadata_indexes:
+                return None
+            rec = RunRecord(path=str(path))
+            profile_ok = False
+            for md in reader.iter_metadata():
+                profile_ok = _take_metadata(rec, md) or profile_ok
+            if not profile_ok or keep_data(rec.meta):
+                return None
+            for _schema, channel, message in reader.iter_messages(
+                    topics=[EVENT_TOPIC, MEASUREMENT_TOPIC, LINK_STATS_TOPIC],
+                    log_time_order=False):
+                _take_message(rec, channel.topic, json.loads(message.data))
+    except Exception:  # noqa: BLE001 — anything odd: the streaming reader decides
+        return None
+    rec.data_skipped = True
+    return rec
 
 
 def block_arrays(topic: str, m: dict) -> tuple[int, int, dict, np.ndarray]:

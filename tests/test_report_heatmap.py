@@ -72,3 +72,28 @@ def test_reports_never_import_hil():
     names = [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)] + \
             [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
     assert not any(n == "hil" or n.startswith("hil.") for n in names)
+
+
+def test_a_campaign_s_map_shows_each_cell_s_interval_and_verdict():
+    """Cells from a campaign record's gains: HOLDS outlined, within the noise dashed,
+    a cell whose proposed controller tripped in every draw says so."""
+    def gain(point, mean, low, high, verdict, n=16, **extra):
+        return {"point": point, "proposed": "aave", "baseline": "nmpsc",
+                "metric": "itae_pos", "mean_pct": mean, "low_pct": low, "high_pct": high,
+                "n": n, "verdict": verdict, **extra}
+    gains = [gain("vdc=311V,encoder=2500 lines,speed=difference", 0.6, 0.2, 1.0, "HOLDS"),
+             gain("vdc=540V,encoder=2500 lines,speed=difference", 0.4, -0.3, 1.1,
+                  "INCONCLUSIVE"),
+             gain("vdc=540V,encoder=2500 lines,speed=window", -12.5, -13.3, -11.7, "FAILS"),
+             gain("vdc=800V,encoder=17 bit,speed=difference", float("nan"), float("nan"),
+                  float("nan"), "FAILS", n=0, only_baseline=16)]
+    (m,) = heatmap.campaign_maps(gains, SPEC)
+    assert m.cells[("311V · 2500 lines", "difference")].half_width == 0.4
+    assert [(c.row, c.col) for c in m.holds] == [("311V · 2500 lines", "difference")]
+    assert m.count("FAILS") == 2 and m.count("FAILS", False) == 1
+    assert m.count("INCONCLUSIVE", True) == 1
+    assert m.cells[("800V · 17 bit", "difference")].why == "aave trips"
+    text = heatmap.heatmap_svg(m, "E9 campaign")
+    assert text.count('class="cell holds"') == 1 and text.count('class="cell noise"') == 1
+    assert "+0.6 ± 0.4 %" in text and "-12.5 ± 0.8 %" in text and "aave trips" in text
+    assert "within the noise" in text

@@ -146,3 +146,28 @@ def test_a_log_cut_after_its_result_keeps_the_run_and_its_measurements(tmp_path)
     raw = (tmp_path / "cut.mcap").read_bytes()
     (tmp_path / "short.mcap").write_bytes(raw[:len(raw) // 2])
     assert not read_run(tmp_path / "short.mcap").complete
+
+
+def test_a_finished_log_whose_blocks_are_not_wanted_is_read_through_its_index(tmp_path,
+                                                                             e1_run):
+    """What a report reads of a campaign's later draws: everything but the blocks, the
+    same as a full read; a log cut short is read the long way and is not complete."""
+    exp, r = e1_run
+    log = write_run_log(r, exp, tmp_path / "e1.mcap", {"campaign": {"draw": {"index": 3}}})
+    log.measurement(Measurement("itae_pos", r.metrics["itae_pos"], "rad·s²", Limit(high=1.0),
+                                0.7771, "E1", "aave"))
+    log.event(0.1, "note", "an event")
+    log.finish()
+    full = read_run(tmp_path / "e1.mcap")
+    asked = []
+    quick = read_run(tmp_path / "e1.mcap", keep_data=lambda meta: asked.append(meta) or False)
+    assert asked and asked[0]["campaign"]["draw"]["index"] == 3
+    assert quick.data_skipped and not quick.data and quick.complete
+    assert (quick.meta, quick.result, quick.measurements, quick.events) == \
+        (full.meta, full.result, full.measurements, full.events)
+    assert read_run(tmp_path / "e1.mcap", keep_data=lambda meta: True).data.keys() == \
+        full.data.keys()
+    raw = (tmp_path / "e1.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(raw[: int(len(raw) * 0.6)])
+    cut = read_run(tmp_path / "cut.mcap", keep_data=lambda meta: False)
+    assert cut.truncated and cut.data_skipped and not cut.complete

@@ -78,7 +78,8 @@ def gains(result: CampaignResult) -> list[dict]:
                         "n": g.n, "mean_pct": g.mean_pct, "low_pct": g.low_pct,
                         "high_pct": g.high_pct, "claim_pct": g.claim_pct,
                         "confidence": g.confidence, "gains_pct": list(g.gains_pct),
-                        "verdict": g.verdict, "text": g.text()})
+                        "only_baseline": g.only_baseline, "only_proposed": g.only_proposed,
+                        "neither": g.neither, "verdict": g.verdict, "text": g.text()})
     return out
 
 
