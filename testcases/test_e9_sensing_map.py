@@ -16,7 +16,10 @@ difference (+0.3 %), the rising variant at 311 and 540 V with 2 500 lines and th
 difference estimator (+2.3 %, +1.4 %); every other cell is worse (window, low-pass and
 observer −5 … −26 %); +15 % is reached nowhere. At 800 V the proposed controllers trip
 the 150 A over-current protection in every cell (NMPSC too, except with the difference
-estimator), and with the observer at 540 V all three trip.
+estimator), and with the observer at 540 V all three trip. These are single runs: as a campaign
+(``hil run E9 --campaign 16 --full``, docs/experiments.md) the claim HOLDS in the same two
+difference/2 500-line cells at 311 and 540 V for both proposed controllers (literal
++0.6 ± 0.4 and +0.8 ± 0.7 %), E7's cell included, where the one run above says −1.6 %.
 """
 
 import pytest
