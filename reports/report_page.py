@@ -28,6 +28,7 @@ from pathlib import Path
 
 from reports import model, svg
 from reports.attachments import failed_checks
+from reports.campaign_stats import is_campaign_measurement
 from reports.campaign_section import (adopted_logs, block as campaign_block, campaign,
                                       curves_wanted, is_campaign)
 from reports.figures import sweep_plots, time_plots
@@ -287,7 +288,10 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
                       not in adopted})
     # a re-judgement changes measurements; it cannot pass a test that failed or errored,
     # so pytest's outcomes count in its verdict too
+    judged = [m for m, _ in meas if m.get("limit")]
+    campaign_rows = sum(1 for m in judged if is_campaign_measurement(m.get("name")))
     return {"verdict": verdict([m for m, _ in meas], runs, bad, tests, missing),
+            "noise_floor": noise_floor_text(len(judged) - campaign_rows, campaign_rows),
             "incomplete": [{"exp": model.exp_id(r), "what": f"{model.run_label(r)} "
                             f"{model.case(r)}", "reason": r.incomplete_reason or "",
                             "link": file_link(r.path, base)} for r in incomplete],
@@ -298,6 +302,20 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
             "rows": rows, "tests": tests,
             "origin": model.show_origin(runs),
             "checks": failed_checks(runs)}
+
+
+def noise_floor_text(single: int, campaign: int) -> str:
+    """What the judged measurements rest on: single runs (no noise floor) or campaigns."""
+    if not single and not campaign:
+        return ""
+    parts = []
+    if single:
+        parts.append(f"{single} judged measurement(s) rest on a single run per "
+                     "configuration: no noise floor (a campaign, --campaign N, gives one)")
+    if campaign:
+        parts.append(f"{campaign} on campaigns ([campaign] in the name), each judged with "
+                     "its confidence over its draws")
+    return "Noise floor: " + "; ".join(parts) + "."
 
 
 # ------------------------------------------------------------------ experiment sections

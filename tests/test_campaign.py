@@ -167,6 +167,7 @@ def test_hil_run_campaign_lists_every_run_with_its_draw_and_digest(serial, tmp_p
     assert rate["outcome"] == "FAIL" and "22 can" in rate["note"]
     page = (session / "report.html").read_text(encoding="utf-8")
     assert "Campaign" in page and "HOLDS" in page and serial["verdict"] == "FAIL"
+    assert "on campaigns ([campaign] in the name), each judged with its confidence" in page
     # the same campaign again, in another runs folder (nothing cached): the same runs
     again = campaign_json(tmp_path / "runs", "--campaign-workers", "0")
     assert digests(again) == digests(serial) and again["statistics"] == serial["statistics"]
@@ -314,3 +315,11 @@ def test_hil_judge_keeps_a_campaign_s_verdicts_and_says_so(serial, tmp_path):
     assert "campaign verdicts kept as judged" in page
     assert "not re-judged: a campaign&#39;s verdict is made from all its runs" in page \
         or "not re-judged: a campaign's verdict is made from all its runs" in page
+
+
+def test_the_summary_says_what_each_verdict_rests_on():
+    from reports.report_page import noise_floor_text
+    assert noise_floor_text(3, 0) == (
+        "Noise floor: 3 judged measurement(s) rest on a single run per configuration: no "
+        "noise floor (a campaign, --campaign N, gives one).")
+    assert "; 2 on campaigns" in noise_floor_text(1, 2) and noise_floor_text(0, 0) == ""

@@ -432,7 +432,10 @@ def default_report(browser, tmp_path_factory) -> Path:
     proc = subprocess.run([sys.executable, "-m", "pytest", "testcases", "-q",
                            "-p", "no:cacheprovider", "--runs-dir", str(runs)],
                           cwd=ROOT, capture_output=True, text=True, timeout=900,
-                          env={**os.environ, "HIL_RUNS_DIR": str(runs)})
+                          # its campaign's runs are the suite's own testcases campaign's
+                          # (the same plans): one of the two makes them (docs/scale-out.md)
+                          env={**os.environ, "HIL_RUNS_DIR": str(runs),
+                               "HIL_RUN_CACHE": str(ROOT / "runs" / "cache")})
     reports = sorted(p for p in runs.glob("*/report.html") if not p.parent.is_symlink())
     assert len(reports) == 1, (proc.returncode, proc.stdout[-3000:], proc.stderr[-2000:])
     return reports[0]

@@ -73,6 +73,27 @@ def campaign_plans(exp: Experiment, runs: int, rules: CampaignRules,
     return out
 
 
+#: bench-file fields that never change a run nor its log's labels: where the file was,
+#: the per-session CAN group, the pinned CPU, who and where
+_NOT_IDENTITY = ("path", "can_channel", "cpu", "operator", "station")
+
+
+def request_identity(request) -> str:
+    """What of a checked target request a run and its log's labels depend on: the rung,
+    the link kind, the timing, the DUT command, the numeric build and the bench
+    settings — not the per-session CAN group or xdist worker index, so that the
+    sessions of one runs folder share their deterministic runs."""
+    from dataclasses import asdict, is_dataclass
+    req = getattr(request, "request", request)
+    bench = getattr(request, "bench", None)
+    parts = {"kind": getattr(request, "kind", getattr(req, "kind", None)),
+             "sil_numeric": getattr(req, "sil_numeric", None),
+             "dut_cmd": getattr(req, "dut_cmd", None)}
+    if is_dataclass(bench):
+        parts["bench"] = {k: v for k, v in asdict(bench).items() if k not in _NOT_IDENTITY}
+    return json.dumps(parts, sort_keys=True, default=str)
+
+
 def plan_key(plan: RunPlan, target_request: str) -> str:
     """The identity of a run: the complete plan (its frozen dataclasses' repr holds
     every setting, the reference, the load and the draw), the target asked for and the

@@ -10,6 +10,7 @@ run logs; the report reads it like any other log.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -19,11 +20,14 @@ from hil.errors import BenchSetupError
 from hil.plan.experiments import Experiment
 from hil.run.log_run import log_name
 from hil.session.campaign import (CampaignResult, CampaignRun, RunCache, cacheable,
-                                  campaign_plans, code_version, plan_key, take_from_cache)
+                                  campaign_plans, code_version, plan_key, request_identity,
+                                  take_from_cache)
 from hil.session.campaign_exec import open_executor
 from hil.session.campaign_verdicts import judge, gains, perturbation_text, statistics
 from hil.session.results import RefusedRun
 
+#: the result cache's folder when not RUNS_DIR/cache (several runs folders sharing one)
+CACHE_ENV = "HIL_RUN_CACHE"
 #: the name of a campaign record (a log that is not a run: reports.model.is_campaign)
 CAMPAIGN_KIND = "campaign"
 
@@ -40,10 +44,10 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
     rules = rules or session.campaign_rules
     t0 = time.monotonic()
     plans = campaign_plans(exp, runs, rules, controllers, full=full, overrides=overrides)
-    request_text = repr(s.request)
+    request_text = request_identity(s.request)
     keyed = [(plan_key(p, request_text), p) for p in plans]
     result = CampaignResult(experiment=exp, runs=runs, rules=rules)
-    cache = RunCache(s.runs_dir / "cache")
+    cache = RunCache(Path(os.environ.get(CACHE_ENV) or s.runs_dir / "cache"))
     extra = session._run_meta(exp, test)
     done: dict[str, CampaignRun] = {}
     if not s.worker:
