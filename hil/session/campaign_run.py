@@ -32,8 +32,11 @@ CACHE_ENV = "HIL_RUN_CACHE"
 CAMPAIGN_KIND = "campaign"
 
 
-def campaign_log_name(plan) -> str:
-    return log_name(plan).removesuffix(".mcap") + f"__d{plan.draw.index:04d}.mcap"
+def campaign_log_name(plan, worker: str = "") -> str:
+    """``E1_sine_nominal_aave__d0007.mcap``; an xdist worker's runs start ``gwN_`` (the
+    workers share one session folder, as for every run log)."""
+    return log_name(plan, f"{worker}_" if worker else "").removesuffix(".mcap") + \
+        f"__d{plan.draw.index:04d}.mcap"
 
 
 def run_campaign(session, exp: Experiment, runs: int, controllers=None, overrides=None, *,
@@ -56,7 +59,7 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
     for key, plan in keyed:                           # what an earlier campaign left
         hit = cache.get(key)
         if hit is not None:
-            dst = s.session_dir / campaign_log_name(plan)
+            dst = s.session_dir / campaign_log_name(plan, s.worker)
             take_from_cache(hit[0], dst)
             done[key] = CampaignRun.from_json(hit[1], dst.name, cached=True)
     missing = [(k, p) for k, p in keyed if k not in done]
@@ -69,7 +72,7 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
                                  workers=workers)
         session.progress(f"{exp.id} campaign: running {executor.describe()}")
         try:
-            jobs = [(key, plan, s.session_dir / campaign_log_name(plan), {
+            jobs = [(key, plan, s.session_dir / campaign_log_name(plan, s.worker), {
                 **extra, "campaign": {"key": key, "draw": plan.draw.describe(),
                                       "runs": runs, "code_version": code_version(),
                                       "perturbations": rules.perturbations.describe()}})
@@ -128,11 +131,13 @@ def write_campaign_record(session, result: CampaignResult, test: str):
                          "items": [x.to_json() for x in result.items],
                          "statistics": statistics(result, metrics),
                          "gains": gains(result)}}
-    path = Path(session.settings.session_dir) / f"campaign_{exp.id}.mcap"
+    worker = session.settings.worker
+    stem = f"{worker}_campaign_{exp.id}" if worker else f"campaign_{exp.id}"
+    path = Path(session.settings.session_dir) / f"{stem}.mcap"
     n = 1
     while path.exists():
         n += 1
-        path = path.with_name(f"campaign_{exp.id}__{n}.mcap")
+        path = path.with_name(f"{stem}__{n}.mcap")
     log = RunLog(path, meta)
     complete = len(result.items) == result.runs * max(1, len(
         {(x.case, x.point, x.controller) for x in result.items})) and all(
