@@ -224,37 +224,85 @@ def _dask(*args) -> list[str]:
     return [str(exe), *args]
 
 
-def test_a_scheduler_and_two_dask_workers_give_exactly_the_serial_campaign(serial, tmp_path):
-    from distributed import Client
-    sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen(_dask("scheduler", "--host", "127.0.0.1", "--port", "0",
-                                    "--no-dashboard", "--scheduler-file", str(sched_file)),
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              cwd=tmp_path)]
-    try:
+class DaskCluster:
+    """A `dask scheduler` and ``workers`` `dask worker` processes on localhost, started
+    from the installed command line, as a lab starts them."""
+
+    def __init__(self, folder: Path, workers: int = 2, *worker_args: str):
+        self.folder, self.procs = folder, []
+        sched_file = folder / "scheduler.json"
+        self.procs.append(self._start("scheduler", "--host", "127.0.0.1", "--port", "0",
+                                      "--no-dashboard", "--scheduler-file", str(sched_file)))
         deadline = time.monotonic() + 60
         while not sched_file.is_file() and time.monotonic() < deadline:
             time.sleep(0.1)
         assert sched_file.is_file(), "dask scheduler did not start in 60 s"
-        address = json.loads(sched_file.read_text())["address"]
-        for _ in range(2):
-            procs.append(subprocess.Popen(
-                _dask("worker", address, "--nthreads", "1", "--no-dashboard",
-                      "--local-directory", str(tmp_path)),
-                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, cwd=tmp_path))
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=120)
-        doc = campaign_json(tmp_path / "runs", "--scheduler", address)
-        assert digests(doc) == digests(serial)
-        assert doc["statistics"] == serial["statistics"] and doc["gains"] == serial["gains"]
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
+        self.address = json.loads(sched_file.read_text())["address"]
+        self.workers = [self._start("worker", self.address, "--nthreads", "1",
+                                    "--no-dashboard", "--local-directory", str(folder),
+                                    *worker_args) for _ in range(workers)]
+        self.procs += self.workers
+        from distributed import Client
+        with Client(self.address, timeout="30s") as client:
+            client.wait_for_workers(workers, timeout=120)
+
+    def _start(self, *args):
+        return subprocess.Popen(_dask(*args), stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, cwd=self.folder)
+
+    def close(self):
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
             try:
                 p.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def test_a_scheduler_and_two_dask_workers_give_exactly_the_serial_campaign(serial, tmp_path):
+    cluster = DaskCluster(tmp_path)
+    try:
+        doc = campaign_json(tmp_path / "runs", "--scheduler", cluster.address)
+        assert digests(doc) == digests(serial)
+        assert doc["statistics"] == serial["statistics"] and doc["gains"] == serial["gains"]
+    finally:
+        cluster.close()
+
+
+def test_a_worker_killed_mid_campaign_loses_no_run_and_logs_none_twice(tmp_path):
+    """SIGKILL one of two workers (no nanny to bring it back) while the campaign runs:
+    the scheduler makes its runs on the other, the campaign ends whole, and every run is
+    logged once, with the digests of the serial campaign."""
+    n = 8
+    cluster = DaskCluster(tmp_path, 2, "--no-nanny")
+    try:
+        runs_dir = tmp_path / "runs"
+        args = ["E1", "--target", "model", "--campaign", str(n), "--runs-dir", str(runs_dir),
+                "--json", "--scheduler", cluster.address]
+        proc = subprocess.Popen([sys.executable, "-m", "hil.cli", "run", *args],
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        cache = runs_dir / "cache"
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if cache.is_dir() and len(list(cache.glob("*.json"))) >= 3:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the campaign ended before a worker could be killed"
+        assert cluster.workers[0].poll() is None
+        os.kill(cluster.workers[0].pid, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=300)
+        assert proc.returncode in (0, 1), out[-2000:]
+        doc = json.loads(out)
+        assert doc["campaign"]["ran"] == 2 * n and len(doc["runs"]) == 2 * n
+        logs = sorted(Path(doc["session"]).glob("E1_*.mcap"))
+        assert len(logs) == 2 * n
+        assert len({read_run(f).meta["campaign"]["key"] for f in logs}) == 2 * n
+    finally:
+        cluster.close()
+    whole = campaign_json(tmp_path / "serial", "--campaign-workers", "0", "--campaign", str(n))
+    assert digests(doc) == digests(whole) and doc["statistics"] == whole["statistics"]
 
 
 def test_campaign_options_without_a_campaign_are_a_usage_error(tmp_path):
