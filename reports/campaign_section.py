@@ -118,6 +118,9 @@ def block(rec, base: Path, hints) -> CampaignBlock:
                             "order-statistic intervals of the median, t intervals of the "
                             "paired gain; scipy.stats)"),
              ("code version", str(c.get("code_version", "—")))]
+    unjudged = [str(x) for x in c.get("unjudged", ()) or ()]
+    if unjudged:        # what the campaign's verdict says nothing of
+        items.append(("not judged", unjudged))
     b = CampaignBlock(file=file_link(rec.path, base), items=items)
     for s in stats:
         b.stats.append(StatRow(_cell(s, several), str(s.get("controller")),

@@ -67,19 +67,22 @@ def quantile_interval(values, q: float, confidence: float) -> tuple[float, float
     x = finite(values)
     if len(x) == 0:
         return math.nan, math.nan
-    ci = _stats().quantile_test(x, q=float(np.quantile(x, q)), p=q).confidence_interval(
-        confidence)
+    ci = _stats().quantile_test(x, q=0.0, p=q).confidence_interval(confidence)
     return float(ci.low), float(ci.high)
 
 
 def quantile_bound(values, q: float, confidence: float, upper: bool) -> float:
     """One-sided bound of the ``q`` quantile: ``upper`` — the quantile is below it with
-    ``confidence`` (NaN when too few runs: the test cannot pass on it)."""
-    x = finite(values)
+    ``confidence`` (NaN when too few runs: the test cannot pass on it). A run without a
+    value (it tripped, or never got there) counts as the worst there is — +∞ under an
+    upper bound, −∞ under a lower one — so a trip is outside every limit here too."""
+    worst = math.inf if upper else -math.inf
+    x = np.asarray([v if v is not None and math.isfinite(v) else worst for v in values],
+                   dtype=float)
     if len(x) == 0:
         return math.nan
-    res = _stats().quantile_test(x, q=float(np.quantile(x, q)), p=q,
-                                 alternative="less" if upper else "greater")
+    # (the hypothesised value ``q=`` of the test does not enter its confidence interval)
+    res = _stats().quantile_test(x, q=0.0, p=q, alternative="less" if upper else "greater")
     ci = res.confidence_interval(confidence)
     return float(ci.high if upper else ci.low)
 
@@ -148,7 +151,8 @@ class Gain:
         if self.n < 2 or not (math.isfinite(self.low_pct) and math.isfinite(self.high_pct)):
             return WITHIN_NOISE
         if self.low_pct > self.claim_pct:
-            return HOLDS
+            # better on every paired draw's evidence, but not where it did not finish
+            return WITHIN_NOISE if self.only_baseline else HOLDS
         if self.high_pct <= self.claim_pct:
             return FAILS
         return WITHIN_NOISE
@@ -174,6 +178,10 @@ class Gain:
                 f"({self.confidence:.0%} CI {self.low_pct:+.2f} … {self.high_pct:+.2f} %, "
                 f"{self.n} paired runs; claim > {self.claim_pct:+g} %"
                 + (f"; left out: {unpaired}" if unpaired else "") + ")")
+        if self.verdict == WITHIN_NOISE and self.only_baseline and \
+                self.low_pct > self.claim_pct:
+            return (f"INCONCLUSIVE (the proposed controller did not finish "
+                    f"{self.only_baseline} draw(s) the baseline finished: {core})")
         if self.verdict == WITHIN_NOISE:
             return f"INCONCLUSIVE (within noise: {core})"
         return f"{self.verdict}: {core}"

@@ -203,7 +203,8 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
                    "they ran)")
     if inconclusive_runs or inconclusive_tests:
         why.append(f"{len(inconclusive_runs)} run(s) and {inconclusive_tests} test(s) "
-                   "INCONCLUSIVE: the bench broke its own contract")
+                   "INCONCLUSIVE: the bench broke its own contract, or a campaign's "
+                   "result lies within its noise")
     if expected:
         xfailed = totals.get("xfailed", 0)
         why.append(f"{expected} measurement(s) failed as expected (known deviations"

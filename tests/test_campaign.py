@@ -100,6 +100,21 @@ def test_perturbation_tables_are_checked_and_name_the_key():
         campaign_rules({"confidence": 1.5}, "t.toml")
     with pytest.raises(ConfigError, match=r"\[campaign.claims.E99\]: no such experiment"):
         campaign_rules({"claims": {"E99": {}}}, "t.toml")
+    for table, words in (({"claims": "x"}, r"\[campaign.claims\] must be a table"),
+                         ({"claims": {"E1": {"metric": "itae_pos", "proposed": "aave",
+                                             "baseline": "nmpsc", "min_gain_pct": "a"}}},
+                          "min_gain_pct = 'a' must be a number"),
+                         ({"claims": {"E1": {"metric": "itae_pos", "proposed": "avae",
+                                             "baseline": "nmpsc"}}},
+                          "proposed = 'avae': E1 runs aave, nmpsc"),
+                         ({"claims": {"E1": {"metric": "itea_pos", "proposed": "aave",
+                                             "baseline": "nmpsc"}}},
+                          "metric = 'itea_pos': not a run metric"),
+                         ({"perturbations": {"substeps": 5}}, "substeps = 5 must be a list"),
+                         ({"perturbations": {"noise_std_a": True}}, "noise_std_a = True"),
+                         ({"perturbations": {"noise_std_a": float("inf")}}, "noise_std_a = inf")):
+        with pytest.raises(ConfigError, match=words):
+            campaign_rules(table, "t.toml")
     rules = campaign_rules({"runs": 8, "perturbations": {"tolerance_pct": {"rs": 1.0}}},
                            "t.toml")
     assert rules.runs == 8 and rules.perturbations.tolerance_pct["rs"] == 1.0
@@ -242,9 +257,10 @@ class DaskCluster:
                                     "--no-dashboard", "--local-directory", str(folder),
                                     *worker_args) for _ in range(workers)]
         self.procs += self.workers
-        from distributed import Client
-        with Client(self.address, timeout="30s") as client:
-            client.wait_for_workers(workers, timeout=120)
+        if workers:
+            from distributed import Client
+            with Client(self.address, timeout="30s") as client:
+                client.wait_for_workers(workers, timeout=120)
 
     def _start(self, *args):
         return subprocess.Popen(_dask(*args), stdout=subprocess.DEVNULL,
@@ -371,3 +387,53 @@ def test_the_summary_says_what_each_verdict_rests_on():
         "Noise floor: 3 judged measurement(s) rest on a single run per configuration: no "
         "noise floor (a campaign, --campaign N, gives one).")
     assert "; 2 on campaigns" in noise_floor_text(1, 2) and noise_floor_text(0, 0) == ""
+
+
+def test_a_scheduler_without_workers_is_an_error_not_a_wait(tmp_path, monkeypatch):
+    from hil.session import campaign_exec
+    monkeypatch.setattr(campaign_exec, "WORKER_WAIT_S", 2.0)
+    cluster = DaskCluster(tmp_path, 0)
+    try:
+        with pytest.raises(ConfigError, match=rf"--scheduler {cluster.address}: no Dask "
+                                              r"worker joined it in 2 s; start one with"):
+            campaign_exec.DaskRuns(None, scheduler=cluster.address, workers=0)
+    finally:
+        cluster.close()
+
+
+def test_a_campaign_names_the_limits_it_does_not_judge(tmp_path):
+    """E2 has two cases: its entries are its test case's to judge, and the campaign
+    says so instead of passing over them."""
+    p = hil_run("E2", "--target", "model", "--campaign", "2", "--campaign-workers", "0",
+                "--runs-dir", str(tmp_path), "--json")
+    doc = json.loads(p.stdout)
+    assert any(u.startswith('[E2."itae_pos[+]".aave]: 2 cells of aave') for u in doc["unjudged"])
+    page = Path(doc["report"]).read_text(encoding="utf-8")
+    assert "not judged" in page
+
+
+TWO_CAMPAIGNS = '''
+def test_two_campaigns_of_one_experiment(campaign):
+    campaign("E1")
+    campaign("E1", overrides={"n2": 6})
+'''
+
+
+def test_two_campaigns_in_one_session_keep_every_run_and_the_cache_true(tmp_path):
+    """An override the run labels do not show: the two campaigns' logs are distinct
+    files, and every cache entry's summary is its log's own result."""
+    (tmp_path / "test_two.py").write_text(TWO_CAMPAIGNS, encoding="utf-8")
+    p = subprocess.run([sys.executable, "-m", "pytest", "-p", "no:cacheprovider", "-q",
+                        str(tmp_path / "test_two.py"), "--target", "model", "--campaign", "2",
+                        "--campaign-workers", "0", "--runs-dir", str(tmp_path / "runs"),
+                        "--rootdir", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert p.returncode == 0, p.stdout[-3000:]
+    session = next(d for d in (tmp_path / "runs").glob("2*") if d.is_dir())
+    logs = sorted(session.glob("E1_*.mcap"))
+    assert len(logs) == 8
+    for entry in (tmp_path / "runs" / "cache").glob("*.json"):
+        d = json.loads(entry.read_text())
+        rec = read_run(entry.with_suffix(".mcap"))
+        assert rec.meta["campaign"]["key"] == d["key"]
+        assert rec.result["metrics"]["itae_pos"] == d["metrics"]["itae_pos"]

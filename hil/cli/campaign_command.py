@@ -55,6 +55,10 @@ def print_campaign(result, measurements, out) -> None:
         print("no limit of the thresholds file names a single cell of this experiment, "
               "and it has no comparative claim: nothing judged (distributions only)",
               file=out)
+    if result.unjudged:
+        print("not judged by this campaign (its verdict says nothing of them):", file=out)
+        for line in result.unjudged:
+            print(f"  {line}", file=out)
     for x in result.refused:
         print(f"REFUSED {x.case} {x.point} {x.controller}: {x.reason}", file=out)
 
@@ -112,6 +116,7 @@ def cmd_campaign(args) -> int:
                    "statistics": statistics(result, exp.report_metrics or ("itae_pos",)),
                    "gains": gains(result),
                    "measurements": [m.to_dict() for m in measurements],
+                   "unjudged": result.unjudged,
                    **where_it_went(settings, page)}, sys.stdout, indent=2, allow_nan=True)
         print()
     else:

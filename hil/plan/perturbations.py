@@ -33,6 +33,11 @@ TOLERANCE_FIELDS = {"rs": "rs_ohm", "ls": "ls_h", "psi_m": "psi_m_wb", "j": "j_k
 DISTRIBUTIONS = ("uniform", "normal")
 
 
+def _number(v) -> bool:
+    """A finite real number (TOML's true is not one, nor inf or nan)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 @dataclass(frozen=True)
 class Perturbations:
     """The changes a campaign draws for each run; every default documented, every one
@@ -55,12 +60,18 @@ class Perturbations:
     substeps: tuple = (10, 20)
 
     def __post_init__(self):
-        if not (isinstance(self.noise_std_a, (int, float)) and self.noise_std_a >= 0):
+        if not (_number(self.noise_std_a) and 0 <= self.noise_std_a <= 10):
             raise ConfigError(f"perturbation noise_std_a = {self.noise_std_a!r} must be a "
-                              "number ≥ 0 (A; 0 switches it off)")
-        if not (isinstance(self.load_jitter_s, (int, float)) and 0 <= self.load_jitter_s <= 0.1):
+                              "number 0 … 10 (A; 0 switches it off)")
+        if not (_number(self.load_jitter_s) and 0 <= self.load_jitter_s <= 0.1):
             raise ConfigError(f"perturbation load_jitter_s = {self.load_jitter_s!r} must be "
                               "0 … 0.1 s (0 switches it off)")
+        if not isinstance(self.tolerance_pct, dict):
+            raise ConfigError(f"perturbation tolerance_pct = {self.tolerance_pct!r} must be a "
+                              "table (rs = 5.0, …)")
+        if not isinstance(self.substeps, tuple):
+            raise ConfigError(f"perturbation substeps = {self.substeps!r} must be a list of "
+                              "integers ([10, 20]; [] keeps the experiment's)")
         if self.distribution not in DISTRIBUTIONS:
             raise ConfigError(f"perturbation distribution = {self.distribution!r}: use one of "
                               f"{', '.join(DISTRIBUTIONS)}")
@@ -68,8 +79,7 @@ class Perturbations:
             if name not in TOLERANCE_FIELDS:
                 raise ConfigError(f"perturbation tolerance_pct.{name}: unknown parameter; "
                                   f"known are {', '.join(TOLERANCE_FIELDS)}")
-            if not (isinstance(pct, (int, float)) and not isinstance(pct, bool)
-                    and 0 <= pct < 50):
+            if not (_number(pct) and 0 <= pct < 50):
                 raise ConfigError(f"perturbation tolerance_pct.{name} = {pct!r} must be "
                                   "0 … 50 (% of nameplate; 0 switches it off)")
         for n in self.substeps:

@@ -155,7 +155,15 @@ def campaign(request, hil_session):
         if result.refused:
             pytest.skip(result.refused[0].reason)
 
+        bench_broke = [f"run {x.experiment} {x.case}/{x.point}/{x.controller} draw "
+                       f"{x.draw}: {'; '.join(x.inconclusive)}"
+                       for x in result.items if x.inconclusive]
+
         def on_read(m):
+            # a campaign's verdict rests on all its runs: one the bench cannot stand
+            # behind makes every reader of it INCONCLUSIVE, as for a single run
+            while bench_broke:
+                hil_session.note_inconclusive(reader, bench_broke.pop(0))
             m = replace(m, expected_fail=request.node.get_closest_marker(
                 "known_deviation") is not None)
             hil_session.record_campaign_measurement(result, m)
@@ -246,8 +254,8 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     tr = terminalreporter
     inconclusive = tr.stats.get(verdicts.INCONCLUSIVE, [])
     if inconclusive:
-        tr.write_sep("=", "INCONCLUSIVE (the bench broke its own contract: neither PASS "
-                          "nor FAIL)", yellow=True)
+        tr.write_sep("=", "INCONCLUSIVE (the bench broke its own contract, or a campaign's "
+                          "result lies within its noise: neither PASS nor FAIL)", yellow=True)
         for rep in inconclusive:
             tr.write_line(f"INCONCLUSIVE {rep.nodeid} - {verdicts.reason_of(rep)}")
     unused = config.stash.get(unused_key, [])

@@ -10,7 +10,8 @@ Three jobs, each a hook:
   marker"); anything else — a setup error, an incomplete run, a missing threshold, a
   crash — stays what it is. So an expected failure is never a setup problem in
   disguise.
-* **INCONCLUSIVE**: a test that used a run whose bench broke its own contract
+* **INCONCLUSIVE**: a test that used a run whose bench broke its own contract (or a
+  campaign's claim within its noise)
   (:mod:`hil.run.bench_contract`) is neither passed nor failed: its report gets the
   category ``inconclusive`` (pytest's summary line counts it, the session exits
   non-zero) and the reasons.
@@ -89,7 +90,8 @@ def pytest_runtest_makereport(item, call):
     if reasons and not (rep.skipped and not hasattr(rep, "wasxfail")):
         rep.outcome = "failed"
         rep.hil_inconclusive = _short("; ".join(reasons))
-        rep.longrepr = f"INCONCLUSIVE: the bench broke its own contract: {rep.hil_inconclusive}"
+        rep.longrepr = (f"INCONCLUSIVE: the bench broke its own contract, or a campaign's "
+                        f"result lies within its noise: {rep.hil_inconclusive}")
         if hasattr(rep, "wasxfail"):
             del rep.wasxfail
         return

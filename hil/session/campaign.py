@@ -22,6 +22,7 @@ import hashlib
 import json
 import os
 import shutil
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,8 +32,8 @@ from hil.plan.run_plan import RunPlan, plan_experiment
 from hil.session.campaign_rules import CampaignRules
 
 #: the packages and the firmware whose source decides a run's numbers
-_CODE_ROOTS = ("plant_rt", "dsp_sim", "drivers", "hil/plan", "hil/run", "hil/targets",
-               "hil/dut", "firmware/src", "firmware/host", "firmware/pil")
+_CODE_ROOTS = ("plant_rt", "dsp_sim", "drivers", "runrecord", "hil/plan", "hil/run",
+               "hil/targets", "hil/dut", "firmware/src", "firmware/host", "firmware/pil")
 _CODE_VERSION = None
 
 
@@ -170,6 +171,8 @@ class CampaignResult:
     #: worker processes, their imports and numba cache loads), and to its last
     first_result_s: float | None = None
     elapsed_s: float = 0.0
+    #: thresholds entries of the experiment the campaign did not judge, with why
+    unjudged: list = field(default_factory=list)
 
     def values(self, metric: str, controller: str, case: str, point: str) -> list:
         """``metric`` of each draw (None where the run has none), in draw order."""
@@ -210,50 +213,68 @@ class RunCache:
         return (log, d) if d.get("key") == key else None
 
     def put(self, key: str, log_path: Path, run: CampaignRun) -> None:
-        """A finished log into the cache: a hard link where it can (no bytes copied,
-        and the session's log is never written again), else a synced copy."""
+        """A finished, synced log into the cache: a hard link where it can (no bytes
+        copied; neither name is ever written again, every writer renames a new file into
+        place), else a synced copy; the JSON last."""
         self.folder.mkdir(parents=True, exist_ok=True)
         log, meta = self._paths(key)
-        tmp = log.with_name(f".{log.name}.{os.getpid()}.tmp")
-        try:
-            os.link(log_path, tmp)
-            os.replace(tmp, log)
-        except OSError:
-            _atomic_copy(log_path, log)
-        tmp = meta.with_name(f".{meta.name}.{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(run.to_json(), allow_nan=True), encoding="utf-8")
-        os.replace(tmp, meta)
+        link_into_place(log_path, log)
+        write_atomically(meta, json.dumps(run.to_json(), allow_nan=True).encode("utf-8"))
+
+
+def _fresh_name(dst: Path) -> Path:
+    """A temporary name beside ``dst`` that no file has (never one a crash left behind:
+    writing through an old hard link would change another session's log)."""
+    return dst.with_name(f".{dst.name}.{uuid.uuid4().hex}.tmp")
 
 
 def _atomic_copy(src: Path, dst: Path) -> None:
-    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
-    shutil.copyfile(src, tmp)
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
+    tmp = _fresh_name(dst)
+    with open(src, "rb") as fin, open(tmp, "xb") as fout:
+        shutil.copyfileobj(fin, fout)
+        fout.flush()
+        os.fsync(fout.fileno())
     os.replace(tmp, dst)
 
 
 def write_atomically(dst: Path, data: bytes) -> None:
-    """``data`` to ``dst`` through a temporary name, synced, then renamed: a reader (or a
-    SIGKILL) never sees half a file."""
-    tmp = dst.with_name(f".{dst.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
+    """``data`` to ``dst`` through a fresh temporary name, synced, then renamed: a reader
+    (or a SIGKILL) never sees half a file, and no existing file is written into."""
+    tmp = _fresh_name(dst)
+    with open(tmp, "xb") as fh:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, dst)
 
 
-def take_from_cache(cached_log: Path, dst: Path) -> None:
-    """A cached run's log into the session folder: a hard link where the folders share
-    a file system (no bytes copied), else a copy."""
+def link_into_place(src: Path, dst: Path) -> None:
+    """``dst`` becomes ``src``'s file: a hard link under a fresh name, renamed onto
+    ``dst`` (where the two folders share a file system), else a synced copy."""
+    tmp = _fresh_name(dst)
     try:
-        os.link(cached_log, dst)
+        os.link(src, tmp)
     except OSError:
-        _atomic_copy(cached_log, dst)
+        _atomic_copy(src, dst)
+        return
+    os.replace(tmp, dst)
+
+
+def take_from_cache(cached_log: Path, dst: Path) -> None:
+    """A cached run's log into the session folder (a hard link, or a copy)."""
+    link_into_place(cached_log, dst)
+
+
+def sync_file(path: Path) -> None:
+    """Put a finished file's bytes on disk before anything (the cache's JSON) says it
+    is whole."""
+    with open(path, "rb") as fh:
+        os.fsync(fh.fileno())
 
 
 def cacheable(item: CampaignRun, timing: str) -> bool:
     """Only what is a function of its plan: simulated or lockstep timing, a run the
-    bench stands behind."""
-    return timing in ("simulated", "lockstep") and not item.inconclusive
+    bench stands behind, that did not end on an error (a DUT that died, a broken link:
+    the bench's failure, not a fact about the plan; a trip is one)."""
+    return timing in ("simulated", "lockstep") and not item.inconclusive \
+        and not item.error

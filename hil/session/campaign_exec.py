@@ -22,12 +22,16 @@ from __future__ import annotations
 
 import atexit
 import logging
+import os
 from pathlib import Path
 from typing import Iterator
 
 from plant_rt.errors import ConfigError
 
-from hil.errors import DutCannotConfigure
+from hil.errors import BenchSetupError, DutCannotConfigure
+
+#: how long a --scheduler campaign waits for a first worker before it says so
+WORKER_WAIT_S = 60.0
 
 _WORKER_TARGETS: dict = {}
 
@@ -37,10 +41,19 @@ def make_run(target, plan, key: str, path: Path, extra_meta: dict):
     :class:`~hil.session.campaign.CampaignRun`. Where the run is made, so that N workers
     write N logs at once (writing a log costs more than an E1 run on the model target)."""
     from hil.run.log_run import write_run_log
-    from hil.session.campaign import CampaignRun
+    from hil.session.campaign import CampaignRun, _fresh_name, sync_file
     r = target.run(plan)
-    write_run_log(r, plan.experiment, path, extra_meta).finish()
+    tmp = _fresh_name(path)            # renamed into place whole: never written over
+    write_run_log(r, plan.experiment, tmp, extra_meta).finish()
+    sync_file(tmp)
+    os.replace(tmp, path)
     return CampaignRun.of(key, plan, r, path), r.timing
+
+
+def _worker_code_version() -> str:
+    """Run on every worker before a campaign (Client.run)."""
+    from hil.session.campaign import code_version
+    return code_version()
 
 
 def run_on_worker(request, plan, key: str, log_name: str, extra_meta: dict):
@@ -105,16 +118,51 @@ class DaskRuns:
             try:        # Dask's own connect time-out (DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT)
                 self.client = Client(scheduler, timeout=dask.config.get(
                     "distributed.comm.timeouts.connect"))
-            except (OSError, TimeoutError) as err:
+            except (OSError, TimeoutError, ValueError) as err:
                 raise ConfigError(f"--scheduler {scheduler}: cannot reach a Dask scheduler "
-                                  f"there ({err}); start one with `dask scheduler` and "
-                                  "workers with `dask worker " + scheduler + "`") from None
+                                  f"there ({err}); give tcp://HOST:PORT of one started with "
+                                  "`dask scheduler`, with workers started by `dask worker "
+                                  "tcp://HOST:PORT`") from None
+            try:
+                self._check_workers()
+            except BaseException:
+                self.client.close()
+                raise
         else:
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                          processes=True, host="127.0.0.1",
                                          dashboard_address=None,
                                          silence_logs=logging.WARNING)
-            self.client = Client(self._cluster)
+            try:
+                self.client = Client(self._cluster)
+            except BaseException:
+                self._cluster.close()
+                raise
+
+    def _check_workers(self) -> None:
+        """Before any run: a worker there at all (else a campaign would wait forever),
+        and every worker running this code (else it would give other numbers), each
+        refused by its address."""
+        from hil.session.campaign import code_version
+        try:
+            self.client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            raise ConfigError(f"--scheduler {self.scheduler}: no Dask worker joined it in "
+                              f"{WORKER_WAIT_S:g} s; start one with `dask worker "
+                              f"{self.scheduler}`") from None
+        try:
+            versions = self.client.run(_worker_code_version)
+        except Exception as err:  # noqa: BLE001 — a worker without the bench installed
+            raise ConfigError(f"--scheduler {self.scheduler}: a Dask worker cannot run the "
+                              f"bench ({type(err).__name__}: {err}); install this checkout "
+                              "on every worker (pip install -e .)") from None
+        mine = code_version()
+        other = sorted(addr for addr, v in versions.items() if v != mine)
+        if other:
+            raise ConfigError(f"--scheduler {self.scheduler}: Dask worker(s) "
+                              f"{', '.join(other)} run other code (code version "
+                              f"{versions[other[0]]}, this bench {mine}): install this "
+                              "checkout on every worker; nothing was run")
 
     def describe(self) -> str:
         n = len(self.client.scheduler_info().get("workers", {}))
@@ -135,7 +183,14 @@ class DaskRuns:
         try:
             for fut in as_completed(list(futures)):
                 key, plan, path = futures.pop(fut)
-                version, item, timing, data, refused = fut.result()
+                try:
+                    version, item, timing, data, refused = fut.result()
+                except DutCannotConfigure:
+                    raise
+                except Exception as err:  # noqa: BLE001 — KilledWorker, a worker's error
+                    raise BenchSetupError(
+                        f"run {plan.label} failed on the Dask cluster: "
+                        f"{type(err).__name__}: {err}") from err
                 if version != mine:
                     raise ConfigError(
                         f"a Dask worker runs other code (code version {version}, this bench "

@@ -23,6 +23,7 @@ the sign-off names that file's hash, so it names these rules too.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from plant_rt.errors import ConfigError
@@ -114,16 +115,34 @@ def campaign_rules(table: dict, where: str) -> CampaignRules:
                               f"{', '.join(RULES)}")
         kw["rule"] = table["rule"]
     claims = {}
-    for exp, c in (table.get("claims") or {}).items():
+    table_claims = table.get("claims") or {}
+    if not isinstance(table_claims, dict):
+        raise ConfigError(f"{where}: [campaign.claims] must be a table of experiments "
+                          "([campaign.claims.E1] metric = …, proposed = …, baseline = …)")
+    from hil.run.run_metrics import METRIC_UNITS
+    for exp, c in table_claims.items():
+        name = f"{where}: [campaign.claims.{exp}]"
         if exp not in EXPERIMENTS:
-            raise ConfigError(f"{where}: [campaign.claims.{exp}]: no such experiment; the "
-                              f"experiments are {', '.join(EXPERIMENTS)}")
+            raise ConfigError(f"{name}: no such experiment; the experiments are "
+                              f"{', '.join(EXPERIMENTS)}")
         if not isinstance(c, dict) or set(c) - _CLAIM_KEYS or not {"metric", "proposed",
                                                                     "baseline"} <= set(c):
-            raise ConfigError(f"{where}: [campaign.claims.{exp}] needs metric, proposed and "
-                              "baseline (and may have min_gain_pct), nothing else")
+            raise ConfigError(f"{name} needs metric, proposed and baseline (and may have "
+                              "min_gain_pct), nothing else")
+        known = EXPERIMENTS[exp].controllers
+        for key in ("proposed", "baseline"):
+            if c[key] not in known:
+                raise ConfigError(f"{name} {key} = {c[key]!r}: {exp} runs "
+                                  f"{', '.join(known)}")
+        if c["metric"] not in METRIC_UNITS:
+            raise ConfigError(f"{name} metric = {c['metric']!r}: not a run metric; they are "
+                              f"{', '.join(sorted(METRIC_UNITS))}")
+        gain = c.get("min_gain_pct", 0.0)
+        if isinstance(gain, bool) or not isinstance(gain, (int, float)) or \
+                not math.isfinite(gain):
+            raise ConfigError(f"{name} min_gain_pct = {gain!r} must be a number (%)")
         claims[exp] = Claim(str(c["metric"]), str(c["proposed"]), str(c["baseline"]),
-                            float(c.get("min_gain_pct", 0.0)))
+                            float(gain))
     kw["claims"] = claims
     if "perturbations" in table:
         if not isinstance(table["perturbations"], dict):

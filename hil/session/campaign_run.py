@@ -32,11 +32,13 @@ CACHE_ENV = "HIL_RUN_CACHE"
 CAMPAIGN_KIND = "campaign"
 
 
-def campaign_log_name(plan, worker: str = "") -> str:
-    """``E1_sine_nominal_aave__d0007.mcap``; an xdist worker's runs start ``gwN_`` (the
-    workers share one session folder, as for every run log)."""
+def campaign_log_name(plan, key: str, worker: str = "") -> str:
+    """``E1_sine_nominal_aave__d0007-1a2b3c4d.mcap``: the labels, the draw and the start
+    of the plan key — two plans of one session (an override the labels do not show)
+    never share a file; an xdist worker's start ``gwN_`` (the workers share one session
+    folder, as for every run log)."""
     return log_name(plan, f"{worker}_" if worker else "").removesuffix(".mcap") + \
-        f"__d{plan.draw.index:04d}.mcap"
+        f"__d{plan.draw.index:04d}-{key[:8]}.mcap"
 
 
 def run_campaign(session, exp: Experiment, runs: int, controllers=None, overrides=None, *,
@@ -59,7 +61,7 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
     for key, plan in keyed:                           # what an earlier campaign left
         hit = cache.get(key)
         if hit is not None:
-            dst = s.session_dir / campaign_log_name(plan, s.worker)
+            dst = s.session_dir / campaign_log_name(plan, key, s.worker)
             take_from_cache(hit[0], dst)
             done[key] = CampaignRun.from_json(hit[1], dst.name, cached=True)
     missing = [(k, p) for k, p in keyed if k not in done]
@@ -70,9 +72,9 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
     if missing:
         executor = open_executor(lambda: session.target, s.request, scheduler=scheduler,
                                  workers=workers)
-        session.progress(f"{exp.id} campaign: running {executor.describe()}")
         try:
-            jobs = [(key, plan, s.session_dir / campaign_log_name(plan, s.worker), {
+            session.progress(f"{exp.id} campaign: running {executor.describe()}")
+            jobs = [(key, plan, s.session_dir / campaign_log_name(plan, key, s.worker), {
                 **extra, "campaign": {"key": key, "draw": plan.draw.describe(),
                                       "runs": runs, "code_version": code_version(),
                                       "perturbations": rules.perturbations.describe()}})
@@ -118,7 +120,8 @@ def write_campaign_record(session, result: CampaignResult, test: str):
     what was judged, as pytest does; the log is finished with the run logs of the
     reader's group (Session.finish_logs_of, Session.close)."""
     exp = result.experiment
-    measurements, used = judge(result, session.thresholds)
+    measurements, used, unjudged = judge(result, session.thresholds)
+    result.unjudged = unjudged
     session.thresholds_used.setdefault(test, set()).update(used)
     metrics = list(dict.fromkeys([*exp.report_metrics, *(
         m for (e, m, _c) in session.thresholds if e == exp.id)]))
@@ -130,6 +133,7 @@ def write_campaign_record(session, result: CampaignResult, test: str):
                          "cached": result.cached,
                          "items": [x.to_json() for x in result.items],
                          "statistics": statistics(result, metrics),
+                         "unjudged": unjudged,
                          "gains": gains(result)}}
     worker = session.settings.worker
     stem = f"{worker}_campaign_{exp.id}" if worker else f"campaign_{exp.id}"
@@ -139,12 +143,16 @@ def write_campaign_record(session, result: CampaignResult, test: str):
         n += 1
         path = path.with_name(f"{stem}__{n}.mcap")
     log = RunLog(path, meta)
-    complete = len(result.items) == result.runs * max(1, len(
-        {(x.case, x.point, x.controller) for x in result.items})) and all(
-        x.complete for x in result.items)
+    # whole: every run there, none ended on an error (a trip is a data point of the
+    # pass rates, not a broken campaign)
+    every = len(result.items) == result.runs * max(1, len(
+        {(x.case, x.point, x.controller) for x in result.items}))
+    errors = [x for x in result.items if x.error]
+    complete = every and not errors
     log.write_result({"complete": complete, "periods": 0, "periods_planned": 0,
                       "metrics": {}, "campaign": True,
-                      "error": None if complete else "not every run of the campaign "
-                                                     "completed (see its runs)"})
+                      "error": None if complete else
+                      f"{len(errors)} run(s) of the campaign ended on an error (see them)"
+                      if errors else "not every run of the campaign is there"})
     session.keep_log(result, log, test)
     return log, measurements

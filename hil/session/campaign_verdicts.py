@@ -19,9 +19,11 @@ record (the report draws it).
 
 from __future__ import annotations
 
+import math
+
 from runrecord.measurements import Limit, Measurement
 
-from reports.campaign_stats import (CAMPAIGN_SUFFIX, WITHIN_NOISE, distribution,
+from reports.campaign_stats import (CAMPAIGN_SUFFIX, FAILS, WITHIN_NOISE, distribution,
                                     paired_gain, pass_rate, quantile_bound, runs_needed)
 
 from hil.plan.experiments import paper_value
@@ -83,8 +85,10 @@ def gains(result: CampaignResult) -> list[dict]:
     return out
 
 
-def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], set]:
-    """The campaign's measurements and the thresholds keys they applied."""
+def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], set, list]:
+    """The campaign's measurements, the thresholds keys they applied, and the entries of
+    this experiment it did not judge, with why (a campaign judges an entry only where
+    it names one cell: a sweep's or a multi-case entry is its test case's)."""
     rules, exp = result.rules, result.experiment
     conf = rules.confidence
     where = perturbation_text(rules)
@@ -95,13 +99,21 @@ def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], 
             if any(x.controller == ctrl and x.case == case and x.point == point
                    for x in result.items):
                 cells_of.setdefault(ctrl, []).append((case, point))
+    unjudged = []
     for (e, metric, ctrl), thr in sorted(thresholds.items()):
+        if e != exp.id:
+            continue
         cells = cells_of.get(ctrl, [])
-        if e != exp.id or len(cells) != 1:      # a sweep's entries are its test's to judge
+        if len(cells) != 1:                     # a sweep's entries are its test's to judge
+            unjudged.append(f"[{e}.\"{metric}\".{ctrl}]: " + (
+                f"{len(cells)} cells of {ctrl} (a sweep's or several cases' entry: the "
+                "test case judges it)" if cells else f"no run of {ctrl}"))
             continue
         values = result.values(metric, ctrl, *cells[0])
         if all(v is None for v in values) and not any(
                 metric in x.metrics for x in result.items if x.controller == ctrl):
+            unjudged.append(f"[{e}.\"{metric}\".{ctrl}]: no run has the metric "
+                            "(a test case's own measurement)")
             continue
         used.add(f"{e}.{metric}.{ctrl}")
         n = len(values)
@@ -140,9 +152,13 @@ def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], 
     for g in gains(result):
         label = f"{g['case']}/{g['point']}" if len(result.cells()) > 1 else ""
         name = f"{g['metric']} gain over {g['baseline']} %"
+        # the value is the mean gain; where the verdict is FAILS although the mean meets
+        # the limit's ≥ (every draw exactly at the claim), it is no value: never a PASS
+        value = g["mean_pct"] if g["verdict"] != FAILS or not g["mean_pct"] >= g["claim_pct"] \
+            else math.nan
         out.append(Measurement(
             name=name + (f"[{label}]" if label else "") + f" {CAMPAIGN_SUFFIX}",
-            value=g["mean_pct"], unit="%", limit=Limit(low=g["claim_pct"]),
+            value=value, unit="%", limit=Limit(low=g["claim_pct"]),
             experiment=exp.id, controller=g["proposed"],
             why=f"claim: {g['proposed']} beats {g['baseline']} on {g['metric']} by more "
                 f"than {g['claim_pct']:g} %, judged on the {conf:.0%} t interval of the paired "
@@ -151,4 +167,4 @@ def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], 
             note=f"{g['text']}; perturbations: {where}",
             inconclusive=g["text"] if g["verdict"] == WITHIN_NOISE else ""))
         used.add(f"campaign.claims.{exp.id}")
-    return out, used
+    return out, used, unjudged
