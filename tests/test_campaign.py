@@ -437,3 +437,28 @@ def test_two_campaigns_in_one_session_keep_every_run_and_the_cache_true(tmp_path
         rec = read_run(entry.with_suffix(".mcap"))
         assert rec.meta["campaign"]["key"] == d["key"]
         assert rec.result["metrics"]["itae_pos"] == d["metrics"]["itae_pos"]
+
+
+def test_a_cache_entry_whose_log_is_not_whole_is_not_taken(tmp_path):
+    """A log cut short (a power cut after its entry was written: the bench does not
+    fsync) or replaced is never handed back for its plan."""
+    from hil.run.log_run import write_run_log
+    from hil.session.campaign import CampaignRun, RunCache
+    exp = get_experiment("E1")
+    plan = campaign_plans(exp, 1, CampaignRules(), ("aave",))[0]
+    import dataclasses
+    short = dataclasses.replace(plan, experiment=dataclasses.replace(exp, duration_s=0.05))
+    r = ModelTarget().run(short)
+    log = tmp_path / "run.mcap"
+    write_run_log(r, short.experiment, log).finish()
+    cache = RunCache(tmp_path / "cache")
+    cache.put("k" * 24, log, CampaignRun.of("k" * 24, short, r, log))
+    assert cache.get("k" * 24) is not None
+    cached = tmp_path / "cache" / ("k" * 24 + ".mcap")
+    data = cached.read_bytes()
+    cached.unlink()                      # (a new file: the session's log stays whole)
+    cached.write_bytes(data[:-100])
+    assert cache.get("k" * 24) is None
+    cached.unlink()
+    cached.write_bytes(data[:-8] + b"\0" * 8)
+    assert cache.get("k" * 24) is None

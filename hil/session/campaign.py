@@ -208,18 +208,20 @@ class RunCache:
             return None
         try:
             d = json.loads(meta.read_text(encoding="utf-8"))
+            whole = _ends_whole(log, d.get("log_bytes"))
         except (OSError, ValueError):
             return None
-        return (log, d) if d.get("key") == key else None
+        return (log, d) if d.get("key") == key and whole else None
 
     def put(self, key: str, log_path: Path, run: CampaignRun) -> None:
-        """A finished, synced log into the cache: a hard link where it can (no bytes
-        copied; neither name is ever written again, every writer renames a new file into
-        place), else a synced copy; the JSON last."""
+        """A finished log into the cache: a hard link where it can (no bytes copied;
+        neither name is ever written again, every writer renames a new file into place),
+        else a copy; the JSON last, with the log's size (:func:`_ends_whole`)."""
         self.folder.mkdir(parents=True, exist_ok=True)
         log, meta = self._paths(key)
         link_into_place(log_path, log)
-        write_atomically(meta, json.dumps(run.to_json(), allow_nan=True).encode("utf-8"))
+        entry = {**run.to_json(), "log_bytes": log.stat().st_size}
+        write_atomically(meta, json.dumps(entry, allow_nan=True).encode("utf-8"))
 
 
 def _fresh_name(dst: Path) -> Path:
@@ -228,29 +230,39 @@ def _fresh_name(dst: Path) -> Path:
     return dst.with_name(f".{dst.name}.{uuid.uuid4().hex}.tmp")
 
 
+def _ends_whole(log: Path, size) -> bool:
+    """The cached log is the file the entry was written for, to its end: its size as
+    recorded and MCAP's closing magic (a power cut between the log and its entry — the
+    bench does not fsync, as its run logs do not — leaves an entry that is not taken)."""
+    if not isinstance(size, int) or log.stat().st_size != size or size < len(_MCAP_MAGIC):
+        return False
+    with open(log, "rb") as fh:
+        fh.seek(-len(_MCAP_MAGIC), os.SEEK_END)
+        return fh.read() == _MCAP_MAGIC
+
+
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
 def _atomic_copy(src: Path, dst: Path) -> None:
     tmp = _fresh_name(dst)
     with open(src, "rb") as fin, open(tmp, "xb") as fout:
         shutil.copyfileobj(fin, fout)
-        fout.flush()
-        os.fsync(fout.fileno())
     os.replace(tmp, dst)
 
 
 def write_atomically(dst: Path, data: bytes) -> None:
-    """``data`` to ``dst`` through a fresh temporary name, synced, then renamed: a reader
-    (or a SIGKILL) never sees half a file, and no existing file is written into."""
+    """``data`` to ``dst`` through a fresh temporary name, then renamed: a reader (or a
+    SIGKILL) never sees half a file, and no existing file is written into."""
     tmp = _fresh_name(dst)
     with open(tmp, "xb") as fh:
         fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
     os.replace(tmp, dst)
 
 
 def link_into_place(src: Path, dst: Path) -> None:
     """``dst`` becomes ``src``'s file: a hard link under a fresh name, renamed onto
-    ``dst`` (where the two folders share a file system), else a synced copy."""
+    ``dst`` (where the two folders share a file system), else a copy."""
     tmp = _fresh_name(dst)
     try:
         os.link(src, tmp)
@@ -263,13 +275,6 @@ def link_into_place(src: Path, dst: Path) -> None:
 def take_from_cache(cached_log: Path, dst: Path) -> None:
     """A cached run's log into the session folder (a hard link, or a copy)."""
     link_into_place(cached_log, dst)
-
-
-def sync_file(path: Path) -> None:
-    """Put a finished file's bytes on disk before anything (the cache's JSON) says it
-    is whole."""
-    with open(path, "rb") as fh:
-        os.fsync(fh.fileno())
 
 
 def cacheable(item: CampaignRun, timing: str) -> bool:

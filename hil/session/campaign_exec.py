@@ -41,11 +41,10 @@ def make_run(target, plan, key: str, path: Path, extra_meta: dict):
     :class:`~hil.session.campaign.CampaignRun`. Where the run is made, so that N workers
     write N logs at once (writing a log costs more than an E1 run on the model target)."""
     from hil.run.log_run import write_run_log
-    from hil.session.campaign import CampaignRun, _fresh_name, sync_file
+    from hil.session.campaign import CampaignRun, _fresh_name
     r = target.run(plan)
     tmp = _fresh_name(path)            # renamed into place whole: never written over
     write_run_log(r, plan.experiment, tmp, extra_meta).finish()
-    sync_file(tmp)
     os.replace(tmp, path)
     return CampaignRun.of(key, plan, r, path), r.timing
 
