@@ -245,6 +245,14 @@ class DaskCluster:
 
     def __init__(self, folder: Path, workers: int = 2, *worker_args: str):
         self.folder, self.procs = folder, []
+        try:
+            self._start_all(workers, worker_args)
+        except BaseException:
+            self.close()            # nothing of a failed start left running
+            raise
+
+    def _start_all(self, workers: int, worker_args) -> None:
+        folder = self.folder
         sched_file = folder / "scheduler.json"
         self.procs.append(self._start("scheduler", "--host", "127.0.0.1", "--port", "0",
                                       "--no-dashboard", "--scheduler-file", str(sched_file)))
