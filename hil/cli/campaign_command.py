@@ -24,15 +24,25 @@ def _fmt(v) -> str:
         else f"{v:.4g}"
 
 
+def report_statistics(result) -> list[dict]:
+    """The distributions of the experiment's report metrics (the record keeps those of
+    every thresholds metric too), from the ones computed with the record."""
+    exp = result.experiment
+    if not exp.report_metrics:
+        from hil.session.campaign_verdicts import statistics
+        return statistics(result, ("itae_pos",))
+    return [s for s in result.statistics if s["metric"] in exp.report_metrics]
+
+
 def print_campaign(result, measurements, out) -> None:
     """Each metric as a distribution, then each verdict with its confidence."""
-    from hil.session.campaign_verdicts import gains, perturbation_text, statistics
+    from hil.session.campaign_verdicts import perturbation_text
     exp = result.experiment
     rules = result.rules
     print(f"{exp.id} — {exp.title}: campaign of {result.runs} draw(s) "
           f"({result.ran} run now, {result.cached} from the result cache)", file=out)
     print(f"perturbations: {perturbation_text(rules)}", file=out)
-    stats = statistics(result, exp.report_metrics or ("itae_pos",))
+    stats = report_statistics(result)
     header = ["case", "point", "controller", "metric", "median",
               f"{rules.confidence:.0%} CI of the median", "min … max", "runs"]
     rows = [[s["case"], s["point"], s["controller"], s["metric"], _fmt(s["median"]),
@@ -51,7 +61,7 @@ def print_campaign(result, measurements, out) -> None:
         for m in measurements:
             print(f"  {m.describe()}", file=out)
             print(f"      {m.note}", file=out)
-    elif not gains(result):
+    elif not result.gains:
         print("no limit of the thresholds file names a single cell of this experiment, "
               "and it has no comparative claim: nothing judged (distributions only)",
               file=out)
@@ -105,7 +115,6 @@ def cmd_campaign(args) -> int:
         session.close()
         page = finish_session(session, result)
     if args.json:
-        from hil.session.campaign_verdicts import gains, statistics
         json.dump({"experiment": exp.id, "target": settings.target,
                    "campaign": {**result.rules.describe(), "runs": result.runs,
                                 "ran": result.ran, "cached": result.cached,
@@ -113,8 +122,8 @@ def cmd_campaign(args) -> int:
                                 "first_result_s": result.first_result_s},
                    "runs": [x.summary() for x in result.items],
                    "refused": [x.summary() for x in result.refused],
-                   "statistics": statistics(result, exp.report_metrics or ("itae_pos",)),
-                   "gains": gains(result),
+                   "statistics": report_statistics(result),
+                   "gains": result.gains,
                    "measurements": [m.to_dict() for m in measurements],
                    "unjudged": result.unjudged,
                    **where_it_went(settings, page)}, sys.stdout, indent=2, allow_nan=True)

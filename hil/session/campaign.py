@@ -173,6 +173,10 @@ class CampaignResult:
     elapsed_s: float = 0.0
     #: thresholds entries of the experiment the campaign did not judge, with why
     unjudged: list = field(default_factory=list)
+    #: computed once when its record is written (campaign_verdicts.statistics / gains):
+    #: per cell × controller × metric, and per claim × cell
+    statistics: list = field(default_factory=list)
+    gains: list = field(default_factory=list)
 
     def values(self, metric: str, controller: str, case: str, point: str) -> list:
         """``metric`` of each draw (None where the run has none), in draw order."""

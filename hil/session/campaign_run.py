@@ -120,11 +120,13 @@ def write_campaign_record(session, result: CampaignResult, test: str):
     what was judged, as pytest does; the log is finished with the run logs of the
     reader's group (Session.finish_logs_of, Session.close)."""
     exp = result.experiment
-    measurements, used, unjudged = judge(result, session.thresholds)
+    result.gains = gains(result)
+    measurements, used, unjudged = judge(result, session.thresholds, result.gains)
     result.unjudged = unjudged
     session.thresholds_used.setdefault(test, set()).update(used)
     metrics = list(dict.fromkeys([*exp.report_metrics, *(
         m for (e, m, _c) in session.thresholds if e == exp.id)]))
+    result.statistics = statistics(result, metrics)
     meta = {**session._run_meta(exp, test), "kind": CAMPAIGN_KIND, "experiment": exp.id,
             "title": exp.title, "figure": exp.figure, "controller": "",
             "campaign": {"runs": result.runs, "rules": result.rules.describe(),
@@ -132,9 +134,9 @@ def write_campaign_record(session, result: CampaignResult, test: str):
                          "code_version": code_version(), "ran": result.ran,
                          "cached": result.cached,
                          "items": [x.to_json() for x in result.items],
-                         "statistics": statistics(result, metrics),
+                         "statistics": result.statistics,
                          "unjudged": unjudged,
-                         "gains": gains(result)}}
+                         "gains": result.gains}}
     worker = session.settings.worker
     stem = f"{worker}_campaign_{exp.id}" if worker else f"campaign_{exp.id}"
     path = Path(session.settings.session_dir) / f"{stem}.mcap"

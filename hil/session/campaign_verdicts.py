@@ -85,7 +85,8 @@ def gains(result: CampaignResult) -> list[dict]:
     return out
 
 
-def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], set, list]:
+def judge(result: CampaignResult, thresholds: dict, claim_gains: list
+          ) -> tuple[list[Measurement], set, list]:
     """The campaign's measurements, the thresholds keys they applied, and the entries of
     this experiment it did not judge, with why (a campaign judges an entry only where
     it names one cell: a sweep's or a multi-case entry is its test case's)."""
@@ -149,7 +150,7 @@ def judge(result: CampaignResult, thresholds: dict) -> tuple[list[Measurement], 
                         f"confidence ({thr.why})",
                     note=f"{d.text(thr.unit)}; NaN: too few runs for this bound; "
                          f"perturbations: {where}"))
-    for g in gains(result):
+    for g in claim_gains:                       # gains(result), computed once
         label = f"{g['case']}/{g['point']}" if len(result.cells()) > 1 else ""
         name = f"{g['metric']} gain over {g['baseline']} %"
         # the value is the mean gain; where the verdict is FAILS although the mean meets
