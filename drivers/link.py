@@ -26,7 +26,7 @@ TO_DUT = frozenset({MsgId.HELLO, MsgId.CONTROL, MsgId.PARAM_GET, MsgId.REFERENCE
                     MsgId.TRUTH_THETA, MsgId.TRUTH_OMEGA, MsgId.TRUTH_ID, MsgId.TRUTH_IQ,
                     MsgId.SENSOR_POS, MsgId.SENSOR_CUR}) | PARAM_SET_IDS
 TO_BENCH = frozenset({MsgId.IDENT, MsgId.IDENT_CAPS, MsgId.IDENT_BUILD, MsgId.NACK,
-                      MsgId.ACTUATION}) | PARAM_VALUE_IDS
+                      MsgId.COMMITTED, MsgId.ACTUATION}) | PARAM_VALUE_IDS
 ROLES = {"bench": TO_BENCH, "dut": TO_DUT}
 
 

@@ -45,6 +45,7 @@ class MsgId(IntEnum):
     NACK = 0x05           # DUT → bench (v2): a PARAM_SET / PARAM_GET refused, with a reason
     IDENT_CAPS = 0x06     # DUT → bench (v2): after IDENT: supported parameters, controllers
     IDENT_BUILD = 0x07    # DUT → bench (v2): after IDENT_CAPS: firmware build id
+    COMMITTED = 0x08      # DUT → bench (v2, CAP_COMMIT): the staged settings are applied
     REFERENCE = 0x10      # bench → DUT: θ* of the coming sample
     TRUTH_THETA = 0x11    # bench → DUT, ideal sensing only (simulation aid)
     TRUTH_OMEGA = 0x12
@@ -58,6 +59,7 @@ class MsgId(IntEnum):
 class Command(IntEnum):
     RESET = 1             # forget controller state (new run)
     STOP = 2              # end of session: the DUT may exit
+    COMMIT = 3            # (v2, CAP_COMMIT) check the staged settings together, apply them
 
 
 class NackReason(IntEnum):
@@ -69,12 +71,21 @@ class NackReason(IntEnum):
     BUSY = 5              # not now (e.g. mid-run); retry after CONTROL RESET
 
 
+class NackRule(IntEnum):
+    """NACK byte 3: which cross-parameter rule a refused write or COMMIT breaks."""
+
+    NONE = 0
+    LAMBDAS_BOTH_ZERO = 1  # lambda_omega = lambda_i = 0: the cost would be 0 for every vector
+
+
 # HELLO mode flags
 FLAG_LOCKSTEP = 0x01
 FLAG_TRUTH = 0x02         # TRUTH_* frames precede each sample (ideal sensing)
 # ACTUATION status flags
 ACT_OVERRUN = 0x01        # the DUT's loop time exceeded Ts
 ACT_FAULT = 0x02          # the DUT is in a fault state (it holds V0)
+# IDENT_CAPS feature bits (byte 5; a DUT of the first v2 sends 0 there)
+CAP_COMMIT = 0x01         # PARAM_SETs are staged and applied together by CONTROL COMMIT
 # SENSOR_POS status flags
 SENSE_TRIPPED = 0x01      # the plant tripped; this is the last sample
 
@@ -163,11 +174,13 @@ class Nack(Message):
     """DUT → bench (v2): the message ``msg_id`` about parameter ``pid`` is refused."""
 
     ID: ClassVar = MsgId.NACK
-    FORMAT: ClassVar = "<BBB5s"
+    FORMAT: ClassVar = "<BBBB4s"
     msg_id: int = 0
     pid: int = 0
     reason: int = 0
-    reserved: bytes = bytes(5)        # sent as 0x00, kept as received
+    #: the cross-parameter rule broken (NackRule), 0 for a value refused on its own
+    rule: int = 0
+    reserved: bytes = bytes(4)        # sent as 0x00, kept as received
 
     @property
     def reason_text(self) -> str:
@@ -176,17 +189,42 @@ class Nack(Message):
         except ValueError:
             return f"reason {self.reason}"
 
+    @property
+    def rule_text(self) -> str:
+        try:
+            return NackRule(self.rule).name
+        except ValueError:
+            return f"rule {self.rule}"
+
 
 @dataclass(frozen=True)
 class IdentCaps(Message):
     """DUT → bench (v2), right after IDENT: bit i of ``param_mask`` = parameter id i can
-    be set; bit c of ``controller_mask`` = controller code c is implemented."""
+    be set; bit c of ``controller_mask`` = controller code c is implemented; ``features``
+    (byte 5) = optional behaviours (CAP_COMMIT), 0 in a DUT of the first v2."""
 
     ID: ClassVar = MsgId.IDENT_CAPS
-    FORMAT: ClassVar = "<IB3s"
+    FORMAT: ClassVar = "<IBB2s"
     param_mask: int = 0
     controller_mask: int = 0
-    reserved: bytes = bytes(3)        # sent as 0x00, kept as received
+    features: int = 0
+    reserved: bytes = bytes(2)        # sent as 0x00, kept as received
+
+    @property
+    def commits(self) -> bool:
+        """Settings are staged and applied together by CONTROL COMMIT (transactional)."""
+        return bool(self.features & CAP_COMMIT)
+
+
+@dataclass(frozen=True)
+class Committed(Message):
+    """DUT → bench (v2, CAP_COMMIT): answer to CONTROL COMMIT when the staged settings
+    were checked together and applied; ``staged`` = how many PARAM_SETs it applied."""
+
+    ID: ClassVar = MsgId.COMMITTED
+    FORMAT: ClassVar = "<B7s"
+    staged: int = 0
+    reserved: bytes = bytes(7)        # sent as 0x00, kept as received
 
 
 @dataclass(frozen=True)
@@ -334,6 +372,7 @@ class Actuation(Message):
 
 MESSAGE_TYPES: dict[int, type[Message]] = {
     cls.ID: cls for cls in (Hello, Ident, Control, ParamGet, Nack, IdentCaps, IdentBuild,
+                            Committed,
                             Reference, TruthTheta, TruthOmega, TruthId, TruthIq, SensorPos,
                             SensorCur, Actuation)
 }

@@ -22,9 +22,10 @@ import time
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (FLAG_TRUTH, PROTOCOL_VERSION, SUPPORTED_VERSIONS,
-                              Actuation, Command, Control, Hello, Ident, IdentBuild,
-                              IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
+from drivers.protocol import (ACT_FAULT, CAP_COMMIT, FLAG_TRUTH, PROTOCOL_VERSION,
+                              SENSE_TRIPPED, SUPPORTED_VERSIONS, Actuation, Command,
+                              Committed, Control, Hello, Ident, IdentBuild, IdentCaps, MsgId, Nack,
+                              NackReason, NackRule, ParamGet, ParamSet, ParamValue,
                               Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta)
 from drivers.registry import open_link
@@ -55,9 +56,17 @@ class SimulatedDsp:
     is Python here.
     """
 
+    #: IDENT_CAPS features: settings are staged and applied together by CONTROL COMMIT
+    #: (a subclass with 0 behaves as a DUT of the first protocol v2: each write at once)
+    FEATURES = CAP_COMMIT
+
     def __init__(self, control: ControllerParams | None = None, ts_s: float | None = None):
         control = control or ControllerParams()     # power-on: the table's defaults
         self.control = control
+        #: CAP_COMMIT: parameter id → value written since the last COMMIT / RESET / HELLO
+        self.staged: dict = {}
+        #: SENSE_TRIPPED seen: every sample is answered V0 with ACT_FAULT until RESET
+        self.fault = False
         self.c = control.as_array()
         self.x = np.zeros(CL.NX)
         self.out = np.zeros(CL.NO)
@@ -88,6 +97,8 @@ class SimulatedDsp:
     def handle(self, msg):
         """Process one message; returns the reply (or None), or the string "stop"."""
         if isinstance(msg, SensorCur):
+            if self.fault:
+                return self._fault_answer(msg.seq)
             verdict = K.on_sensor_cur(self.asm, self.meas, msg.seq, msg.adc_a, msg.adc_b,
                                       msg.vdc_dv)
             if verdict == K.ANSWER_AGAIN:
@@ -101,6 +112,8 @@ class SimulatedDsp:
             self.compute()
             return self.last_answer
         if isinstance(msg, SensorPos):
+            if msg.status & SENSE_TRIPPED:
+                self.fault = True          # the drive tripped: stop switching
             K.on_sensor_pos(self.asm, self.meas, msg.seq, msg.encoder_count)
             return None
         if isinstance(msg, Reference):
@@ -123,16 +136,27 @@ class SimulatedDsp:
                           PROTOCOL_VERSION)
             self.asm[K.A_TS_NS] = msg.ts_ns
             self.asm[K.A_TRUTH_EXPECTED] = 1.0 if msg.flags & FLAG_TRUTH else 0.0
+            self.staged.clear()
             return (Ident(version=PROTOCOL_VERSION, fw_major=FIRMWARE_VERSION[0],
                           fw_minor=FIRMWARE_VERSION[1], name=FIRMWARE_NAME),
                     IdentCaps(param_mask=(1 << len(P.PARAMETERS)) - 1,
-                              controller_mask=sum(1 << s.code for s in CONTROLLERS.values())),
+                              controller_mask=sum(1 << s.code for s in CONTROLLERS.values()),
+                              features=self.FEATURES),
                     IdentBuild(build=BUILD_ID))
         if isinstance(msg, Control):
             if msg.command == Command.STOP:
                 return "stop"
-            self._reset()
+            if msg.command == Command.COMMIT and self.FEATURES & CAP_COMMIT:
+                return self._commit()
+            if msg.command == Command.RESET:
+                self.staged.clear()
+                self._reset()
         return None
+
+    def _fault_answer(self, seq: int) -> Actuation:
+        """In the fault state (SENSE_TRIPPED seen): V0 with ACT_FAULT, no computation."""
+        return Actuation(seq=seq, state=0, flags=ACT_FAULT,
+                         horizon=max(1, int(self.out[CL.O_HORIZON])), loop_time_100ns=0)
 
     def compute(self) -> None:
         """One controller period on the assembled sample; the DSP's loop time is the
@@ -143,33 +167,54 @@ class SimulatedDsp:
         K.answered(self.asm, state, self.out[CL.O_HORIZON], dt_ns)
 
     def _set(self, msg: ParamSet):
-        """PARAM_SET: validate with the table's rule, apply at once (the controller is
-        left in its RESET state), answer the value now held; NACK when refused."""
+        """PARAM_SET: check the value on its own (its range; non-zero bytes beyond a
+        narrow type are refused); with CAP_COMMIT stage it for COMMIT, else apply it at
+        once (the controller left in its RESET state). Answers the value staged or
+        held, or NACK."""
         p = P.BY_ID.get(msg.pid)
         if p is None:
             return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNKNOWN_PARAM)
-        value = P.decode_value(p, msg.value)
-        why = P.check_value(p, value)
-        if why is not None:
-            reason = NackReason.BAD_VALUE if p.choices or (
-                isinstance(value, float) and value != value) else NackReason.OUT_OF_RANGE
-            log.info("PARAM_SET %s = %r refused: %s", p.name, value, why)
+        reason = P.refusal(p, msg.value)
+        if reason is not None:
+            log.info("PARAM_SET %s = %s refused: %s", p.name, msg.value.hex(), reason.name)
             return Nack(msg_id=msg.ID, pid=msg.pid, reason=reason)
+        value = P.decode_value(p, msg.value)
+        if self.FEATURES & CAP_COMMIT:
+            self.staged[p.pid] = value
+            return ParamValue(pid=p.pid, value=P.encode_value(p, value))
         try:
             control = P.control_with(self.control, p, value)
         except (ConfigError, TypeError) as err:      # e.g. lambda_omega = lambda_i = 0
             log.info("PARAM_SET %s = %r refused: %s", p.name, value, err)
-            return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.BAD_VALUE)
+            return Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.BAD_VALUE,
+                        rule=NackRule.LAMBDAS_BOTH_ZERO)
+        self._apply(control)
+        return ParamValue(pid=p.pid, value=P.encode_value(p, p.value_of(control)))
+
+    def _commit(self):
+        """CONTROL COMMIT: the staged values and the held ones checked together (the
+        cross-parameter rules), applied all or none; COMMITTED or NACK naming the rule."""
+        staged, self.staged = self.staged, {}
+        try:
+            control = P.control_with_values(self.control, staged)
+        except (ConfigError, TypeError) as err:        # lambda_omega = lambda_i = 0
+            log.info("COMMIT refused: %s", err)
+            return Nack(msg_id=MsgId.CONTROL, pid=P.BY_NAME["lambda_omega"].pid,
+                        reason=NackReason.BAD_VALUE, rule=NackRule.LAMBDAS_BOTH_ZERO)
+        self._apply(control)
+        return Committed(staged=min(len(staged), 255))
+
+    def _apply(self, control: ControllerParams) -> None:
         self.control = control
         self.c = control.as_array()
         self._reset()
-        return ParamValue(pid=p.pid, value=P.encode_value(p, p.value_of(control)))
 
     def _reset(self) -> None:
         """CONTROL RESET (and every accepted PARAM_SET): the power-on state of the
         controller and of the sample assembly, with the settings held."""
         controller_reset(self.c, self.x)
         K.reset(self.asm)
+        self.fault = False
 
 
 def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:

@@ -19,7 +19,7 @@ from drivers.errors import FrameError, LinkError
 from drivers.framing import (RAW_BYTES, WIRE_BYTES, CrcError, Deframer, crc16, decode_frame,
                              encode_frame)
 from drivers.link import TO_BENCH, TO_DUT
-from drivers.protocol import (ACT_OVERRUN, FLAG_LOCKSTEP, FLAG_TRUTH, MESSAGE_TYPES,
+from drivers.protocol import (ACT_OVERRUN, CAP_COMMIT, FLAG_LOCKSTEP, Committed, NackRule, FLAG_TRUTH, MESSAGE_TYPES,
                               PARAM_SET_IDS, PARAM_SLOTS, PARAM_VALUE_IDS, PAYLOAD_BYTES,
                               V1_IDS, Actuation, Command, Control, Hello, Ident, IdentBuild,
                               IdentCaps, MsgId, Nack, NackReason, ParamGet, ParamSet,
@@ -54,7 +54,11 @@ SAMPLES = [
     ParamSet(pid=31, value=bytes(range(1, 9))),
     ParamValue(pid=0, value=bytes([2]) + bytes(7)),
     Nack(msg_id=0x44, pid=4, reason=NackReason.OUT_OF_RANGE),
+    Nack(msg_id=0x03, pid=3, reason=NackReason.BAD_VALUE, rule=NackRule.LAMBDAS_BOTH_ZERO),
     IdentCaps(param_mask=0x7FFFF, controller_mask=0x0F),
+    IdentCaps(param_mask=0x7FFFF, controller_mask=0x0F, features=CAP_COMMIT),
+    Control(command=Command.COMMIT),
+    Committed(staged=23),
     IdentBuild(build=b"g3124bba"),
 ]
 
@@ -78,7 +82,7 @@ def _raw(msg_id: int, payload: bytes) -> bytes:
 
 def test_samples_cover_every_message_type():
     assert {type(m) for m in SAMPLES} == set(MESSAGE_TYPES.values())
-    assert len(V1_IDS) == 11 and len(MESSAGE_TYPES) == 15 + 2 * PARAM_SLOTS
+    assert len(V1_IDS) == 11 and len(MESSAGE_TYPES) == 16 + 2 * PARAM_SLOTS
     assert set(MESSAGE_TYPES) == set(TO_DUT) | set(TO_BENCH)
     assert not set(TO_DUT) & set(TO_BENCH)
     assert PARAM_SET_IDS <= TO_DUT and PARAM_VALUE_IDS <= TO_BENCH

@@ -40,12 +40,12 @@ if sil.compiler() is None:
                 "tests build firmware/ with it", allow_module_level=True)
 
 from drivers.framing import encode_frame                                     # noqa: E402
-from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED,  # noqa: E402
-                              Actuation, Command, Control, Hello, Ident, IdentBuild,
-                              IdentCaps, Nack, NackReason, ParamGet, ParamSet, ParamValue,
+from drivers.protocol import (ACT_FAULT, CAP_COMMIT, FLAG_LOCKSTEP, FLAG_TRUTH,  # noqa: E402
+                              SENSE_TRIPPED, Actuation, Command, Committed, Control, Hello,
+                              Ident, IdentBuild, IdentCaps, Nack, NackReason, NackRule, ParamGet, ParamSet, ParamValue,
                               Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
-from dsp_sim.controllers.wire_parameters import (BY_NAME, PARAMETERS, encode_value,
+from dsp_sim.controllers.wire_parameters import (BY_ID, BY_NAME, PARAMETERS, encode_value,
                                                  wire_settings)  # noqa: E402
 from drivers.serial_link import PtyPair                                       # noqa: E402
 from dsp_sim.controllers import layout as CL                                              # noqa: E402
@@ -158,10 +158,22 @@ class PtyDut:
         raise AssertionError(f"no answer to {msg}: {self.stderr_text()}")
 
     def configure(self, control) -> None:
-        """What the bench does before a run (protocol v2): every setting written."""
+        """What the bench does before a run (protocol v2): every setting written (staged),
+        then applied together by COMMIT."""
         for pid, raw in wire_settings(control).items():
             answer = self.request(ParamSet(pid=pid, value=raw))
             assert answer == ParamValue(pid=pid, value=raw), answer
+        assert isinstance(self.commit(), Committed), self.stderr_text()
+
+    def commit(self, timeout=2.0):
+        """CONTROL COMMIT; its COMMITTED or NACK."""
+        self.link.send(Control(command=Command.COMMIT))
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            answer = self.link.recv(left)
+            if isinstance(answer, (Committed, Nack)):
+                return answer
+        raise AssertionError(f"no answer to COMMIT: {self.stderr_text()}")
 
     def actuation(self, timeout=2.0) -> Actuation | None:
         deadline = time.monotonic() + timeout
@@ -370,7 +382,8 @@ def test_ident_and_version(binaries, numeric):
         got = [d.link.recv(2.0) for _ in range(3)]      # IDENT, IDENT_CAPS, IDENT_BUILD
         assert isinstance(got[0], Ident) and got[0].version == 2
         assert got[0].firmware == f"{sil.FIRMWARE_NAMES[numeric]} {sil.FIRMWARE_VERSION}"
-        assert got[1] == IdentCaps(param_mask=(1 << len(PARAMETERS)) - 1, controller_mask=0x0F)
+        assert got[1] == IdentCaps(param_mask=(1 << len(PARAMETERS)) - 1, controller_mask=0x0F,
+                                   features=CAP_COMMIT)
         assert isinstance(got[2], IdentBuild)
         assert got[2].text == {"float": "c99-f64", "fixed": "c99-q24"}[numeric]
         # a bench speaking another version still gets IDENT, with the firmware's version 2
@@ -405,12 +418,25 @@ def test_parameters_are_written_read_back_and_refused_over_the_wire(binaries, nu
         # refused writes changed nothing
         for pid, raw in wire_settings(control).items():
             assert d.request(ParamGet(pid=pid)).value == raw
-        # lambda_omega = 0 is fine alone, not with lambda_i = 0 as well
+        # writes are staged: lambda_omega = 0 and lambda_i = 0 are each taken, the COMMIT
+        # of both refuses with the rule, and nothing of it is applied
         zero = encode_value(BY_NAME["lambda_omega"], 0.0)
         assert isinstance(d.request(ParamSet(pid=2, value=zero)), ParamValue)
-        assert d.request(ParamSet(pid=3, value=zero)).reason == NackReason.BAD_VALUE
+        assert isinstance(d.request(ParamSet(pid=3, value=zero)), ParamValue)
+        assert d.commit() == Nack(msg_id=0x03, pid=2, reason=NackReason.BAD_VALUE,
+                                  rule=NackRule.LAMBDAS_BOTH_ZERO)
+        for pid, raw in wire_settings(control).items():
+            assert d.request(ParamGet(pid=pid)).value == raw
+        # (1, 0) -> (0, 1) in id order: each write is checked alone, the set at COMMIT
+        for pid, value in ((2, 1.0), (3, 0.0)):
+            d.request(ParamSet(pid=pid, value=encode_value(BY_ID[pid], value)))
+        assert isinstance(d.commit(), Committed)
+        for pid, value in ((2, 0.0), (3, 1.0)):
+            d.request(ParamSet(pid=pid, value=encode_value(BY_ID[pid], value)))
+        assert d.commit() == Committed(staged=2)
+        assert d.request(ParamGet(pid=2)).value == zero
         assert d.stop() == 0
-        assert f"param_sets={len(PARAMETERS) + 1} " in d.stderr_text()
+        assert f"param_sets={len(PARAMETERS) + 6} commits=3 " in d.stderr_text()
     finally:
         d.close()
 

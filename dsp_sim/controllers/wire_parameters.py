@@ -37,6 +37,8 @@ from dsp_sim.controllers.registry import CONTROLLERS
 
 #: wire types: struct format of the value in the 8 payload bytes
 TYPES = {"f64": "<d", "u8": "<B7x", "u16": "<H6x", "u32": "<I4x", "enum": "<B7x"}
+#: the bytes of the 8 that carry the value (the rest must be 0x00)
+WIDTHS = {"f64": 8, "u8": 1, "u16": 2, "u32": 4, "enum": 1}
 _NESTED = {"model": MotorParams, "encoder": EncoderParams, "adc": AdcParams}
 #: ControllerParams fields that are not DUT parameters, and why
 NOT_PARAMETERS = {
@@ -213,12 +215,39 @@ def check_value(p: Parameter, value) -> str | None:
 
 def control_with(control: ControllerParams, p: Parameter, value) -> ControllerParams:
     """``control`` with parameter ``p`` set to ``value`` (ConfigError if invalid)."""
-    if "." in p.field:
-        group, name = p.field.split(".")
-        sub = getattr(control, group)
-        from dataclasses import replace
-        return control.with_(**{group: replace(sub, **{name: value})})
-    return control.with_(**{p.field: value})
+    return control_with_values(control, {p.pid: value})
+
+
+def control_with_values(control: ControllerParams, values: dict) -> ControllerParams:
+    """``control`` with every parameter id → value of ``values`` set at once, the whole
+    set checked together (a transactional COMMIT): ConfigError if invalid."""
+    from dataclasses import replace
+    top, nested = {}, {}
+    for pid, value in values.items():
+        group, _, name = BY_ID[pid].field.rpartition(".")
+        if group:
+            nested.setdefault(group, {})[name] = value
+        else:
+            top[name] = value
+    for group, changes in nested.items():
+        top[group] = replace(getattr(control, group), **changes)
+    return control.with_(**top)
+
+
+def refusal(p: Parameter, raw: bytes):
+    """The NACK reason a DUT gives a PARAM_SET of ``raw`` for ``p`` on its own (None:
+    taken), by docs/protocol.md: a non-zero byte beyond a narrow type's width is refused
+    (OUT_OF_RANGE for an integer, BAD_VALUE for an enum), as are NaN/inf and an unknown
+    enum code (BAD_VALUE) and a value outside the range (OUT_OF_RANGE)."""
+    from drivers.protocol import NackReason
+    if any(bytes(raw)[WIDTHS[p.type]:8]):
+        return NackReason.BAD_VALUE if p.type == "enum" else NackReason.OUT_OF_RANGE
+    value = decode_value(p, raw)
+    if check_value(p, value) is None:
+        return None
+    if p.choices or (isinstance(value, float) and not math.isfinite(value)):
+        return NackReason.BAD_VALUE
+    return NackReason.OUT_OF_RANGE
 
 
 # --- generated artefacts ---

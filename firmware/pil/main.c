@@ -127,6 +127,7 @@ static void print_stats(const pfw_t *p, const pil_clock_t *c, const char *why)
     put_u("hellos", s->hellos);
     put_u("resets", s->resets);
     put_u("param_sets", s->param_sets);
+    put_u("commits", s->commits);
     put_u("nacks", s->nacks);
     put_u("rx_overruns", board_rx_overruns());
     put_u("step_insns_sum", s->computed ? insns(c->sum_ticks) : 0u);

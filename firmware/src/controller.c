@@ -79,8 +79,9 @@ void ctl_default_config(ctl_config_t *cfg)
     cfg->speed_bw_rad_s = 1000.0;
 }
 
-/* the ranges of dsp_sim/controllers/settings.py ControllerParams and plant_rt/params.py */
-static const char *check_config(const ctl_config_t *g)
+/* the ranges of dsp_sim/controllers/settings.py ControllerParams and plant_rt/params.py;
+   cross: also the rules between settings (lambda_omega = lambda_i = 0) */
+static const char *check_config(const ctl_config_t *g, int cross)
 {
     if (g->kind < 0 || g->kind > 3)
         return "controller must be one of mpsc, nmpsc, aave, aave-rising";
@@ -88,7 +89,7 @@ static const char *check_config(const ctl_config_t *g)
         return "n2 must be an integer 1 ... PMSM_N2_MAX (1000)";
     if (!(g->lambda_omega >= 0.0) || !(g->lambda_i >= 0.0))
         return "lambda-omega and lambda-i must be >= 0";
-    if (g->lambda_omega == 0.0 && g->lambda_i == 0.0)
+    if (cross && g->lambda_omega == 0.0 && g->lambda_i == 0.0)
         return "lambda-omega and lambda-i are both 0: the cost would not depend on the vector";
     if (!(g->k1 >= 0.0) || !(g->k2 == g->k2) || !(g->m == g->m))
         return "k1 must be >= 0, k2 and m finite";
@@ -148,9 +149,14 @@ void ctl_reset(ctl_t *c)
 
 static const char *configure_numeric(ctl_t *c);
 
+const char *ctl_check_config(const ctl_config_t *cfg, int cross)
+{
+    return check_config(cfg, cross);
+}
+
 int ctl_configure(ctl_t *c, const ctl_config_t *cfg, const char **why)
 {
-    const char *err = check_config(cfg);
+    const char *err = check_config(cfg, 1);
     if (!err) {
         c->cfg = *cfg;
         c->law = cfg->kind == CTL_AAVE ? CTL_LAW_AAVE

@@ -113,6 +113,9 @@ typedef struct {
 
 /* Validate and load a configuration; 0 on success, else -1 and *why names the field. */
 int ctl_configure(ctl_t *c, const ctl_config_t *cfg, const char **why);
+/* why cfg would be refused (0: fine); cross = 0 checks each setting on its own range only,
+   leaving the rules between settings to ctl_configure (a staged PARAM_SET, protocol.c) */
+const char *ctl_check_config(const ctl_config_t *cfg, int cross);
 
 /* Power-on / CONTROL RESET state: P = initial horizon, no previous count. */
 void ctl_reset(ctl_t *c);

@@ -121,6 +121,12 @@ static void forget_sample(pfw_t *p)
     p->pos_ok = 0;
 }
 
+static void discard_staged(pfw_t *p)
+{
+    p->staged = p->ctl->cfg;
+    p->staged_n = 0;
+}
+
 static void session_reset(pfw_t *p)
 {
     ctl_reset(p->ctl);
@@ -146,6 +152,7 @@ void pfw_init(pfw_t *p, ctl_t *ctl, pfw_send_fn send, pfw_clock_fn clock_ns, voi
     p->stats = zero;
     p->last_loop_ns = 0;
     session_reset(p);
+    discard_staged(p);
 }
 
 static void send_ident(pfw_t *p)
@@ -165,6 +172,7 @@ static void send_ident(pfw_t *p)
     wr_u32(b, (uint32_t)((1ul << PFW_N_PARAMS) - 1u));
     b[4] = (pm_byte)((1u << CTL_MPSC) | (1u << CTL_NMPSC) | (1u << CTL_AAVE)
                      | (1u << CTL_AAVE_RISING));
+    b[5] = PFW_CAP_COMMIT;
     p->send(p->user, PFW_IDENT_CAPS, b);
     {
         const char *build = PFW_BUILD_ID;
@@ -266,11 +274,11 @@ static int param_read(const ctl_config_t *cfg, unsigned pid, pm_byte out[8])
     return 0;
 }
 
-/* set parameter pid from its wire bytes: 0, or the NACK reason */
-static int param_write(ctl_t *ctl, unsigned pid, const pm_byte b[8])
+/* stage parameter pid from its wire bytes into g, checked on its own range (the rules
+   between settings wait for COMMIT): 0, or the NACK reason; g unchanged on a refusal */
+static int param_stage(ctl_config_t *staged, unsigned pid, const pm_byte b[8])
 {
-    ctl_config_t g = ctl->cfg;
-    const char *why = 0;
+    ctl_config_t g = *staged;
     double *d;
     int32_t *i;
     int k, type;
@@ -285,7 +293,7 @@ static int param_write(ctl_t *ctl, unsigned pid, const pm_byte b[8])
     } else if ((i = param_int(&g, pid)) != 0) {
         int width = type == PFW_T_U8 ? 1 : type == PFW_T_U16 ? 2 : 4;
         uint32_t v = 0;
-        for (k = width; k < 8; k++)
+        for (k = width; k < 8; k++)           /* bytes beyond the type's width: refused */
             if (b[k] & 0xFFu)
                 return PFW_NACK_OUT_OF_RANGE;
         for (k = 0; k < width; k++)
@@ -309,9 +317,9 @@ static int param_write(ctl_t *ctl, unsigned pid, const pm_byte b[8])
             || g.speed_est < CTL_SPEED_DIFFERENCE || g.speed_est > CTL_SPEED_OBSERVER)
             return PFW_NACK_BAD_VALUE;
     }
-    if (ctl_configure(ctl, &g, &why) != 0)   /* ctl unchanged on failure */
-        return (g.lambda_omega == 0.0 && g.lambda_i == 0.0) ? PFW_NACK_BAD_VALUE
-                                                            : PFW_NACK_OUT_OF_RANGE;
+    if (ctl_check_config(&g, 0) != 0)
+        return PFW_NACK_OUT_OF_RANGE;
+    *staged = g;
     return 0;
 }
 
@@ -325,14 +333,38 @@ static void send_nack(pfw_t *p, unsigned msg_id, unsigned pid, int reason)
     p->send(p->user, PFW_NACK, b);
 }
 
-static void send_value(pfw_t *p, unsigned pid)
+/* PARAM_VALUE of pid as cfg holds it (the applied settings, or the staged ones) */
+static void send_value(pfw_t *p, const ctl_config_t *cfg, unsigned pid)
 {
     pm_byte b[8];
-    if (param_read(&p->ctl->cfg, pid, b) != 0) {
+    if (param_read(cfg, pid, b) != 0) {
         send_nack(p, PFW_PARAM_GET, pid, PFW_NACK_UNKNOWN_PARAM);
         return;
     }
     p->send(p->user, PFW_PARAM_VALUE_BASE + pid, b);
+}
+
+/* CONTROL COMMIT: the staged settings checked together and applied all or none */
+static void commit(pfw_t *p)
+{
+    const char *why = 0;
+    pm_byte b[8] = {0};
+    if (ctl_configure(p->ctl, &p->staged, &why) != 0) {   /* ctl unchanged on failure */
+        int rule = p->staged.lambda_omega == 0.0 && p->staged.lambda_i == 0.0;
+        b[0] = PFW_CONTROL;
+        b[1] = PFW_PARAM_LAMBDA_OMEGA;
+        b[2] = (pm_byte)(rule ? PFW_NACK_BAD_VALUE : PFW_NACK_OUT_OF_RANGE);
+        b[3] = (pm_byte)(rule ? PFW_RULE_LAMBDAS_BOTH_ZERO : 0);
+        p->stats.nacks++;
+        p->send(p->user, PFW_NACK, b);
+        discard_staged(p);
+        return;
+    }
+    b[0] = (pm_byte)(p->staged_n > 255u ? 255u : p->staged_n);
+    p->stats.commits++;
+    session_reset(p);                        /* the controller is in its RESET state */
+    discard_staged(p);
+    p->send(p->user, PFW_COMMITTED, b);
 }
 
 static void compute(pfw_t *p, uint16_t seq, const pm_byte *b)
@@ -430,6 +462,7 @@ int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
             p->stats.version_mismatch++;     /* answer anyway, with our version */
         p->ts_ns = rd_u32(b + 2);
         p->truth_expected = (b[6] & PFW_FLAG_TRUTH) != 0;
+        discard_staged(p);
         send_ident(p);
         return PFW_OK;
     case PFW_CONTROL:
@@ -438,12 +471,15 @@ int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
         if ((b[0] & 0xFFu) == PFW_CMD_RESET) {
             p->stats.resets++;
             session_reset(p);
+            discard_staged(p);
+        } else if ((b[0] & 0xFFu) == PFW_CMD_COMMIT) {
+            commit(p);
         } else {
             p->stats.bad_commands++;
         }
         return PFW_OK;
     case PFW_PARAM_GET:
-        send_value(p, b[0] & 0xFFu);
+        send_value(p, &p->ctl->cfg, b[0] & 0xFFu);
         return PFW_OK;
     case PFW_IDENT:
     case PFW_IDENT_CAPS:
@@ -455,13 +491,13 @@ int pfw_handle(pfw_t *p, unsigned id, const pm_byte b[8])
     default:
         if (id >= PFW_PARAM_SET_BASE && id < PFW_PARAM_SET_BASE + PFW_MAX_PARAMS) {
             unsigned pid = id - PFW_PARAM_SET_BASE;
-            int reason = param_write(p->ctl, pid, b);
+            int reason = param_stage(&p->staged, pid, b);
             if (reason) {
                 send_nack(p, id, pid, reason);
             } else {
                 p->stats.param_sets++;
-                session_reset(p);            /* the controller is in its RESET state */
-                send_value(p, pid);
+                p->staged_n++;
+                send_value(p, &p->staged, pid);
             }
         } else if (id >= PFW_PARAM_VALUE_BASE && id < PFW_PARAM_VALUE_BASE + PFW_MAX_PARAMS) {
             p->stats.wrong_direction++;

@@ -7,9 +7,12 @@
  *   HELLO      -> IDENT (protocol 2, firmware "CFW0" float / "CFWQ" fixed, version 2.0),
  *                 IDENT_CAPS (every parameter of parameters.h, the 4 controllers),
  *                 IDENT_BUILD (PFW_BUILD_ID)
- *   PARAM_SET  (0x40 + id) -> validate (ctl_configure), apply, leave the controller in its
- *                 RESET state, answer PARAM_VALUE (0x60 + id) with the value held, or NACK
- *   PARAM_GET  -> PARAM_VALUE or NACK (UNKNOWN_PARAM)
+ *   PARAM_SET  (0x40 + id) -> check the value on its own, stage it, answer PARAM_VALUE
+ *                 (0x60 + id) with the value staged, or NACK
+ *   CONTROL COMMIT -> check the staged settings together (ctl_configure), apply them all
+ *                 or none, leave the controller in its RESET state: COMMITTED, or NACK
+ *                 naming the rule (IDENT_CAPS features bit 0, CAP_COMMIT)
+ *   PARAM_GET  -> PARAM_VALUE of the value held (applied), or NACK (UNKNOWN_PARAM)
  *   CONTROL    RESET: forget controller state, stored sample, last seq; STOP: stop
  *   REFERENCE / TRUTH_* / SENSOR_POS / SENSOR_CUR: compute only a complete, in-order
  *              sample (REFERENCE [+ 4 TRUTH] before SENSOR_POS, SENSOR_CUR seq equal to
@@ -49,6 +52,7 @@
 #define PFW_NACK 0x05
 #define PFW_IDENT_CAPS 0x06
 #define PFW_IDENT_BUILD 0x07
+#define PFW_COMMITTED 0x08
 #define PFW_REFERENCE 0x10
 #define PFW_TRUTH_THETA 0x11
 #define PFW_TRUTH_OMEGA 0x12
@@ -67,6 +71,9 @@
 
 #define PFW_CMD_RESET 1
 #define PFW_CMD_STOP 2
+#define PFW_CMD_COMMIT 3
+#define PFW_CAP_COMMIT 0x01       /* IDENT_CAPS byte 5: settings staged, applied by COMMIT */
+#define PFW_RULE_LAMBDAS_BOTH_ZERO 1
 #define PFW_FLAG_LOCKSTEP 0x01
 #define PFW_FLAG_TRUTH 0x02
 #define PFW_ACT_OVERRUN 0x01
@@ -96,7 +103,8 @@ typedef struct {
     uint32_t hellos;
     uint32_t resets;
     uint32_t param_sets;          /* PARAM_SET accepted */
-    uint32_t nacks;               /* PARAM_SET / PARAM_GET refused */
+    uint32_t nacks;               /* PARAM_SET / PARAM_GET / COMMIT refused */
+    uint32_t commits;             /* CONTROL COMMITs applied */
 } pfw_stats_t;
 
 typedef void (*pfw_send_fn)(void *user, unsigned id, const pm_byte payload[8]);
@@ -111,6 +119,9 @@ typedef struct {
     uint32_t ts_ns;
     int truth_expected;
     int fault;                    /* SENSE_TRIPPED seen: V0 + ACT_FAULT until RESET */
+    /* configuration: PARAM_SETs since the last COMMIT / RESET / HELLO, applied by COMMIT */
+    ctl_config_t staged;
+    unsigned staged_n;
     /* sample assembly */
     int have_ref;
     unsigned truth_seen;          /* bit k: TRUTH id 0x11 + k arrived */

@@ -177,11 +177,17 @@ static void test_protocol(void)
     b[0] = 2;
     send_frame(&p, PFW_SENSOR_CUR, b);
     CHECK(sent_count == 6 && p.stats.incomplete_samples == 1);
-    /* PARAM_SET n2 = 5 -> PARAM_VALUE n2 = 5, applied; n2 = 0 -> NACK OUT_OF_RANGE */
+    /* PARAM_SET n2 = 5 -> PARAM_VALUE n2 = 5, staged; COMMIT applies it; n2 = 0 -> NACK
+       OUT_OF_RANGE */
     memset(b, 0, 8);
     b[0] = 5;
     send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_N2, b);
     CHECK(sent_id == PFW_PARAM_VALUE_BASE + PFW_PARAM_N2 && sent_payload[0] == 5);
+    CHECK(ctl.cfg.n2 != 5 && p.staged.n2 == 5);
+    memset(b, 0, 8);
+    b[0] = PFW_CMD_COMMIT;
+    send_frame(&p, PFW_CONTROL, b);
+    CHECK(sent_id == PFW_COMMITTED && sent_payload[0] == 1);
     CHECK(ctl.cfg.n2 == 5 && ctl.n2 == 5 && ctl.horizon == 5 && p.have_last == 0);
     b[0] = 0;
     send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_N2, b);
@@ -190,6 +196,9 @@ static void test_protocol(void)
     /* PARAM_SET kp = 400.0 (binary64), PARAM_GET reads it back */
     put_f64(b, 400.0);
     send_frame(&p, PFW_PARAM_SET_BASE + PFW_PARAM_KP, b);
+    memset(b, 0, 8);
+    b[0] = PFW_CMD_COMMIT;
+    send_frame(&p, PFW_CONTROL, b);
     CHECK(ctl.cfg.kp == 400.0);
     memset(b, 0, 8);
     b[0] = PFW_PARAM_KP;

@@ -18,9 +18,9 @@ import time
 from dataclasses import dataclass
 
 from drivers.errors import LinkError
-from drivers.protocol import (PROTOCOL_VERSION, SUPPORTED_VERSIONS, Command, Control, Hello,
-                              Ident, IdentBuild, IdentCaps, Nack, ParamGet, ParamSet,
-                              ParamValue)
+from drivers.protocol import (PROTOCOL_VERSION, SUPPORTED_VERSIONS, Command, Committed,
+                              Control, Hello, Ident, IdentBuild, IdentCaps, MsgId, Nack,
+                              ParamGet, ParamSet, ParamValue)
 from drivers.registry import TRANSPORTS, open_child_link, open_link
 
 from dsp_sim.controllers import wire_parameters as P
@@ -59,6 +59,25 @@ class DutOptions:
     spin_us: float = 0.0
     #: run the DUT process on this CPU only (EmulatedOptions.cpu); None: anywhere
     cpu: int | None = None
+
+
+def write_order(wanted: dict[int, bytes], staged: bool) -> list[tuple[int, bytes]]:
+    """The order the bench writes a run's settings in. A DUT that stages them for COMMIT
+    takes any order (id order); a DUT that applies each write at once (the first v2)
+    checks the lambda rule on every write, so the lambdas that become non-zero go first:
+    no intermediate state then has both at 0 (going from lambda_omega = 1, lambda_i = 0
+    to 0, 1 writes lambda_i first)."""
+    order = sorted(wanted.items())
+    if staged:
+        return order
+    lambdas = {P.BY_NAME["lambda_omega"].pid, P.BY_NAME["lambda_i"].pid}
+
+    def rank(item):
+        pid, raw = item
+        if pid not in lambdas:
+            return 1
+        return 0 if P.decode_value(P.BY_ID[pid], raw) != 0 else 2
+    return sorted(order, key=rank)
 
 
 class DutSession:
@@ -215,13 +234,16 @@ class DutSession:
         if not self.caps.controller_mask >> code & 1:
             raise DutCannotConfigure(f"DUT {self.firmware} cannot set controller "
                                      f"{control.controller} (not in its IDENT_CAPS)")
-        for pid, raw in wanted.items():
+        for pid, raw in write_order(wanted, staged=self.caps.commits):
             answer = self._param_request(ParamSet(pid=pid, value=raw), expect=raw)
             if isinstance(answer, Nack):
                 p = P.BY_ID[pid]
                 raise DutCannotConfigure(
                     f"DUT {self.firmware} cannot set {p.name} = {P.shown(p, raw)} "
-                    f"{p.unit}".rstrip() + f": it answered NACK {answer.reason_text}")
+                    f"{p.unit}".rstrip() + f": it answered NACK {answer.reason_text}"
+                    + (f" ({answer.rule_text})" if answer.rule else ""))
+        if self.caps.commits:
+            self.commit()
         confirmed, wrong = {}, []
         for pid, raw in wanted.items():
             p = P.BY_ID[pid]
@@ -239,6 +261,25 @@ class DutSession:
                                     f"{self.stderr_tail()}")
         self.confirmed = confirmed
         return confirmed
+
+    def commit(self) -> None:
+        """CONTROL COMMIT (a DUT with CAP_COMMIT): the staged settings applied together,
+        or :class:`DutCannotConfigure` naming the rule the DUT says they break."""
+        for _attempt in range(PARAM_ATTEMPTS):
+            self.link.send(Control(command=Command.COMMIT))
+            deadline = time.monotonic() + PARAM_TIMEOUT_S
+            while (remaining := deadline - time.monotonic()) > 0:
+                answer = self.link.recv(remaining)
+                if isinstance(answer, Committed):
+                    return
+                if isinstance(answer, Nack) and answer.msg_id == MsgId.CONTROL:
+                    raise DutCannotConfigure(
+                        f"DUT {self.firmware} refuses the run's settings as a whole: COMMIT "
+                        f"answered NACK {answer.reason_text} ({answer.rule_text})")
+            self.check_alive("while committing the settings")
+        raise DutError(f"the DUT ({self.firmware}) says CAP_COMMIT but did not answer CONTROL "
+                       f"COMMIT within {PARAM_ATTEMPTS} x {PARAM_TIMEOUT_S:g} s on "
+                       f"{self.link.name}{self.stderr_tail()}")
 
     def _param_request(self, msg, expect: bytes | None = None) -> ParamValue | Nack:
         """Send a PARAM_SET / PARAM_GET and wait for its PARAM_VALUE or NACK.

@@ -29,36 +29,8 @@ from pathlib import Path
 from hil.plan.experiments import Experiment
 from hil.plan.perturbations import draw, perturbed
 from hil.plan.run_plan import RunPlan, plan_experiment
+from hil.run.code_version import code_version  # noqa: F401 (the campaign's cache key)
 from hil.session.campaign_rules import CampaignRules
-
-#: the packages and the firmware whose source decides a run's numbers
-_CODE_ROOTS = ("plant_rt", "dsp_sim", "drivers", "runrecord", "hil/plan", "hil/run",
-               "hil/targets", "hil/dut", "firmware/src", "firmware/host", "firmware/pil")
-_CODE_VERSION = None
-
-
-def code_version() -> str:
-    """SHA-256 over the source files that decide a run's numbers (the installed
-    packages and, in a checkout, the firmware sources): a cached run of other code is
-    never taken, and a worker of a cluster with other code is refused."""
-    global _CODE_VERSION
-    if _CODE_VERSION is None:
-        import plant_rt
-        top = Path(plant_rt.__file__).resolve().parent.parent
-        h = hashlib.sha256()
-        for root in _CODE_ROOTS:
-            base = top / root
-            if not base.is_dir():
-                continue
-            for f in sorted(base.rglob("*")):
-                if f.is_file() and f.suffix in (".py", ".c", ".h", ".ld") \
-                        and "__pycache__" not in f.parts:
-                    h.update(f.relative_to(top).as_posix().encode())
-                    h.update(b"\0")
-                    h.update(f.read_bytes())
-        _CODE_VERSION = h.hexdigest()[:16]
-    return _CODE_VERSION
-
 
 def campaign_plans(exp: Experiment, runs: int, rules: CampaignRules,
                    controllers: tuple | None = None, *, full: bool = False,

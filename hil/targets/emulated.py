@@ -109,6 +109,22 @@ def _int32(count: float) -> int:
     return int((int(count) + 2**31) % 2**32 - 2**31)
 
 
+def period_messages(k: int, theta_ref: float, meas: np.ndarray, truth: bool,
+                    status: int = 0) -> list:
+    """Period k's group, in the order docs/protocol.md gives: REFERENCE, (TRUTH_*),
+    SENSOR_POS, SENSOR_CUR."""
+    seq = seq16(k)
+    s = Sample.of(meas)
+    msgs = [Reference(float(theta_ref))]
+    if truth:
+        msgs += [TruthTheta(s.theta_e_rad), TruthOmega(s.omega_e_rad_s), TruthId(s.i_d_a),
+                 TruthIq(s.i_q_a)]
+    msgs.append(SensorPos(seq=seq, encoder_count=_int32(s.encoder_count), status=status))
+    msgs.append(SensorCur(seq=seq, adc_a=int(s.adc_a), adc_b=int(s.adc_b),
+                          vdc_dv=int(round(s.vdc_v * 10))))
+    return msgs
+
+
 class _Sender:
     """Encodes one period's sample onto the link."""
 
@@ -117,16 +133,7 @@ class _Sender:
         self.truth = truth
 
     def send(self, k: int, theta_ref: float, meas: np.ndarray, status: int = 0) -> None:
-        seq = seq16(k)
-        s = Sample.of(meas)
-        msgs = [Reference(float(theta_ref))]
-        if self.truth:
-            msgs += [TruthTheta(s.theta_e_rad), TruthOmega(s.omega_e_rad_s), TruthId(s.i_d_a),
-                     TruthIq(s.i_q_a)]
-        msgs.append(SensorPos(seq=seq, encoder_count=_int32(s.encoder_count), status=status))
-        msgs.append(SensorCur(seq=seq, adc_a=int(s.adc_a), adc_b=int(s.adc_b),
-                              vdc_dv=int(round(s.vdc_v * 10))))
-        self.link.send_batch(msgs)
+        self.link.send_batch(period_messages(k, theta_ref, meas, self.truth, status))
 
 
 class _ReferencePath:
@@ -279,7 +286,15 @@ class EmulatedTarget:
         if dut is not None:
             dut.close(stop=stop)
 
-    def _open_dut(self, plan: RunPlan, flags: int) -> DutSession:
+    def dut_session(self, ts_s: float, flags: int) -> DutSession:
+        """The session's DUT, handshaken with HELLO(``ts_s``, ``flags``) and kept for the
+        runs that follow (``hil conformance`` talks to it frame by frame)."""
+        if not self.options.keep_dut:
+            raise BenchSetupError("dut_session() needs a target that keeps its DUT "
+                                  "(EmulatedOptions.keep_dut)")
+        return self._open_dut(ts_s, flags)
+
+    def _open_dut(self, ts_s: float, flags: int) -> DutSession:
         """The DUT for this run: the session's (a new HELLO for this run's mode), or a
         new one when there is none or its process has ended (idle time-out)."""
         dut = self._dut if self.options.keep_dut else None
@@ -287,12 +302,12 @@ class EmulatedTarget:
             self._drop_dut()
             dut = None
         if dut is None:
-            dut = DutSession(self.options.dut, plan.ts_s, flags)
+            dut = DutSession(self.options.dut, ts_s, flags)
             dut.__enter__()              # start + handshake; closes itself if that fails
         else:
             try:
                 _quiet(dut.link)         # what the last run left on the link is not this run's
-                dut.hello(plan.ts_s, flags)
+                dut.hello(ts_s, flags)
             except BaseException:
                 self._drop_dut()
                 raise
@@ -327,7 +342,7 @@ class EmulatedTarget:
         clean = True                   # no error: the DUT gets CONTROL STOP when closed
         base_link = None
         try:
-            dut = session = self._open_dut(plan, flags)
+            dut = session = self._open_dut(plan.ts_s, flags)
             base_link = dut.link
             run.dut_ident = dut.ident.firmware
             # protocol v2: write the run's settings, read them back (refused if they
