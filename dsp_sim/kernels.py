@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, types
 
 from drivers.framing import WIRE_BYTES
-from drivers.protocol import ACT_OVERRUN, MsgId
+from drivers.protocol import ACT_FAULT, ACT_OVERRUN, SENSE_TRIPPED, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_f64, get_i32, get_u,
                                   put_frame, put_u, unframe)
 from plant_rt import layout as PL
@@ -32,7 +32,9 @@ A_THETA_REF, A_HAVE_REF, A_TRUTH_EXPECTED, A_TRUTH_SEEN, A_POS_OK, A_POS_SEQ = r
 A_HAVE_RAW, A_RAW_COUNT, A_COUNT = 6, 7, 8
 A_LAST_SEQ, A_LAST_STATE, A_LAST_FLAGS, A_LAST_HORIZON, A_LAST_LOOP = 9, 10, 11, 12, 13
 A_TS_NS, A_PERIODS, A_MISMATCHED, A_CUR_SEQ = 14, 15, 16, 17
-NA = 18
+#: SENSE_TRIPPED seen: every sample is answered V0 with ACT_FAULT until RESET
+A_FAULT = 18
+NA = 19
 NONE = -1.0                      # "no sequence number yet"
 ALL_TRUTH = 0b1111
 #: TRUTH_THETA … TRUTH_IQ (ids 0x11 … 0x14) → their slot in the sample
@@ -66,6 +68,7 @@ def reset(asm):
     asm[A_HAVE_REF] = 0.0
     asm[A_TRUTH_SEEN] = 0.0
     asm[A_POS_OK] = 0.0
+    asm[A_FAULT] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -82,7 +85,9 @@ def on_truth(asm, meas, which, value):
 
 
 @njit(cache=True, nogil=True)
-def on_sensor_pos(asm, meas, seq, encoder_count):
+def on_sensor_pos(asm, meas, seq, encoder_count, status):
+    if status & SENSE_TRIPPED:
+        asm[A_FAULT] = 1.0          # the drive tripped: stop switching until RESET
     if asm[A_POS_OK] != 0.0 and seq == asm[A_POS_SEQ]:
         # the same period again (a duplicate, or a re-send after a lost SENSOR_CUR):
         # keep the sample, but what preceded it belongs to it
@@ -111,7 +116,17 @@ def on_sensor_pos(asm, meas, seq, encoder_count):
 def on_sensor_cur(asm, meas, seq, adc_a, adc_b, vdc_dv):
     """SILENT (a frame of this period lost or out of order: the bench re-sends it or
     counts it late), ANSWER_AGAIN (a re-sent period: the stored answer, the controller
-    not run twice) or COMPUTE (a complete sample: run the controller, then answer)."""
+    not run twice) or COMPUTE (a complete sample: run the controller, then answer).
+    In the fault state every sample gets V0 with ACT_FAULT (stored, as ANSWER_AGAIN)."""
+    if asm[A_FAULT] != 0.0:
+        asm[A_POS_OK] = 0.0
+        asm[A_LAST_SEQ] = seq
+        asm[A_LAST_STATE] = 0.0
+        asm[A_LAST_FLAGS] = ACT_FAULT
+        asm[A_LAST_LOOP] = 0.0
+        if asm[A_LAST_HORIZON] < 1.0:
+            asm[A_LAST_HORIZON] = 1.0
+        return ANSWER_AGAIN
     if asm[A_LAST_SEQ] != NONE and seq == asm[A_LAST_SEQ]:
         asm[A_POS_OK] = 0.0
         return ANSWER_AGAIN
@@ -189,7 +204,7 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock
         elif _TRUTH0 <= mid < _TRUTH0 + 4:
             on_truth(asm, meas, mid - _TRUTH0, get_f64(raw, 1, f64))
         elif mid == _POS:
-            on_sensor_pos(asm, meas, get_u(raw, 1, 2), get_i32(raw, 3))
+            on_sensor_pos(asm, meas, get_u(raw, 1, 2), get_i32(raw, 3), get_u(raw, 7, 1))
         elif mid == _CUR:
             verdict = on_sensor_cur(asm, meas, get_u(raw, 1, 2), get_u(raw, 3, 2),
                                     get_u(raw, 5, 2), get_u(raw, 7, 2))

@@ -22,12 +22,11 @@ import time
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (ACT_FAULT, CAP_COMMIT, FLAG_TRUTH, PROTOCOL_VERSION,
-                              SENSE_TRIPPED, SUPPORTED_VERSIONS, Actuation, Command,
-                              Committed, Control, Hello, Ident, IdentBuild, IdentCaps, MsgId, Nack,
-                              NackReason, NackRule, ParamGet, ParamSet, ParamValue,
-                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
-                              TruthTheta)
+from drivers.protocol import (CAP_COMMIT, FLAG_TRUTH, PROTOCOL_VERSION, SUPPORTED_VERSIONS,
+                              Actuation, Command, Committed, Control, Hello, Ident, IdentBuild,
+                              IdentCaps, MsgId, Nack, NackReason, NackRule, ParamGet, ParamSet,
+                              ParamValue, Reference, SensorCur, SensorPos, TruthId, TruthIq,
+                              TruthOmega, TruthTheta)
 from drivers.registry import open_link
 from plant_rt.errors import ConfigError, HilError
 from plant_rt.sample import SampleBuffer
@@ -65,8 +64,6 @@ class SimulatedDsp:
         self.control = control
         #: CAP_COMMIT: parameter id → value written since the last COMMIT / RESET / HELLO
         self.staged: dict = {}
-        #: SENSE_TRIPPED seen: every sample is answered V0 with ACT_FAULT until RESET
-        self.fault = False
         self.c = control.as_array()
         self.x = np.zeros(CL.NX)
         self.out = np.zeros(CL.NO)
@@ -97,8 +94,6 @@ class SimulatedDsp:
     def handle(self, msg):
         """Process one message; returns the reply (or None), or the string "stop"."""
         if isinstance(msg, SensorCur):
-            if self.fault:
-                return self._fault_answer(msg.seq)
             verdict = K.on_sensor_cur(self.asm, self.meas, msg.seq, msg.adc_a, msg.adc_b,
                                       msg.vdc_dv)
             if verdict == K.ANSWER_AGAIN:
@@ -112,9 +107,7 @@ class SimulatedDsp:
             self.compute()
             return self.last_answer
         if isinstance(msg, SensorPos):
-            if msg.status & SENSE_TRIPPED:
-                self.fault = True          # the drive tripped: stop switching
-            K.on_sensor_pos(self.asm, self.meas, msg.seq, msg.encoder_count)
+            K.on_sensor_pos(self.asm, self.meas, msg.seq, msg.encoder_count, msg.status)
             return None
         if isinstance(msg, Reference):
             K.on_reference(self.asm, msg.theta_ref_rad)
@@ -152,11 +145,6 @@ class SimulatedDsp:
                 self.staged.clear()
                 self._reset()
         return None
-
-    def _fault_answer(self, seq: int) -> Actuation:
-        """In the fault state (SENSE_TRIPPED seen): V0 with ACT_FAULT, no computation."""
-        return Actuation(seq=seq, state=0, flags=ACT_FAULT,
-                         horizon=max(1, int(self.out[CL.O_HORIZON])), loop_time_100ns=0)
 
     def compute(self) -> None:
         """One controller period on the assembled sample; the DSP's loop time is the
@@ -214,7 +202,6 @@ class SimulatedDsp:
         controller and of the sample assembly, with the settings held."""
         controller_reset(self.c, self.x)
         K.reset(self.asm)
-        self.fault = False
 
 
 def serve(link, dsp: SimulatedDsp, idle_timeout_s: float | None = None) -> int:
