@@ -110,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("judge", add_help=False,
                    help="re-judge logged measurements against new thresholds, offline "
                         "(see hil judge --help)")
+    sub.add_parser("conformance", add_help=False,
+                   help="check a DUT against every clause of docs/protocol.md, with an "
+                        "HTML report (see hil conformance --help)")
     sub.add_parser("export", add_help=False,
                    help="run logs as MDF4 / MAT / CSV / Parquet (see hil export --help)")
     dsp = sub.add_parser("dsp-sim", add_help=False,
@@ -169,6 +172,9 @@ def main(argv=None) -> int:
     if argv[:1] == ["judge"]:        # reports/judge.py: `hil judge RUNS --thresholds new.toml`
         from reports.judge import main as judge_main
         return judge_main(argv[1:])
+    if argv[:1] == ["conformance"]:  # hil/cli/conformance_command.py: does a DUT conform?
+        from hil.cli.conformance_command import main as conformance_main
+        return conformance_main(argv[1:])
     if argv[:1] == ["export"]:       # reports/export.py: `hil export RUNS --format mf4`
         from reports.export import main as export_main
         return export_main(argv[1:])
