@@ -17,6 +17,15 @@ It takes its settings over the wire as the simulated DSP does (protocol v2);
 ``--without-controller NAME`` is a build without controller NAME: a PARAM_SET of
 ``controller`` to NAME is answered NACK UNSUPPORTED, any other controller is taken.
 
+Porting bugs, one per conformance clause family (tests/test_conformance.py):
+``--first-v2`` is a DUT of the first protocol v2 (no CAP_COMMIT: each write applied at
+once, the lambda rule checked per write) — a conforming DUT, not a bug;
+``--no-crc-check`` takes frames whatever their CRC; ``--no-resend-cache`` runs the
+controller again on a re-sent period; ``--wrong-nack`` answers an out-of-range value with
+NACK BAD_VALUE; ``--float32 NAME`` keeps parameter NAME as a 32-bit float (a port to a DSP
+whose ``double`` is 32 bit); ``--window-late`` gives the window speed estimator the
+previous period's encoder count (an estimator off by one period).
+
 Each fault is a real behaviour on the real transport (bytes on a pty, frames on a
 CAN bus), so the bench under test is exercised end to end.
 """
@@ -28,8 +37,13 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+import struct  # noqa: E402
+
+import numpy as np  # noqa: E402
+
 from drivers.protocol import (Actuation, Ident, Nack, NackReason, ParamGet,  # noqa: E402
-                              ParamSet, ParamValue)
+                              ParamSet, ParamValue, SensorCur, SensorPos)
+from dsp_sim import kernels as K  # noqa: E402
 from dsp_sim.controllers.wire_parameters import BY_NAME, decode_value, encode_value  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
 from dsp_sim.process import SimulatedDsp, warm_up  # noqa: E402
@@ -52,19 +66,41 @@ def main() -> int:
     ap.add_argument("--refuse")
     ap.add_argument("--misreport")
     ap.add_argument("--without-controller")
+    ap.add_argument("--first-v2", action="store_true")
+    ap.add_argument("--no-crc-check", action="store_true")
+    ap.add_argument("--no-resend-cache", action="store_true")
+    ap.add_argument("--wrong-nack", action="store_true")
+    ap.add_argument("--float32")
+    ap.add_argument("--window-late", action="store_true")
     a = ap.parse_args()
+    if a.no_crc_check:
+        import drivers.serial_link
+        drivers.serial_link.decode_packet = _decode_ignoring_crc
     controller = BY_NAME["controller"]
     # as the simulated DSP does: the kernels are compiled (or loaded from numba's cache)
     # before the first frame, else a cold cache makes the first answer seconds late and
     # a test with a short response time-out sees re-sends that no fault of its made
     warm_up("reference")
     dsp = SimulatedDsp()
+    if a.first_v2:
+        dsp.FEATURES = 0
     link = open_link(a.link, role="dut")
     answered = 0
+    previous = None
     while True:
         msg = link.recv(timeout_s=20.0)
         if msg is None:
             return 4
+        if a.no_resend_cache and isinstance(msg, SensorCur):
+            dsp.asm[K.A_LAST_SEQ] = K.NONE       # forget the stored answer: compute again
+        if a.float32 and isinstance(msg, ParamSet) and msg.pid == BY_NAME[a.float32].pid:
+            (v,) = struct.unpack("<d", msg.value)
+            msg = ParamSet(pid=msg.pid, value=struct.pack("<d", float(np.float32(v))))
+        if a.window_late and isinstance(msg, SensorPos):
+            count = msg.encoder_count
+            if dsp.control.speed_estimator == "window" and previous is not None:
+                msg = SensorPos(seq=msg.seq, encoder_count=previous, status=msg.status)
+            previous = count
         if a.refuse and isinstance(msg, ParamSet) and msg.pid == BY_NAME[a.refuse].pid:
             link.send(Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNSUPPORTED))
             continue
@@ -73,6 +109,8 @@ def main() -> int:
             link.send(Nack(msg_id=msg.ID, pid=msg.pid, reason=NackReason.UNSUPPORTED))
             continue
         reply = dsp.handle(msg)
+        if a.wrong_nack and isinstance(reply, Nack) and reply.reason == NackReason.OUT_OF_RANGE:
+            reply = Nack(msg_id=reply.msg_id, pid=reply.pid, reason=NackReason.BAD_VALUE)
         if a.misreport and isinstance(msg, ParamGet) and isinstance(reply, ParamValue) \
                 and reply.pid == BY_NAME[a.misreport].pid:
             p = BY_NAME[a.misreport]
@@ -119,6 +157,20 @@ def main() -> int:
         link.send(reply)
         if a.duplicate and isinstance(reply, Actuation):
             link.send(reply)
+
+
+def _decode_ignoring_crc(packet: bytes):
+    """drivers.framing.decode_packet without the CRC check (the --no-crc-check bug)."""
+    from drivers.cobs import CobsDecodeError, cobs_decode
+    from drivers.errors import FrameError
+    from drivers.protocol import decode
+    try:
+        raw = cobs_decode(packet)
+    except CobsDecodeError as err:
+        raise FrameError(str(err)) from err
+    if len(raw) != 11:
+        raise FrameError(f"frame of {len(raw)} bytes")
+    return decode(raw[0], raw[1:9])
 
 
 if __name__ == "__main__":

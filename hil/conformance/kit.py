@@ -9,11 +9,12 @@ runs, then STOP and, unless ``quick``, the idle time-out on a fresh DUT process.
 
 from __future__ import annotations
 
+import subprocess
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
 
-from drivers.protocol import FLAG_LOCKSTEP
+from drivers.protocol import FLAG_LOCKSTEP, Command, Control
 
 from hil.conformance import clauses as C
 from hil.conformance.clauses import FAIL, NOT_APPLICABLE, PASS, SKIPPED, Outcome
@@ -117,14 +118,13 @@ def _check_stop(target, ts_s: float) -> Outcome:
     if dut.proc is None:
         return Outcome(C.STOP, NOT_APPLICABLE, "a board: STOP lets it stop, the bench cannot "
                                                "see that")
-    from drivers.protocol import Command, Control
     dut.link.send(Control(command=Command.STOP))
     try:
         code = dut.proc.wait(timeout=3.0)
-    except Exception:  # noqa: BLE001 (subprocess.TimeoutExpired)
+    except subprocess.TimeoutExpired:
         return Outcome(C.STOP, FAIL, "the DUT process was still running 3 s after STOP")
     finally:
-        target.close()
+        target.forget_dut()     # (killed if still running); a later run starts a new one
     if code != 0:
         return Outcome(C.STOP, FAIL, f"the DUT process exited with status {code} after STOP "
                                      "(expected 0)")
@@ -138,7 +138,7 @@ def _check_idle(target, ts_s: float, idle_timeout_s: float) -> Outcome:
         t0 = time.monotonic()
         try:
             code = dut.proc.wait(timeout=idle_timeout_s + 5.0)
-        except Exception:  # noqa: BLE001 (subprocess.TimeoutExpired)
+        except subprocess.TimeoutExpired:
             return Outcome(C.IDLE, FAIL, f"still running {idle_timeout_s + 5:g} s after the "
                                          f"last frame (its idle time-out: {idle_timeout_s:g} s, "
                                          "--idle-timeout-s)")

@@ -38,6 +38,10 @@ def addoption(parser) -> None:
                 help="transport to the DUT (emulated/sil default: socket, a local socket "
                      "pair; serial: a pty; can; a --dut-cmd program and a board: serial)")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
+    g.addoption("--dut-cmd", help="run this program as the DUT (--target emulated, the "
+                                  "default, or sil): {link} is replaced by its link spec "
+                                  "(serial:/dev/pts/N, socket:fd:N or can:udp_multicast:GROUP); "
+                                  "as [dut] command in a bench file")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/SESSION/report.html; "
                                  "RUNS_DIR/report.html always opens the latest)")
@@ -80,9 +84,10 @@ def _resolve(config) -> SessionSettings:
     if TARGET_KINDS[target].board and not opt("--bench"):
         raise pytest.UsageError("--hil needs --bench FILE: the board's port and settings "
                                 "(copy bench.example.toml)")
-    if not TARGET_KINDS[target].has_dut and (opt("--link") or opt("--timing")):
-        raise pytest.UsageError("--link/--timing apply to the emulated and hil targets, "
-                                "not to --target model")
+    if not TARGET_KINDS[target].has_dut and (opt("--link") or opt("--timing")
+                                             or opt("--dut-cmd")):
+        raise pytest.UsageError("--link/--timing/--dut-cmd apply to the targets with a DUT "
+                                "(emulated, sil, pil, hil), not to --target model")
     root = Path(config.rootpath)
     runs_dir = Path(opt("--runs-dir") or root / config.getini("hil_runs_dir"))
     worker_input = getattr(config, "workerinput", None)
@@ -137,7 +142,7 @@ def _target_request(explicit, default, bench, opt, worker_input):
     from hil.targets.factory import TargetRequest, check_request
     request = TargetRequest(kind=explicit, default_kind=default, bench=bench,
                             link=opt("--link"), timing=opt("--timing"),
-                            sil_numeric=opt("--sil-numeric"),
+                            dut_cmd=opt("--dut-cmd"), sil_numeric=opt("--sil-numeric"),
                             worker_index=_worker_index(worker_input))
     if bench is None and opt("--bench"):
         # the xdist controller of several benches runs no test: each worker checks its own

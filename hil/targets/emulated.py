@@ -281,6 +281,11 @@ class EmulatedTarget:
         while self._claims:
             self._claims.pop().release()
 
+    def forget_dut(self) -> None:
+        """Let go of the session's DUT without STOP (it has ended: ``hil conformance``
+        stopped it); the next run starts a new one."""
+        self._drop_dut(stop=False)
+
     def _drop_dut(self, stop: bool = False) -> None:
         dut, self._dut = self._dut, None
         if dut is not None:

@@ -1,0 +1,148 @@
+"""The conformance kit (issue 24): ``hil conformance`` against the reference DUTs on every
+link, against porting bugs (each caught by its clause, and only that one), a first-v2
+DUT without COMMIT, its CLI (text, JSON, HTML, exit statuses) and its pytest module."""
+
+from __future__ import annotations
+
+import json
+import os
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from helpers import fake_dut
+from hil.conformance.clauses import FAIL, PASS, SKIPPED
+from hil.conformance.kit import check_conformance
+from hil.targets import sil_build as sil
+from hil.targets.factory import TargetRequest, open_target
+
+HIL = str(Path(sys.executable).with_name("hil"))
+REPO = Path(__file__).resolve().parent.parent
+
+
+def conformance(**request):
+    target = open_target(TargetRequest(timing="lockstep", **request))
+    try:
+        return check_conformance(target, quick=True,
+                                 itae_tolerance=0.02 if request.get("sil_numeric") == "fixed"
+                                 else 0.0)
+    finally:
+        target.close()
+
+
+def failed(result) -> set:
+    return {(o.clause.key, o.subject) for o in result.failed}
+
+
+@pytest.mark.parametrize("link", ["socket", "serial", "can"])
+def test_the_simulated_dsp_conforms_on_every_link(link):
+    r = conformance(kind="emulated", link=link)
+    assert r.passed, [o.line for o in r.failed]
+    assert r.dut == "SIMD 2.0" and r.build == "py-ref"
+    n = r.counts()
+    assert n[PASS] >= 68 and n[SKIPPED] == 1                 # the idle time-out (--quick)
+    bad_crc = next(o for o in r.outcomes if o.clause.key == "frames.bad_crc")
+    assert bad_crc.verdict == (PASS if link != "can" else "NOT APPLICABLE")
+
+
+@pytest.mark.parametrize("numeric", ["float", "fixed"])
+@pytest.mark.parametrize("link", ["socket", "serial"])
+def test_the_c_firmware_conforms(numeric, link):
+    try:
+        sil.build(numeric)
+    except sil.SilUnavailable as exc:
+        pytest.skip(str(exc))
+    r = conformance(kind="sil", link=link, sil_numeric=numeric)
+    assert r.passed, [o.line for o in r.failed]
+    assert r.build == {"float": "c99-f64", "fixed": "c99-q24"}[numeric]
+
+
+@pytest.mark.parametrize("flaw, caught", [
+    ("--no-crc-check", {("frames.bad_crc", "")}),
+    ("--no-resend-cache", {("periods.resend", "")}),
+    ("--float32 kp", {("params.readback", "kp")}),
+    ("--window-late", {("estimators.run", "window")}),
+], ids=["wrong-crc", "no-cached-answer", "readback-differs", "estimator-late"])
+def test_each_porting_bug_is_caught_by_its_clause_only(flaw, caught):
+    r = conformance(kind="emulated", dut_cmd=fake_dut(*flaw.split()))
+    assert not r.passed
+    assert failed(r) == caught, [o.line for o in r.failed]
+
+
+def test_a_wrong_nack_reason_fails_only_the_refusal_clause():
+    r = conformance(kind="emulated", dut_cmd=fake_dut("--wrong-nack"))
+    assert {key for key, _ in failed(r)} == {"params.refused"}
+    kp = next(o for o in r.failed if o.subject == "kp")
+    assert "kp = -1.0: NACK BAD_VALUE (expected NACK OUT_OF_RANGE)" in kp.detail
+
+
+def test_a_first_v2_dut_without_commit_conforms():
+    """IDENT_CAPS features 0 (today's v2 before COMMIT): each write applied at once; the
+    bench orders the lambdas so that (1, 0) → (0, 1) needs no NACK."""
+    r = conformance(kind="emulated", dut_cmd=fake_dut("--first-v2"))
+    assert r.passed, [o.line for o in r.failed]
+    rule = next(o for o in r.outcomes if o.clause.key == "config.lambda_rule")
+    assert "first v2" in rule.detail and "NACK BAD_VALUE" in rule.detail
+
+
+def test_the_idle_timeout_clause(tmp_path):
+    cmd = shlex.join([sys.executable, "-m", "dsp_sim.process", "--link", "{link}",
+                      "--idle-timeout", "1"])
+    target = open_target(TargetRequest(kind="emulated", timing="lockstep", dut_cmd=cmd))
+    try:
+        r = check_conformance(target, idle_timeout_s=1.0)
+    finally:
+        target.close()
+    idle = next(o for o in r.outcomes if o.clause.key == "session.idle_timeout")
+    assert idle.verdict == PASS and "status 4" in idle.detail, idle.line
+    assert r.passed
+
+
+def _hil(*args, tmp_path):
+    return subprocess.run([HIL, "conformance", "--runs-dir", str(tmp_path), *args],
+                          capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(REPO / "tests")})
+
+
+def test_cli_json_html_and_exit_statuses(tmp_path):
+    ok = _hil("--quick", "--json", "--link", "serial", tmp_path=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    doc = json.loads(ok.stdout)
+    assert doc["passed"] and doc["dut"] == "SIMD 2.0" and doc["link"] == "serial"
+    assert doc["bench"].startswith("pmsm-hil ") and "code " in doc["bench"]
+    assert {o["verdict"] for o in doc["outcomes"]} == {PASS, SKIPPED}
+    assert "PASS           params.readback[kp]" in ok.stderr      # the lines, on stderr
+    page = Path(ok.stderr.split("conformance report: ")[1].split()[0])
+    html = page.read_text()
+    assert "CONFORMS" in html and "SIMD 2.0" in html and "py-ref" in html
+    assert json.loads((page.parent / "conformance.json").read_text()) == doc
+
+    bad = _hil("--quick", "--dut-cmd", fake_dut("--no-resend-cache"), tmp_path=tmp_path)
+    assert bad.returncode == 1, bad.stderr
+    assert "FAIL           periods.resend" in bad.stdout and "DOES NOT CONFORM" in bad.stdout
+
+    usage = _hil("--itae-tolerance", "2", tmp_path=tmp_path)
+    assert usage.returncode == 2 and "--itae-tolerance 2: must be 0 … < 1" in usage.stderr
+    model = _hil("--target", "model", tmp_path=tmp_path)
+    assert model.returncode == 2 and "invalid choice: 'model'" in model.stderr
+
+    gone = _hil("--quick", "--dut-cmd", f"{shlex.quote(sys.executable)} -c 'raise SystemExit(7)'",
+                tmp_path=tmp_path)
+    assert gone.returncode == 3 and "exited with code 7" in gone.stderr, gone.stderr
+
+
+def test_the_pytest_module_checks_the_sessions_dut(tmp_path):
+    """testcases/test_conformance.py with --dut-cmd: a porting bug fails its test, the
+    other clauses pass, the idle clause is skipped with its reason."""
+    r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                        str(REPO / "testcases" / "test_conformance.py"),
+                        "--runs-dir", str(tmp_path), "--dut-cmd", fake_dut("--float32 kp")],
+                       capture_output=True, text=True, timeout=300, cwd=REPO,
+                       env={**os.environ, "PYTHONPATH": str(REPO / "tests")})
+    assert r.returncode == 1, r.stdout[-2000:]
+    assert "FAILED testcases/test_conformance.py::test_clause[params.readback[kp]]" in r.stdout
+    assert "1 failed, 68 passed, 1 skipped" in r.stdout, r.stdout[-1500:]
+    assert "--quick: waits up to 30 s" in r.stdout
