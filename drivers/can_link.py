@@ -24,11 +24,10 @@ from collections import Counter
 
 from drivers.errors import FrameError, LinkError, UnknownIdError, require
 from drivers.link import Link
-from drivers.protocol import MESSAGE_TYPES, Message, MsgId, decode
+from drivers.protocol import DEFAULT_BASE_ID, MESSAGE_TYPES, Message, MsgId, decode
 
 log = logging.getLogger(__name__)
 
-DEFAULT_BASE_ID = 0x100
 #: Linux ``IP_MULTICAST_ALL`` (include/uapi/linux/in.h); the socket module lacks it
 IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)
 #: distinct own frames awaiting their echo, at most (a bench answers every period: a few

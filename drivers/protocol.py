@@ -35,6 +35,10 @@ PARAM_SET_BASE = 0x40
 PARAM_VALUE_BASE = 0x60
 PARAM_SLOTS = 32
 SEQ_MODULO = 1 << 16
+#: CAN identifier = base_id + message id: the default base, and the highest one that keeps
+#: every message id (≤ 0x7F) an 11-bit identifier
+DEFAULT_BASE_ID = 0x100
+MAX_BASE_ID = 0x7FF - 0x7F
 
 
 class MsgId(IntEnum):

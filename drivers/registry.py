@@ -2,7 +2,7 @@
 
     serial:/dev/ttyUSB0[@BAUD]    serial:loop://   serial:socket://127.0.0.1:5000
     can:virtual:CHANNEL           can:udp_multicast:239.74.163.2
-    can:socketcan:vcan0[@BITRATE]
+    can:socketcan:vcan0[@BITRATE]   can:udp_multicast:239.74.163.2,base_id=0x200
 
 The same strings are used by the bench file, ``hil dsp-sim --link`` and the CLI. A
 bench file's ``[link]`` becomes a typed :class:`LinkSpec` directly (never a string to
@@ -14,13 +14,13 @@ process the bench starts itself. Backends are imported only when used.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 from plant_rt.errors import ConfigError
 
 from drivers.link import Link
-
+from drivers.protocol import DEFAULT_BASE_ID, MAX_BASE_ID
 
 @dataclass(frozen=True)
 class LinkSpec:
@@ -28,11 +28,16 @@ class LinkSpec:
     target: str                # serial URL, or CAN channel
     interface: str = ""        # CAN interface name
     rate: int | None = None    # baud rate / bit rate
+    #: CAN: identifier = base_id + message id; None: the default 0x100 (the spec then
+    #: leaves it out, as every DUT program of the first v2 expects)
+    base_id: int | None = None
 
     def __str__(self) -> str:
         rate = f"@{self.rate}" if self.rate else ""
+        base = f",base_id=0x{self.base_id:x}" if self.base_id not in (None, DEFAULT_BASE_ID) \
+            else ""
         if self.interface:
-            return f"{self.kind}:{self.interface}:{self.target}{rate}"
+            return f"{self.kind}:{self.interface}:{self.target}{rate}{base}"
         return f"{self.kind}:{self.target}{rate}"
 
 
@@ -79,9 +84,10 @@ class Transport:
     example: str
     parse: Callable[[str, str, int | None], LinkSpec]  # (whole text, rest, rate)
     open: Callable[[LinkSpec, str], Link]              # (spec, role)
-    #: a link to a DUT process started on this machine: (interface, channel) → ChildLink;
-    #: CAN on udp_multicast: "auto" (or the old default group) is the session's own group
-    child: Callable[[str, str], ChildLink]
+    #: a link to a DUT process started on this machine: (interface, channel, base_id) →
+    #: ChildLink; CAN on udp_multicast: "auto" (or the old default group) is the session's
+    #: own group
+    child: Callable[[str, str, int | None], ChildLink]
     #: a bench file's [link] table (url, baudrate, interface, channel, bitrate) → spec
     from_table: Callable[[dict], LinkSpec]
 
@@ -95,7 +101,7 @@ def _open_serial(spec: LinkSpec, role: str) -> Link:
     return SerialLink(spec.target, baudrate=spec.rate or 3_000_000, role=role)
 
 
-def _serial_child(interface: str, channel: str) -> ChildLink:
+def _serial_child(interface: str, channel: str, base_id: int | None = None) -> ChildLink:
     from drivers.serial_link import PtyPair
     pair = PtyPair()
     return ChildLink(pair.master_link("bench"), f"serial:{pair.slave_path}", pair)
@@ -109,16 +115,44 @@ def _parse_can(text: str, rest: str, rate: int | None) -> LinkSpec:
     return LinkSpec("can", channel, interface=interface, rate=rate)
 
 
+def check_base_id(value, where: str) -> int:
+    """A CAN base identifier: every message id (0x01 … 0x7F) on top of it must stay an
+    11-bit identifier."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_BASE_ID:
+        raise ConfigError(f"{where} = {value!r}: a CAN base identifier must be an integer "
+                          f"0 … 0x{MAX_BASE_ID:x} (identifier = base_id + message id, 11 bit)")
+    return value
+
+
+def _split_base_id(text: str, rest: str) -> tuple[str, int | None]:
+    """``…,base_id=0x200`` at the end of a CAN spec → (the rest, 0x200)."""
+    rest, sep, option = rest.partition(",")
+    if not sep:
+        return rest, None
+    key, _, value = option.partition("=")
+    try:
+        number = int(value, 0)
+    except ValueError:
+        number = None
+    if key != "base_id" or number is None:
+        raise ConfigError(f"link {text!r}: after the CAN channel only ,base_id=N is allowed "
+                          "(e.g. can:udp_multicast:239.74.163.2,base_id=0x200)")
+    return rest, check_base_id(number, f"link {text!r}: base_id")
+
+
 def _open_can(spec: LinkSpec, role: str) -> Link:
     from drivers.can_link import CanLink
-    return CanLink(spec.interface, spec.target, bitrate=spec.rate, role=role)
+    return CanLink(spec.interface, spec.target, bitrate=spec.rate, role=role,
+                   base_id=DEFAULT_BASE_ID if spec.base_id is None else spec.base_id)
 
 
-def _can_child(interface: str, channel: str) -> ChildLink:
+def _can_child(interface: str, channel: str, base_id: int | None = None) -> ChildLink:
     # udp_multicast: the session's own group unless one was given by hand; the DUT
-    # process joins it through its spec (drivers/can_channels.py)
+    # process joins it through its spec (drivers/can_channels.py), and learns a base id
+    # other than 0x100 from it (",base_id=0x200")
     from drivers.can_channels import child_channel
-    spec = LinkSpec("can", child_channel(interface, channel), interface=interface)
+    spec = LinkSpec("can", child_channel(interface, channel), interface=interface,
+                    base_id=base_id)
     return ChildLink(_open_can(spec, "bench"), str(spec))
 
 
@@ -141,7 +175,7 @@ def _open_socket(spec: LinkSpec, role: str) -> Link:
     return SerialLink(str(spec), role=role, port=_FdPort(fd))
 
 
-def _socket_child(interface: str, channel: str) -> ChildLink:
+def _socket_child(interface: str, channel: str, base_id: int | None = None) -> ChildLink:
     """A Unix-domain stream socket pair: the same COBS frames as a pty, without the
     pty's line discipline and its kernel work queue (a polled round trip here: 16 µs
     against 80–100 µs over a pty, docs/performance.md). For DUT processes on this
@@ -165,10 +199,11 @@ TRANSPORTS: dict[str, Transport] = {t.kind: t for t in (
     Transport("serial", "serial:URL[@BAUD]", "serial:/dev/ttyUSB0@3000000", _parse_serial,
               _open_serial, _serial_child,
               lambda t: LinkSpec("serial", t["url"], rate=t.get("baudrate"))),
-    Transport("can", "can:INTERFACE:CHANNEL[@BITRATE]", "can:udp_multicast:239.74.163.2",
+    Transport("can", "can:INTERFACE:CHANNEL[@BITRATE][,base_id=N]",
+              "can:udp_multicast:239.74.163.2",
               _parse_can, _open_can, _can_child,
               lambda t: LinkSpec("can", t["channel"], interface=t["interface"],
-                                 rate=t.get("bitrate"))),
+                                 rate=t.get("bitrate"), base_id=t.get("base_id"))),
     Transport("socket", "socket:fd:N", "socket:fd:5", _parse_socket, _open_socket,
               _socket_child, _socket_table),
 )}
@@ -189,6 +224,9 @@ def parse_link_spec(text: str) -> LinkSpec:
     if not sep or kind not in TRANSPORTS or not rest:
         forms = " or ".join(f"'{t.syntax}' (e.g. {t.example})" for t in TRANSPORTS.values())
         raise ConfigError(f"link {text!r} is not a link spec: use {forms}")
+    base_id = None
+    if kind == "can":
+        rest, base_id = _split_base_id(text, rest)
     rate = None
     if "@" in rest:
         rest, _, rate_text = rest.rpartition("@")
@@ -199,7 +237,8 @@ def parse_link_spec(text: str) -> LinkSpec:
                               "integer (baud or bit/s)") from None
         if rate <= 0:
             raise ConfigError(f"link {text!r}: rate must be > 0")
-    return TRANSPORTS[kind].parse(text, rest, rate)
+    spec = TRANSPORTS[kind].parse(text, rest, rate)
+    return replace(spec, base_id=base_id) if base_id is not None else spec
 
 
 def open_link(spec: LinkSpec | str, role: str = "bench") -> Link:
@@ -209,8 +248,9 @@ def open_link(spec: LinkSpec | str, role: str = "bench") -> Link:
     return transport(spec.kind).open(spec, role)
 
 
-def open_child_link(kind: str, interface: str = "", channel: str = "") -> ChildLink:
+def open_child_link(kind: str, interface: str = "", channel: str = "",
+                    base_id: int | None = None) -> ChildLink:
     """A link to a DUT process this bench will start: a fresh pty, or a CAN bus (on
     udp_multicast a group no other live session on this host uses, unless ``channel``
     names one by hand; :mod:`drivers.can_channels`)."""
-    return transport(kind).child(interface, channel)
+    return transport(kind).child(interface, channel, base_id)

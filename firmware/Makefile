@@ -6,7 +6,8 @@
 #   make clean
 #
 # Variables: CC (default cc), BUILD (output folder, default build), EXTRA_CFLAGS.
-# src/ is strict ISO C99 (no GNU extensions, -pedantic); only host/main.c uses POSIX.
+# src/ is strict ISO C99 (no GNU extensions, -pedantic); only host/ uses POSIX (the pty,
+# the socket, CAN on udp_multicast).
 
 CC ?= cc
 BUILD ?= build
@@ -16,8 +17,9 @@ OPT = -O2 -ffp-contract=off
 CFLAGS_ALL = $(CSTD) $(OPT) $(WARN) -Isrc $(EXTRA_CFLAGS)
 
 SRC = src/controller.c src/protocol.c src/sin_table.c
-HDR = src/pmsm_types.h src/pmsm_math.h src/controller.h src/protocol.h src/parameters.h
-HOST = host/main.c
+HDR = src/pmsm_types.h src/pmsm_math.h src/controller.h src/protocol.h src/parameters.h \
+      host/udp_can.h
+HOST = host/main.c host/udp_can.c
 
 FLOAT_DEFS =
 FIXED_DEFS = -DPMSM_FIXED

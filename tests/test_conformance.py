@@ -49,7 +49,7 @@ def test_the_simulated_dsp_conforms_on_every_link(link):
 
 
 @pytest.mark.parametrize("numeric", ["float", "fixed"])
-@pytest.mark.parametrize("link", ["socket", "serial"])
+@pytest.mark.parametrize("link", ["socket", "serial", "can"])
 def test_the_c_firmware_conforms(numeric, link):
     try:
         sil.build(numeric)

@@ -3,6 +3,7 @@
  *
  *   pmsm_fw --link serial:/dev/pts/N [--idle-timeout S]
  *   pmsm_fw --link socket:fd:N [--idle-timeout S]     (a socket the bench passed down)
+ *   pmsm_fw --link can:udp_multicast:GROUP[,base_id=0xNNN] [--idle-timeout S]
  *   pmsm_fw --replay FILE [--replay-out FILE]
  *
  * The firmware starts with its power-on defaults (ctl_default_config: the paper's AAVE
@@ -34,6 +35,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/select.h>
+#include <sys/socket.h>
 #include <sys/time.h>
 #include <termios.h>
 #include <time.h>
@@ -41,6 +43,7 @@
 
 #include "controller.h"
 #include "protocol.h"
+#include "udp_can.h"
 
 #define EXIT_STOP 0
 #define EXIT_USAGE 2
@@ -55,12 +58,15 @@ typedef struct {
     FILE *out;              /* replay: where answered frames go (may be NULL) */
     int lost;               /* a write failed */
     int write_errno;
+    ucan_t *can;            /* CAN on udp_multicast: frames go there, not to fd */
+    uint32_t base_id;       /* CAN identifier = base_id + message id */
 } host_t;
 
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: %s --link serial:/dev/pts/N|socket:fd:N [--idle-timeout S] [--spin-us U]\n"
+            "usage: %s --link serial:/dev/pts/N|socket:fd:N|can:udp_multicast:GROUP[,base_id=N] "
+            "[--idle-timeout S] [--spin-us U]\n"
             "       %s --replay FILE [--replay-out FILE]\n"
             "Reference controller firmware (%s %d.%d, %s build, id %s), DUT side of protocol "
             "%d.\n"
@@ -111,8 +117,19 @@ static void host_send(void *user, unsigned id, const pm_byte payload[8])
     host_t *h = (host_t *)user;
     pm_byte wire[PFW_WIRE_BYTES];
     unsigned char bytes[PFW_WIRE_BYTES];
-    int n = pfw_frame_encode(id, payload, wire), k;
+    int n, k;
     size_t done = 0;
+    if (h->can) {
+        unsigned char data[8];
+        for (k = 0; k < 8; k++)
+            data[k] = (unsigned char)(payload[k] & 0xFFu);
+        if (!h->lost && ucan_send(h->can, h->base_id + id, data) != 0) {
+            h->lost = 1;
+            h->write_errno = errno;
+        }
+        return;
+    }
+    n = pfw_frame_encode(id, payload, wire);
     for (k = 0; k < n; k++)
         bytes[k] = (unsigned char)(wire[k] & 0xFFu);
     if (h->fd < 0) {
@@ -209,6 +226,7 @@ static speed_t baud_constant(long baud)
 }
 
 static int serve_fd(pfw_t *p, host_t *h, int fd, const char *path, double idle_s);
+static int run_can(pfw_t *p, host_t *h, const char *link, double idle_s);
 
 static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
 {
@@ -218,11 +236,8 @@ static int run_serial(pfw_t *p, host_t *h, const char *link, double idle_s)
     long baud = 0;
     size_t len;
     int fd;
-    if (strncmp(link, "can:", 4) == 0) {
-        fprintf(stderr, "%s: error: --link %s: the host build speaks serial only "
-                "(serial:/dev/pts/N, serial:/dev/ttyUSB0[@BAUD] or socket:fd:N)\n", prog, link);
-        return EXIT_USAGE;
-    }
+    if (strncmp(link, "can:", 4) == 0)
+        return run_can(p, h, link, idle_s);
     if (strncmp(link, "socket:fd:", 10) == 0) {
         /* a socket the bench passed down (--link socket): already open, not a tty */
         char *end;
@@ -391,12 +406,123 @@ static int serve_fd(pfw_t *p, host_t *h, int fd, const char *path, double idle_s
     }
 }
 
+/* can:udp_multicast:GROUP[,base_id=N]: python-can's udp_multicast interface */
+static int run_can(pfw_t *p, host_t *h, const char *link, double idle_s)
+{
+    static ucan_t can;
+    char group[64], err[256];
+    const char *rest = link + 4, *comma;
+    size_t len;
+    unsigned long base = 0x100;
+    if (strncmp(rest, "udp_multicast:", 14) != 0) {
+        fprintf(stderr, "%s: error: --link %s: the host build speaks CAN on udp_multicast "
+                "only (can:udp_multicast:GROUP), else serial:/dev/pts/N or socket:fd:N\n",
+                prog, link);
+        return EXIT_USAGE;
+    }
+    rest += 14;
+    comma = strchr(rest, ',');
+    len = comma ? (size_t)(comma - rest) : strlen(rest);
+    if (comma) {
+        char *end;
+        if (strncmp(comma, ",base_id=", 9) != 0) {
+            fprintf(stderr, "%s: error: --link %s: after the group only ,base_id=N\n", prog,
+                    link);
+            return EXIT_USAGE;
+        }
+        base = strtoul(comma + 9, &end, 0);
+        if (*end != '\0' || comma[9] == '\0' || base > 0x780) {
+            fprintf(stderr, "%s: error: --link %s: base_id must be 0 ... 0x780\n", prog, link);
+            return EXIT_USAGE;
+        }
+    }
+    if (len == 0 || len >= sizeof group) {
+        fprintf(stderr, "%s: error: --link %s: no multicast group\n", prog, link);
+        return EXIT_USAGE;
+    }
+    memcpy(group, rest, len);
+    group[len] = '\0';
+    if (ucan_open(&can, group, err, sizeof err) != 0) {
+        fprintf(stderr, "%s: error: --link %s: %s\n", prog, link, err);
+        return EXIT_OPEN;
+    }
+    h->can = &can;
+    h->base_id = (uint32_t)base;
+    for (;;) {
+        fd_set rd;
+        struct timeval tv, *tvp = NULL;
+        unsigned char buf[1024];
+        pm_byte payload[8];
+        ucan_frame_t f;
+        ssize_t n;
+        int r, k;
+        FD_ZERO(&rd);
+        FD_SET(can.fd, &rd);
+        if (idle_s > 0) {
+            tv.tv_sec = (time_t)idle_s;
+            tv.tv_usec = (suseconds_t)((idle_s - (double)tv.tv_sec) * 1e6);
+            tvp = &tv;
+        }
+        r = select(can.fd + 1, &rd, NULL, NULL, tvp);
+        if (r < 0 && errno == EINTR)
+            continue;
+        if (r < 0) {
+            fprintf(stderr, "%s: link lost: select on %s: %s\n", prog, link, strerror(errno));
+            print_stats(p, "link lost");
+            return EXIT_LOST;
+        }
+        if (r == 0) {
+            fprintf(stderr, "%s: no frame for %g s on %s: bench gone, exiting\n", prog, idle_s,
+                    link);
+            print_stats(p, "idle timeout");
+            return EXIT_IDLE;
+        }
+        n = recv(can.fd, buf, sizeof buf, 0);
+        if (n < 0) {
+            if (errno == EINTR || errno == EAGAIN)
+                continue;
+            fprintf(stderr, "%s: link lost: recv on %s: %s\n", prog, link, strerror(errno));
+            print_stats(p, "link lost");
+            return EXIT_LOST;
+        }
+        if (ucan_parse(buf, (size_t)n, &f) != 0) {
+            p->stats.framing_errors++;          /* not a python-can frame */
+            continue;
+        }
+        if (ucan_is_own_echo(&can, &f))
+            continue;
+        if (f.extended || f.arbitration_id < h->base_id
+            || f.arbitration_id - h->base_id > 0xFFu) {
+            p->stats.unknown_ids++;
+            continue;
+        }
+        if (f.remote || f.error || f.dlc != 8 || f.data_len != 8) {
+            p->stats.framing_errors++;          /* (a truncated frame) */
+            continue;
+        }
+        p->stats.frames++;
+        for (k = 0; k < 8; k++)
+            payload[k] = (pm_byte)f.data[k];
+        r = pfw_handle(p, f.arbitration_id - h->base_id, payload);
+        if (h->lost) {
+            fprintf(stderr, "%s: link lost: send on %s: %s\n", prog, link,
+                    strerror(h->write_errno));
+            print_stats(p, "link lost");
+            return EXIT_LOST;
+        }
+        if (r == PFW_STOPPED) {
+            print_stats(p, "CONTROL STOP");
+            return EXIT_STOP;
+        }
+    }
+}
+
 int main(int argc, char **argv)
 {
     static ctl_t ctl;
     static pfw_t proto;
     ctl_config_t cfg;
-    host_t host = {-1, NULL, 0, 0};
+    host_t host = {-1, NULL, 0, 0, NULL, 0x100};
     const char *link = NULL, *replay = NULL, *replay_out = NULL, *why = NULL;
     double idle_s = 30.0;
     int i;

@@ -27,6 +27,10 @@ from hil.dut.dut_process import DutSession
 from hil.run.code_version import code_version
 
 
+#: the period clauses replay E7 from here (0.03 s in: the motor moves)
+PERIODS_FROM = 300
+
+
 @dataclass
 class ConformanceResult:
     target: str
@@ -98,9 +102,9 @@ def check_conformance(target, *, quick: bool = False, itae_tolerance: float = 0.
     add(W.check_parameters(probe, caps))
     add(W.check_unknown_id(probe, caps))
     add(W.check_lambda_rule(probe, caps, dut))
-    stream = ModelStream("E7", main_controller(caps), periods=20)
+    stream = ModelStream("E7", main_controller(caps), periods=PERIODS_FROM + 20)
     dut.configure(stream.control)
-    add(W.check_periods(probe, stream))
+    add(W.check_periods(probe, stream.window(PERIODS_FROM, 20)))
     add(check_controllers(target, caps, itae_tolerance))
     add(check_estimators(target, caps, itae_tolerance))
     add(check_ideal(target, caps, itae_tolerance))

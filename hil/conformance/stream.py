@@ -10,7 +10,7 @@ answer.
 
 from __future__ import annotations
 
-import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -59,14 +59,33 @@ class ModelStream:
         """Period k's group as messages (REFERENCE, TRUTH_*, SENSOR_POS, SENSOR_CUR)."""
         return period_messages(k, float(self.theta_ref[k]), self.meas[k], self.truth, status)
 
+    def window(self, start: int, periods: int) -> "StreamWindow":
+        """Periods start … start + periods − 1, sent as seq 0, 1, … after a RESET: samples
+        of a moving motor (at standstill a controller run twice on one sample chooses as
+        it did once, and a re-send bug would hide)."""
+        if not 0 <= start and start + periods <= self.periods:
+            raise ValueError(f"window {start} … {start + periods - 1} is outside the "
+                             f"{self.periods} periods of {self.label}")
+        return StreamWindow(self, start, periods)
+
     def period_bytes(self, k: int) -> bytes:
         """Period k's group as serial frames."""
         return b"".join(encode_frame(m) for m in self.messages(k))
 
-    def with_control(self, **changes) -> "ModelStream":
-        """The same samples with other controller settings for the DUT (the recorded
-        choices are then not the reference's for those settings)."""
-        twin = object.__new__(ModelStream)
-        twin.__dict__.update(self.__dict__)
-        twin.control = dataclasses.replace(self.control, **changes)
-        return twin
+
+
+@dataclass(frozen=True)
+class StreamWindow:
+    """Some periods of a stream, renumbered from seq 0 (what follows a RESET)."""
+
+    stream: ModelStream
+    start: int
+    periods: int
+
+    @property
+    def label(self) -> str:
+        return f"{self.stream.label} periods {self.start} … {self.start + self.periods - 1}"
+
+    def messages(self, i: int, status: int = 0) -> list:
+        s, k = self.stream, self.start + i
+        return period_messages(i, float(s.theta_ref[k]), s.meas[k], s.truth, status)

@@ -313,17 +313,19 @@ def check_periods(probe, stream) -> list[Outcome]:
     out.append(_same(C.RESET, again, base, "after RESET the same samples got the same answers"))
 
     probe.reset()
-    first = _run(probe, stream, range(10))
-    resent = probe.period(stream.messages(9))
-    rest = [_key(a) for a in _run(probe, stream, range(10, n))]
-    if resent != first[9]:
-        out.append(Outcome(C.RESEND, FAIL, f"period 9 re-sent: {resent} (stored answer "
-                                           f"{first[9]})"))
+    first, wrong = [], None
+    for k in range(n):                   # periods 5 … 14 each sent twice
+        first.append(probe.period(stream.messages(k)))
+        if 5 <= k < 15:
+            again = probe.period(stream.messages(k))
+            if again != first[-1] and wrong is None:
+                wrong = f"period {k} re-sent: {again} (stored answer {first[-1]})"
+    if wrong:
+        out.append(Outcome(C.RESEND, FAIL, wrong))
     else:
-        out.append(_same(C.RESEND, rest, base[10:], "period 9 re-sent got the stored answer "
-                                                    "(loop time included); periods 10 … "
-                                                    f"{n - 1} as without the re-send",
-                         offset=10))
+        out.append(_same(C.RESEND, [_key(a) for a in first], base, "periods 5 … 14 each "
+                         "re-sent got the stored answer (loop time included), and every "
+                         "answer as without the re-sends"))
     out.append(_incomplete(probe, stream, base, C.INCOMPLETE, lambda msgs: probe.link.send_batch(
         msgs[:-2] + msgs[-1:]), "SENSOR_POS left out"))
     if probe.serial:

@@ -42,6 +42,9 @@ class DutOptions:
     link: str = "serial"                       # "serial" (pty pair) | "can"
     can_interface: str = "udp_multicast"
     can_channel: str = "239.74.163.2"
+    #: CAN identifier = can_base_id + message id (None: 0x100), carried to the DUT in its
+    #: link spec
+    can_base_id: int | None = None
     dut_cmd: str | None = None
     startup_timeout_s: float = 60.0
     expect_name: str | None = None             # e.g. "SIMD": refuse another firmware
@@ -124,7 +127,7 @@ class DutSession:
             self.cmd = [f"(board on {self.link.name})"]
             return
         self._child = open_child_link(self.options.link, self.options.can_interface,
-                                      self.options.can_channel)
+                                      self.options.can_channel, self.options.can_base_id)
         self.link = self._child.link
         dut_link = self._child.dut_spec
         if self.options.dut_argv is not None:

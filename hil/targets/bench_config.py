@@ -22,7 +22,7 @@ LINK_TYPES = KINDS
 _SCHEMA = {
     "target": {"kind": str},
     "link": {"type": str, "url": str, "baudrate": int, "interface": str, "channel": str,
-             "bitrate": int},
+             "bitrate": int, "base_id": int},
     "dut": {"command": str, "expect_name": str, "startup_timeout_s": (int, float)},
     "timing": {"mode": str, "fs_hz": (int, float), "response_timeout_s": (int, float),
                "retries": int, "late_fraction_max": (int, float), "cpu": (int, str)},
@@ -45,6 +45,9 @@ class BenchConfig:
     can_interface: str = "udp_multicast"
     can_channel: str = "239.74.163.2"
     can_bitrate: int | None = None
+    #: CAN identifier = base_id + message id (None: 0x100); a DUT the bench starts learns
+    #: it from its link spec (",base_id=0x200")
+    can_base_id: int | None = None
     dut_command: str | None = None
     expect_name: str | None = None
     startup_timeout_s: float = 60.0
@@ -65,7 +68,8 @@ class BenchConfig:
             return None
         return transport(self.link_type or "serial").from_table({
             "url": self.url, "baudrate": self.baudrate, "interface": self.can_interface,
-            "channel": self.can_channel, "bitrate": self.can_bitrate})
+            "channel": self.can_channel, "bitrate": self.can_bitrate,
+            "base_id": self.can_base_id})
 
 
 def load_bench(path: str | Path) -> BenchConfig:
@@ -133,6 +137,7 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
         can_interface=get("link", "interface", "udp_multicast"),
         can_channel=get("link", "channel", "239.74.163.2"),
         can_bitrate=get("link", "bitrate"),
+        can_base_id=get("link", "base_id"),
         dut_command=get("dut", "command") or None,
         expect_name=get("dut", "expect_name") or None,
         startup_timeout_s=float(get("dut", "startup_timeout_s", 60.0)),
@@ -172,6 +177,9 @@ def parse_bench(doc: dict, where: str = "<bench>") -> BenchConfig:
     if cfg.can_bitrate is not None and not 10_000 <= cfg.can_bitrate <= 8_000_000:
         raise ConfigError(f"{where}: [link] bitrate = {cfg.can_bitrate} is out of range: "
                           "must be 10000 … 8000000")
+    if cfg.can_base_id is not None:
+        from drivers.registry import check_base_id
+        check_base_id(cfg.can_base_id, f"{where}: [link] base_id")
     if TARGET_KINDS[kind].bench_needs_command and not cfg.dut_command:
         raise ConfigError(f"{where}: target '{kind}' needs [dut] command = \"…\" (the program "
                           "to start; {link} is replaced by its link spec)")

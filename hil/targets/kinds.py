@@ -149,7 +149,8 @@ TARGET_KINDS: dict[str, TargetKind] = {k.name: k for k in (
     TargetKind("emulated", "the simulated DSP build in its own process, over a local "
                            "socket, a pty or CAN (or your program: --dut-cmd / [dut] "
                            "command)"),
-    SilKind("sil", "the C firmware's host build, over a local socket or a pty",
+    SilKind("sil", "the C firmware's host build, over a local socket, a pty or CAN "
+                   "(udp_multicast)",
             bench_needs_command=True),
     PilKind("pil", "the C firmware bare metal on an emulated Cortex-M4F (QEMU), over "
                    "its UART on a pty", own_link="serial", user_program=False),
@@ -166,7 +167,8 @@ def emulated_options(bench):
     from hil.dut.dut_process import DutOptions
     from hil.targets.emulated import EmulatedOptions
     dut = DutOptions(link=bench.link_type, can_interface=bench.can_interface,
-                     can_channel=bench.can_channel, dut_cmd=bench.dut_command,
+                     can_channel=bench.can_channel, can_base_id=bench.can_base_id,
+                     dut_cmd=bench.dut_command,
                      startup_timeout_s=bench.startup_timeout_s,
                      expect_name=bench.expect_name, link_spec=bench.link_spec())
     # one DUT process (or board link) per session, CONTROL RESET between runs

@@ -40,7 +40,8 @@ FIRMWARE_VERSION = "2.0"
 _DEFINES = {"float": [], "fixed": ["-DPMSM_FIXED"]}
 _LIBS = {"float": ["-lm"], "fixed": []}
 _CFLAGS = ["-std=c99", "-pedantic", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
-_SOURCES = ("src/controller.c", "src/protocol.c", "src/sin_table.c", "host/main.c")
+_SOURCES = ("src/controller.c", "src/protocol.c", "src/sin_table.c", "host/main.c",
+            "host/udp_can.c")
 NO_COMPILER = "no C compiler found: install gcc (apt-get install gcc)"
 
 
