@@ -22,6 +22,15 @@ from plant_rt.errors import ConfigError
 from drivers.link import Link
 from drivers.protocol import DEFAULT_BASE_ID, MAX_BASE_ID
 
+#: what ``{link}`` becomes for a DUT program the bench starts: the one sentence the
+#: README, docs/protocol.md section 3, ``hil run --help``, ``hil conformance --help`` and
+#: ``pytest --help`` all say (tests/test_conformance.py checks they do)
+DUT_LINK_SPECS = ("a DUT program the bench starts gets {link} = serial:/dev/pts/N "
+                  "(--link serial, the default for a program of yours), socket:fd:N "
+                  "(--link socket, the default for the reference DUTs) or "
+                  "can:udp_multicast:GROUP[,base_id=N] (--link can)")
+
+
 @dataclass(frozen=True)
 class LinkSpec:
     kind: str                  # a key of TRANSPORTS

@@ -18,10 +18,11 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_example_bench_file_loads_with_defaults():
     cfg = load_bench(ROOT / "bench.example.toml")
     assert cfg.target == "emulated" and cfg.link_type is None and cfg.timing == "lockstep"
-    assert cfg.expect_name == "SIMD" and cfg.fs_hz == 10_000
+    # expect_name is left commented out: a copy must not refuse the user's own firmware
+    assert cfg.expect_name is None and cfg.fs_hz == 10_000
     target = open_target(TargetRequest(bench=str(ROOT / "bench.example.toml")))
     assert target.name == "emulated" and target.timing == "lockstep"
-    assert target.options.dut.expect_name == "SIMD" and target.options.dut.link_spec is None
+    assert target.options.dut.expect_name is None and target.options.dut.link_spec is None
     assert target.link == "socket"       # our own DUT program: the local socket
 
 
@@ -161,3 +162,14 @@ def test_udp_multicast_without_a_route_is_a_clear_error():
         pytest.skip(f"cannot create a network namespace: {out.stderr.strip()}")
     assert out.stdout.startswith("LinkError cannot open CAN bus udp_multicast:239.74.163.5")
     assert "ip route add 239.0.0.0/8 dev lo" in out.stdout
+
+
+def test_can_base_id_reaches_the_link_and_is_checked(tmp_path):
+    p = tmp_path / "b.toml"
+    p.write_text('[target]\nkind = "emulated"\n[link]\ntype = "can"\nbase_id = 0x200\n')
+    target = open_target(TargetRequest(bench=str(p)))
+    assert target.options.dut.can_base_id == 0x200
+    p.write_text('[target]\nkind = "emulated"\n[link]\ntype = "can"\nbase_id = 0x7F0\n')
+    with pytest.raises(ConfigError, match=r"\[link\] base_id = 2032: a CAN base identifier "
+                                          r"must be an integer 0 … 0x780"):
+        load_bench(p)

@@ -146,3 +146,37 @@ def test_the_pytest_module_checks_the_sessions_dut(tmp_path):
     assert "FAILED testcases/test_conformance.py::test_clause[params.readback[kp]]" in r.stdout
     assert "1 failed, 68 passed, 1 skipped" in r.stdout, r.stdout[-1500:]
     assert "--quick: waits up to 30 s" in r.stdout
+
+
+def test_the_link_spec_sentence_is_the_same_everywhere():
+    """README, docs/protocol.md section 3, hil run / hil conformance / pytest --help."""
+    from drivers.registry import DUT_LINK_SPECS
+    flat = " ".join(DUT_LINK_SPECS.split())
+    for doc in ("README.md", "docs/protocol.md"):
+        assert flat in " ".join((REPO / doc).read_text().split()), doc
+    for argv in ([HIL, "run", "--help"], [HIL, "conformance", "--help"],
+                 [sys.executable, "-m", "pytest", "--help", "-p", "no:cacheprovider"]):
+        out = subprocess.run(argv, capture_output=True, text=True, timeout=120, cwd=REPO).stdout
+        assert flat in " ".join(out.split()), argv
+
+
+def test_a_dut_started_on_can_learns_a_base_id_other_than_the_default(tmp_path):
+    """[link] base_id = 0x300: the DUT program's spec ends in ,base_id=0x300 and every
+    frame of the session carries 0x300 + id (the simulated DSP and the C host build)."""
+    p = tmp_path / "bench.toml"
+    p.write_text('[target]\nkind = "emulated"\n[link]\ntype = "can"\nbase_id = 0x300\n')
+    target = open_target(TargetRequest(bench=str(p), timing="lockstep"))
+    try:
+        dut = target.dut_session(1e-4, 1)
+        assert dut._child.dut_spec.endswith(",base_id=0x300")
+        assert dut.link.base_id == 0x300 and dut.firmware == "SIMD 2.0"
+    finally:
+        target.close()
+    try:
+        binary = sil.build("float")
+    except sil.SilUnavailable as exc:
+        pytest.skip(str(exc))
+    p.write_text('[target]\nkind = "sil"\n[link]\ntype = "can"\nbase_id = 0x300\n'
+                 f'[dut]\ncommand = "{binary} --link {{link}}"\n')
+    r = conformance(bench=str(p))
+    assert r.passed and r.dut == "CFW0 2.0", [o.line for o in r.failed]

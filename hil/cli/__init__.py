@@ -26,7 +26,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from drivers.registry import KINDS as LINK_KINDS
+from drivers.registry import DUT_LINK_SPECS, KINDS as LINK_KINDS
 from plant_rt.errors import HilError
 
 from dsp_sim.controllers.registry import CONTROLLERS
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one experiment and print its metrics",
                          epilog=_experiments_epilog(),
                          formatter_class=argparse.RawDescriptionHelpFormatter)
-    run.add_argument("experiment", help="experiment id, E1 … E8 (see below)")
+    run.add_argument("experiment", help=f"experiment id: {', '.join(EXPERIMENTS)} (see below)")
     run.add_argument("--target", choices=tuple(TARGET_KINDS),
                      help="where the controller runs (default: the --bench file's target, "
                           "else model, in-process; see below)")
@@ -73,9 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help=f"{text}; {ControllerParams.setting_range(field)}")
     run.add_argument("--full", action="store_true", help="the paper's full sweep grid")
     run.add_argument("--link", choices=LINK_KINDS,
-                     help="emulated/sil target: transport to the DUT process (default "
-                          "socket, a local socket pair; serial: a pty; can: python-can; "
-                          "a --dut-cmd program gets serial)")
+                     help="transport to the DUT process: " + DUT_LINK_SPECS)
     run.add_argument("--timing", choices=("lockstep", "realtime"),
                      help="emulated target: lockstep (exact) or realtime (paced at fs)")
     run.add_argument("--dut-cmd", help="emulated target: run this program as the DUT instead "

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from drivers.registry import KINDS as LINK_KINDS
+from drivers.registry import DUT_LINK_SPECS, KINDS as LINK_KINDS
 from plant_rt.errors import HilError
 
 from hil.cli.options import EXIT_FAILED, EXIT_INCOMPLETE, EXIT_OK, EXIT_USAGE, RUNS_DIR_ENV
@@ -42,11 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the DUT's rung (default: the --bench file's target, else emulated)")
     ap.add_argument("--bench", help="bench file (TOML), see bench.example.toml")
     ap.add_argument("--link", choices=LINK_KINDS,
-                    help="transport to a DUT process the bench starts (socket, serial = a "
-                         "pty, can); a --dut-cmd program gets serial unless you say")
+                    help="transport to the DUT process: " + DUT_LINK_SPECS)
     ap.add_argument("--dut-cmd", help="run this program as the DUT; {link} is replaced by its "
-                                      "link spec (serial:/dev/pts/N, socket:fd:N or "
-                                      "can:udp_multicast:GROUP)")
+                                      "link spec (see --link)")
     ap.add_argument("--sil-numeric", choices=("float", "fixed"), default="float",
                     help="--target sil / pil: the C firmware's numeric type (default float)")
     ap.add_argument("--itae-tolerance", type=float, metavar="REL",

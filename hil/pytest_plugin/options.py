@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from drivers.registry import KINDS as LINK_KINDS
+from drivers.registry import DUT_LINK_SPECS, KINDS as LINK_KINDS
 from plant_rt.errors import HilError
 from runrecord.provenance import file_sha256
 
@@ -35,13 +35,12 @@ def addoption(parser) -> None:
     g.addoption("--sil-numeric", choices=("float", "fixed"), default="float",
                 help="--target sil / pil: the firmware's numeric type (default float)")
     g.addoption("--link", choices=LINK_KINDS,
-                help="transport to the DUT (emulated/sil default: socket, a local socket "
-                     "pair; serial: a pty; can; a --dut-cmd program and a board: serial)")
+                help="transport to the DUT process: " + DUT_LINK_SPECS.replace("%", "%%")
+                     + "; a board: its bench file's [link]")
     g.addoption("--timing", choices=("lockstep", "realtime"), help="timing mode")
     g.addoption("--dut-cmd", help="run this program as the DUT (--target emulated, the "
                                   "default, or sil): {link} is replaced by its link spec "
-                                  "(serial:/dev/pts/N, socket:fd:N or can:udp_multicast:GROUP); "
-                                  "as [dut] command in a bench file")
+                                  "(see --link); as [dut] command in a bench file")
     g.addoption("--runs-dir", help="where MCAP run logs go (default: runs/ in the rootdir)")
     g.addoption("--report", help="HTML report path (default: RUNS_DIR/SESSION/report.html; "
                                  "RUNS_DIR/report.html always opens the latest)")
