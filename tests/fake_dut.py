@@ -15,7 +15,9 @@ It takes its settings over the wire as the simulated DSP does (protocol v2);
 ``--refuse NAME`` answers every PARAM_SET of parameter NAME with NACK UNSUPPORTED;
 ``--misreport NAME`` reads parameter NAME back as 1.5 times what it holds;
 ``--without-controller NAME`` is a build without controller NAME: a PARAM_SET of
-``controller`` to NAME is answered NACK UNSUPPORTED, any other controller is taken.
+``controller`` to NAME is answered NACK UNSUPPORTED, any other controller is taken (its
+IDENT_CAPS still claims NAME: a port bug); ``--build-without NAME`` is the same build
+done right: NAME is also left out of IDENT_CAPS controller_mask.
 
 Porting bugs, one per conformance clause family (tests/test_conformance.py):
 ``--first-v2`` is a DUT of the first protocol v2 (no CAP_COMMIT: each write applied at
@@ -41,8 +43,8 @@ import struct  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from drivers.protocol import (Actuation, Ident, Nack, NackReason, ParamGet,  # noqa: E402
-                              ParamSet, ParamValue, SensorCur, SensorPos)
+from drivers.protocol import (Actuation, Ident, IdentCaps, Nack, NackReason,  # noqa: E402
+                              ParamGet, ParamSet, ParamValue, SensorCur, SensorPos)
 from dsp_sim import kernels as K  # noqa: E402
 from dsp_sim.controllers.wire_parameters import BY_NAME, decode_value, encode_value  # noqa: E402
 from drivers.registry import open_link  # noqa: E402
@@ -66,6 +68,7 @@ def main() -> int:
     ap.add_argument("--refuse")
     ap.add_argument("--misreport")
     ap.add_argument("--without-controller")
+    ap.add_argument("--build-without")
     ap.add_argument("--first-v2", action="store_true")
     ap.add_argument("--no-crc-check", action="store_true")
     ap.add_argument("--no-resend-cache", action="store_true")
@@ -73,6 +76,8 @@ def main() -> int:
     ap.add_argument("--float32")
     ap.add_argument("--window-late", action="store_true")
     a = ap.parse_args()
+    if a.build_without:
+        a.without_controller = a.build_without
     if a.no_crc_check:
         import drivers.serial_link
         drivers.serial_link.decode_packet = _decode_ignoring_crc
@@ -122,6 +127,12 @@ def main() -> int:
         if reply is None:
             continue
         if isinstance(reply, tuple) and isinstance(reply[0], Ident):
+            if a.build_without:
+                caps = reply[1]
+                code = dict(controller.choices)[a.build_without]
+                reply = (reply[0], IdentCaps(param_mask=caps.param_mask,
+                                             controller_mask=caps.controller_mask & ~(1 << code),
+                                             features=caps.features), reply[2])
             if a.version is not None:      # another protocol version: IDENT alone
                 reply = Ident(version=a.version, fw_major=9, fw_minor=9, name=b"FAKE")
             else:

@@ -72,6 +72,17 @@ def test_each_porting_bug_is_caught_by_its_clause_only(flaw, caught):
     assert failed(r) == caught, [o.line for o in r.failed]
 
 
+def test_a_controller_left_out_is_not_claimed_and_one_claimed_but_refused_fails():
+    right = conformance(kind="emulated", dut_cmd=fake_dut("--build-without", "mpsc"))
+    assert right.passed, [o.line for o in right.failed]
+    mpsc = next(o for o in right.outcomes if o.subject == "mpsc")
+    assert mpsc.verdict == "NOT CLAIMED" and "controller_mask" in mpsc.detail
+    wrong = conformance(kind="emulated", dut_cmd=fake_dut("--without-controller", "mpsc"))
+    assert failed(wrong) == {("controllers.run", "mpsc")}
+    assert "NACK UNSUPPORTED although IDENT_CAPS controller_mask claims it" in \
+        wrong.failed[0].detail
+
+
 def test_a_wrong_nack_reason_fails_only_the_refusal_clause():
     r = conformance(kind="emulated", dut_cmd=fake_dut("--wrong-nack"))
     assert {key for key, _ in failed(r)} == {"params.refused"}

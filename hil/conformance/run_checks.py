@@ -39,7 +39,11 @@ def _compare(clause, subject, target, exp, point, controller, tolerance) -> Outc
     try:
         r = target.run(plan)
     except DutCannotConfigure as err:
-        return Outcome(clause, NOT_CLAIMED, str(err), subject)
+        # a controller in controller_mask is claimed: refusing it is a fault; an estimator
+        # has no mask, so a refused one is simply not claimed
+        return Outcome(clause, FAIL if clause is C.CONTROLLER else NOT_CLAIMED,
+                       f"{err}" + (" although IDENT_CAPS controller_mask claims it"
+                                   if clause is C.CONTROLLER else ""), subject)
     except DutConfigMismatch as err:
         return Outcome(clause, FAIL, str(err), subject)
     if r.error or r.trip or r.periods_done != plan.periods:
