@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from helpers import fake_dut
-from hil.conformance.clauses import FAIL, PASS, SKIPPED
+from hil.conformance.clauses import PASS, SKIPPED
 from hil.conformance.kit import check_conformance
 from hil.targets import sil_build as sil
 from hil.targets.factory import TargetRequest, open_target

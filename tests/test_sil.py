@@ -42,23 +42,21 @@ if sil.compiler() is None:
 from drivers.framing import encode_frame                                     # noqa: E402
 from drivers.protocol import (ACT_FAULT, CAP_COMMIT, FLAG_LOCKSTEP, FLAG_TRUTH,  # noqa: E402
                               SENSE_TRIPPED, Actuation, Command, Committed, Control, Hello,
-                              Ident, IdentBuild, IdentCaps, Nack, NackReason, NackRule, ParamGet, ParamSet, ParamValue,
-                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
-                              TruthTheta, seq16)
-from dsp_sim.controllers.wire_parameters import (BY_ID, BY_NAME, PARAMETERS, encode_value,
-                                                 wire_settings)  # noqa: E402
+                              Ident, IdentBuild, IdentCaps, Nack, NackReason, NackRule,
+                              ParamGet, ParamSet, ParamValue, Reference, SensorCur, SensorPos,
+                              seq16)
+from dsp_sim.controllers.wire_parameters import (BY_ID, BY_NAME, PARAMETERS,  # noqa: E402
+                                                 encode_value, wire_settings)
 from drivers.serial_link import PtyPair                                       # noqa: E402
-from dsp_sim.controllers import layout as CL                                              # noqa: E402
-from dsp_sim.controllers.controller import controller_reset, controller_step              # noqa: E402
-from dsp_sim.controllers.settings import ControllerParams                                   # noqa: E402
-from hil.dut.dut_process import DutOptions                                        # noqa: E402
-from hil.targets.emulated import EmulatedOptions, _int32, run_emulated         # noqa: E402
-from hil.plan.experiments import EXPERIMENTS, paper_value                          # noqa: E402
-from hil.plan.run_plan import build_configs                                        # noqa: E402
-from hil.targets.model import run_once                                       # noqa: E402
-from runrecord.thresholds import load_thresholds                                    # noqa: E402
+from dsp_sim.controllers.settings import ControllerParams                     # noqa: E402
+from hil.conformance.stream import ModelStream                                # noqa: E402
+from hil.dut.dut_process import DutOptions                                    # noqa: E402
+from hil.targets.emulated import EmulatedOptions, run_emulated                # noqa: E402
+from hil.plan.experiments import EXPERIMENTS, paper_value                     # noqa: E402
+from hil.plan.run_plan import build_configs                                   # noqa: E402
+from hil.targets.model import run_once                                        # noqa: E402
+from runrecord.thresholds import load_thresholds                              # noqa: E402
 from plant_rt import layout as PL                                             # noqa: E402
-from plant_rt.emulator import PlantEmulator                                   # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 THRESHOLDS = load_thresholds(REPO / "testcases" / "thresholds.toml")
@@ -70,39 +68,9 @@ def binaries():
     return {numeric: sil.build(numeric) for numeric in sil.NUMERICS}
 
 
-class Stream:
-    """A recorded closed-loop run: θ*, the sensor samples, the reference's choices."""
-
-    def __init__(self, exp_id: str, controller: str, periods: int | None = None):
-        exp = EXPERIMENTS[exp_id]
-        case, point = exp.cases[0], exp.points()[0]
-        plant_cfg, self.control = build_configs(exp, controller, point)
-        n = periods or int(round(exp.duration_s / plant_cfg.ts_s))
-        self.theta_ref = case.reference.values(np.arange(n) * plant_cfg.ts_s)
-        self.meas = np.zeros((n, PL.NM))
-        self.state = np.zeros(n, dtype=np.int64)
-        self.horizon = np.zeros(n, dtype=np.int64)
-        emu = PlantEmulator(plant_cfg, case.load)
-        c, x, out = self.control.as_array(), np.zeros(CL.NX), np.zeros(CL.NO)
-        controller_reset(c, x)
-        for k in range(n):
-            self.meas[k] = emu.sample()
-            self.state[k] = controller_step(c, x, self.theta_ref[k], self.meas[k], out)
-            self.horizon[k] = out[CL.O_HORIZON]
-            emu.step(int(self.state[k]))
-        self.truth = self.control.sensing == "ideal"
-        self.label = f"{exp_id}/{controller}"
-
-    def period_bytes(self, k: int) -> bytes:
-        m, seq = self.meas[k], seq16(k)
-        msgs = [Reference(float(self.theta_ref[k]))]
-        if self.truth:
-            msgs += [TruthTheta(float(m[PL.M_THETA_E])), TruthOmega(float(m[PL.M_OMEGA_E])),
-                     TruthId(float(m[PL.M_ID])), TruthIq(float(m[PL.M_IQ]))]
-        msgs += [SensorPos(seq=seq, encoder_count=_int32(m[PL.M_ENC_COUNT])),
-                 SensorCur(seq=seq, adc_a=int(m[PL.M_ADC_A]), adc_b=int(m[PL.M_ADC_B]),
-                           vdc_dv=int(round(m[PL.M_VDC] * 10)))]
-        return b"".join(encode_frame(msg) for msg in msgs)
+#: a recorded closed-loop run of the model target (θ*, sensor samples, the reference's
+#: choices), replayed to the firmware period by period
+Stream = ModelStream
 
 
 _STREAMS: dict = {}
