@@ -146,15 +146,15 @@ def test_cli_json_html_and_exit_statuses(tmp_path):
 
 
 def test_the_pytest_module_checks_the_sessions_dut(tmp_path):
-    """testcases/test_conformance.py with --dut-cmd: a porting bug fails its test, the
+    """testcases/test_protocol_conformance.py with --dut-cmd: a porting bug fails its test, the
     other clauses pass, the idle clause is skipped with its reason."""
     r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                        str(REPO / "testcases" / "test_conformance.py"),
+                        str(REPO / "testcases" / "test_protocol_conformance.py"),
                         "--runs-dir", str(tmp_path), "--dut-cmd", fake_dut("--float32 kp")],
                        capture_output=True, text=True, timeout=300, cwd=REPO,
                        env={**os.environ, "PYTHONPATH": str(REPO / "tests")})
     assert r.returncode == 1, r.stdout[-2000:]
-    assert "FAILED testcases/test_conformance.py::test_clause[params.readback[kp]]" in r.stdout
+    assert "FAILED testcases/test_protocol_conformance.py::test_clause[params.readback[kp]]" in r.stdout
     assert "1 failed, 68 passed, 1 skipped" in r.stdout, r.stdout[-1500:]
     assert "--quick: waits up to 30 s" in r.stdout
 

@@ -78,5 +78,6 @@ def test_the_bench_package_has_a_handful_of_entries():
     side."""
     entries = sorted(p.name for p in (REPO / "hil").iterdir()
                      if p.name != "__pycache__" and (p.suffix == ".py" or p.is_dir()))
-    assert len(entries) <= 9, entries
-    assert {"plan", "run", "dut", "targets", "session", "pytest_plugin", "cli"} <= set(entries)
+    assert len(entries) <= 10, entries
+    assert {"plan", "run", "dut", "targets", "session", "conformance", "pytest_plugin",
+            "cli"} <= set(entries)

@@ -42,7 +42,7 @@ def test_link_with_model_target_is_a_usage_error(pytester):
     pytester.makepyfile("def test_x(): pass")
     result = pytester.runpytest_subprocess("--target", "model", "--link", "can")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
-    result.stderr.fnmatch_lines(["*--link/--timing apply to the emulated and hil targets*"])
+    result.stderr.fnmatch_lines(["*--link/--timing/--dut-cmd apply to the targets with a DUT*"])
 
 
 def test_hil_only_tests_skip_with_one_line_reason(pytester):
