@@ -23,12 +23,12 @@ HIL = str(Path(sys.executable).with_name("hil"))
 REPO = Path(__file__).resolve().parent.parent
 
 
-def conformance(**request):
+def conformance(tolerance=None, **request):
     target = open_target(TargetRequest(timing="lockstep", **request))
+    if tolerance is None:
+        tolerance = 0.02 if request.get("sil_numeric") == "fixed" else 0.0
     try:
-        return check_conformance(target, quick=True,
-                                 itae_tolerance=0.02 if request.get("sil_numeric") == "fixed"
-                                 else 0.0)
+        return check_conformance(target, quick=True, itae_tolerance=tolerance)
     finally:
         target.close()
 
@@ -37,7 +37,7 @@ def failed(result) -> set:
     return {(o.clause.key, o.subject) for o in result.failed}
 
 
-@pytest.mark.parametrize("link", ["socket", "serial", "can"])
+@pytest.mark.parametrize("link", ["socket", "can"])      # serial: the CLI test below
 def test_the_simulated_dsp_conforms_on_every_link(link):
     r = conformance(kind="emulated", link=link)
     assert r.passed, [o.line for o in r.failed]
@@ -48,8 +48,8 @@ def test_the_simulated_dsp_conforms_on_every_link(link):
     assert bad_crc.verdict == (PASS if link != "can" else "NOT APPLICABLE")
 
 
-@pytest.mark.parametrize("numeric", ["float", "fixed"])
-@pytest.mark.parametrize("link", ["socket", "serial", "can"])
+@pytest.mark.parametrize("numeric, link", [("float", "socket"), ("float", "serial"),
+                                           ("fixed", "socket")])   # CAN: the base_id test
 def test_the_c_firmware_conforms(numeric, link):
     try:
         sil.build(numeric)
@@ -81,6 +81,15 @@ def test_a_controller_left_out_is_not_claimed_and_one_claimed_but_refused_fails(
     assert failed(wrong) == {("controllers.run", "mpsc")}
     assert "NACK UNSUPPORTED although IDENT_CAPS controller_mask claims it" in \
         wrong.failed[0].detail
+
+
+def test_a_stated_tolerance_passes_a_run_whose_digest_differs_and_says_so():
+    """A fixed-point build's runs may differ from the model's: with --itae-tolerance the
+    run passes when itae_pos is within it, and the line says the digest differed."""
+    r = conformance(tolerance=0.06, kind="emulated", dut_cmd=fake_dut("--window-late"))
+    assert r.passed, [o.line for o in r.failed]
+    window = next(o for o in r.outcomes if o.subject == "window")
+    assert "digest differs" in window.detail and "≤ the stated tolerance 0.06" in window.detail
 
 
 def test_a_wrong_nack_reason_fails_only_the_refusal_clause():
