@@ -45,6 +45,9 @@ def conformance(hil_settings, hil_session):
     if target.timing != "lockstep":
         pytest.skip("conformance is checked in lockstep: run with --timing lockstep")
     from hil.conformance.kit import check_conformance
+    # a DUT process of its own (the power-on clause needs one no earlier run configured;
+    # a board is only closed and opened again); later runs start the next one
+    target.forget_dut()
     fixed = hil_settings.sil_numeric == "fixed" and hil_settings.target in ("sil", "pil")
     return check_conformance(target, quick=True, itae_tolerance=0.02 if fixed else 0.0)
 

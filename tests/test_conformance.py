@@ -200,3 +200,22 @@ def test_a_dut_started_on_can_learns_a_base_id_other_than_the_default(tmp_path):
                  f'[dut]\ncommand = "{binary} --link {{link}}"\n')
     r = conformance(bench=str(p))
     assert r.passed and r.dut == "CFW0 2.0", [o.line for o in r.failed]
+
+
+def test_a_dut_that_earlier_runs_configured_is_not_checked_for_power_on():
+    """The session's DUT after a run: its settings are the run's, not the power-on ones;
+    the clause says so instead of failing (testcases/ starts a DUT of its own instead)."""
+    target = open_target(TargetRequest(kind="emulated", timing="lockstep"))
+    try:
+        from hil.plan.experiments import EXPERIMENTS
+        from hil.plan.run_plan import plan_run
+        from hil.conformance.run_checks import SHORT_E7
+        assert target.run(plan_run(SHORT_E7, SHORT_E7.cases[0], SHORT_E7.points()[0],
+                                   "nmpsc")).complete
+        r = check_conformance(target, quick=True)
+    finally:
+        target.close()
+    power_on = next(o for o in r.outcomes if o.clause.key == "params.power_on")
+    assert power_on.verdict == "NOT APPLICABLE" and "earlier runs" in power_on.detail
+    assert r.passed, [o.line for o in r.failed]
+    assert EXPERIMENTS["E7"].duration_s > SHORT_E7.duration_s

@@ -87,10 +87,13 @@ def check_conformance(target, *, quick: bool = False, itae_tolerance: float = 0.
                 progress(o)
 
     stream_ts = ModelStream("E7", "aave", periods=1).ts_s
+    # power-on is known only for a DUT process started here, not for one that earlier
+    # runs of the session configured, nor for a board
+    fresh = target.kept_dut is None
     dut = target.dut_session(stream_ts, FLAG_LOCKSTEP)
     result.dut, result.build = dut.firmware, dut.build or "—"
     probe = Probe(dut)
-    started = dut.proc is not None
+    started = fresh and dut.proc is not None
     outcomes, caps = W.check_handshake(probe)
     add(outcomes)
     if caps is None:

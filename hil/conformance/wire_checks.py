@@ -86,8 +86,10 @@ def _write(probe, caps, pid: int, raw: bytes):
 
 def check_power_on(probe, caps, started: bool) -> list[Outcome]:
     if not started:
-        return [Outcome(C.DEFAULTS, NOT_APPLICABLE, "a board's power-on state is not the "
-                                                    "bench's to know")]
+        return [Outcome(C.DEFAULTS, NOT_APPLICABLE, "the DUT was not started for this check "
+                                                    "(a board, or a DUT earlier runs "
+                                                    "configured): its power-on state is "
+                                                    "not known")]
     wrong = []
     for p in P.PARAMETERS:
         if claimed(caps, p):

@@ -281,6 +281,11 @@ class EmulatedTarget:
         while self._claims:
             self._claims.pop().release()
 
+    @property
+    def kept_dut(self) -> DutSession | None:
+        """The session's DUT if one is open (a later run, or ``dut_session``, reuses it)."""
+        return self._dut
+
     def forget_dut(self) -> None:
         """Let go of the session's DUT without STOP (it has ended: ``hil conformance``
         stopped it); the next run starts a new one."""
