@@ -11,7 +11,9 @@ bench's pty (``--target pil``). Proven here:
 (c) the loop time on that ISA: the E7 run (= E8's AAVE N2 = 4 setup) reports it, and
     instructions per controller step come back from it (hil.targets.pil_build.instructions_per_step);
     the fixed build's worst step fits the 100 µs period at 170 MHz with CPI 1.25;
-(d) a STOP ends QEMU with status 0 and the counters line on the semihosting console.
+(d) a STOP ends QEMU with status 0 and the counters line on the semihosting console;
+(e) the bench link through semihosting (the default, ``PMSM_PIL_LINK``) and through
+    USART1 give the same switching sequence.
 
 Without the cross compiler, newlib or QEMU the module is skipped with the reason; CI
 installs them and sets ``PMSM_PIL_REQUIRED=1``, which turns that skip into an error
@@ -20,6 +22,7 @@ installs them and sets ``PMSM_PIL_REQUIRED=1``, which turns that skip into an er
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -67,9 +70,9 @@ def _plans(exp_id: str):
 @pytest.fixture(scope="module")
 def e7_pil():
     """E7 (= E8's AAVE N2 = 4 setup) on both PIL builds, numeric → runs; shared by the
-    tests. The two QEMUs run at once, one bench thread each: a lockstep period here is
-    ≈ 1.8 ms of QEMU's one-byte UART, the bench thread mostly waits in select(), so the
-    pair takes ≈ 75 s instead of ≈ 110 s one after the other (2 cores)."""
+    tests. The two QEMUs run at once, one bench thread each (a lockstep period over the
+    semihosting link: 0.1 ms fixed, 0.2 ms float; over USART1 it was ≈ 2 ms, and the
+    pair took ≈ 75 s)."""
     for numeric in NUMERICS:            # build first: one make at a time in firmware/pil
         pil.build(numeric)
     with ThreadPoolExecutor(max_workers=len(NUMERICS)) as pool:
@@ -133,6 +136,33 @@ def test_lockstep_switching_equals_sil(e7_pil, numeric, exp_id):
         for key in ("itae_pos", "max_static_error_rad", "mean_horizon"):
             if key in on_sil.metrics:
                 assert on_pil.metrics[key] == on_sil.metrics[key], key
+
+
+@pytest.mark.parametrize("numeric", NUMERICS)
+def test_the_semihosting_link_gives_the_usart_links_switching(numeric, monkeypatch):
+    """The default link (semihosting host-file I/O, a period per call) against USART1 (a
+    byte per QEMU main-loop turn) on the first 0.3 s of E7: the same switching, period for
+    period, and the same loop-time figures (the step's instructions do not depend on the
+    link; benchmarks/pil.py times both)."""
+    plans = plan_experiment(dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.3),
+                            ("aave",))
+    runs = {}
+    for link in pil.LINKS:
+        monkeypatch.setenv(pil.LINK_ENV, link)
+        runs[link] = _run("pil", numeric, plans)[0]
+    semi, usart = runs["semihosting"], runs["usart"]
+    assert semi.complete and usart.complete, semi.error or usart.error
+    assert semi.switching_digest == usart.switching_digest
+    for key in ("loop_time_dut_max_us", "loop_time_dut_p99_us"):
+        assert semi.metrics[key] == usart.metrics[key], key
+
+
+def test_a_bad_pil_link_is_an_error_naming_the_variable(monkeypatch):
+    from plant_rt.errors import HilError
+    monkeypatch.setenv(pil.LINK_ENV, "dma")
+    with pytest.raises(HilError, match="PMSM_PIL_LINK='dma': the PIL build's link is one of "
+                                       "semihosting, usart"):
+        open_target(TargetRequest(kind="pil"))
 
 
 def test_loop_time_in_instructions(e7_pil):

@@ -1,7 +1,9 @@
 # Processor-in-the-loop (PIL) build of the reference firmware: src/ bare metal on a
 # Cortex-M4F (STM32F405, QEMU machine netduinoplus2), docs/firmware.md.
 #
-#   make -C firmware/pil            build/pil/pmsm_pil_float.elf, pmsm_pil_fixed.elf
+#   make -C firmware/pil            build/pil/pmsm_pil_{float,fixed}.elf (USART1 link) and
+#                                   pmsm_pil_{float,fixed}_semihosting.elf (the bench link
+#                                   through semihosting host-file I/O, -DPIL_LINK_SEMIHOSTING)
 #   make -C firmware/pil run-fixed LINK=/dev/pts/N   QEMU on a pty (the bench's side)
 #
 # Variables: CROSS (default arm-none-eabi-), BUILD (default ../build/pil), QEMU,
@@ -27,12 +29,21 @@ QEMU_ARGS = -machine netduinoplus2 -nodefaults -display none -icount shift=0 \
 
 .PHONY: all run-float run-fixed clean
 
-all: $(BUILD)/pmsm_pil_float.elf $(BUILD)/pmsm_pil_fixed.elf
+all: $(BUILD)/pmsm_pil_float.elf $(BUILD)/pmsm_pil_fixed.elf \
+	$(BUILD)/pmsm_pil_float_semihosting.elf $(BUILD)/pmsm_pil_fixed_semihosting.elf
 
 $(BUILD)/pmsm_pil_float.elf: $(SRC) $(PIL) $(HDR) pil.ld Makefile
 	@mkdir -p $(BUILD)
 	$(CC) $(CFLAGS_ALL) $(LDFLAGS_ALL) -o $@ $(SRC) $(PIL) -lm
 	$(SIZE) $@
+
+$(BUILD)/pmsm_pil_float_semihosting.elf: $(SRC) $(PIL) $(HDR) pil.ld Makefile
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS_ALL) -DPIL_LINK_SEMIHOSTING $(LDFLAGS_ALL) -o $@ $(SRC) $(PIL) -lm
+
+$(BUILD)/pmsm_pil_fixed_semihosting.elf: $(SRC) $(PIL) $(HDR) pil.ld Makefile
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS_ALL) -DPMSM_FIXED -DPIL_LINK_SEMIHOSTING $(LDFLAGS_ALL) -o $@ $(SRC) $(PIL)
 
 $(BUILD)/pmsm_pil_fixed.elf: $(SRC) $(PIL) $(HDR) pil.ld Makefile
 	@mkdir -p $(BUILD)

@@ -69,6 +69,76 @@ void board_init(void)
     SYST_CSR = 7u;                         /* core clock, wrap interrupt, enable */
 }
 
+static int semihost(int op, const void *arg);
+
+#ifdef PIL_LINK_SEMIHOSTING
+/* The bench link through semihosting host-file I/O instead of USART1: QEMU opens the
+   pty whose path is the semihosting command line (-semihosting-config arg=PATH) and
+   SYS_READ / SYS_WRITE move a whole period's bytes per call, where the one-byte USART
+   moves one byte per QEMU main-loop iteration. */
+static int link_fd = -1;
+/* reads in a row that returned nothing: the bench sets the pty to return after 1 s of
+   silence (VMIN 0, VTIME 10: hil/targets/pil_build.py), so this counts host seconds */
+static unsigned silent_reads;
+
+static void link_open(void)
+{
+    static char path[128];
+    uint32_t cmd[2], open_args[3];
+    size_t n = 0;
+    cmd[0] = (uint32_t)(uintptr_t)path;
+    cmd[1] = sizeof path;
+    if (semihost(0x15, cmd) != 0)          /* SYS_GET_CMDLINE */
+        board_exit(3);
+    while (n < sizeof path && path[n] && path[n] != ' ')
+        n++;
+    path[n < sizeof path ? n : sizeof path - 1] = '\0';
+    open_args[0] = (uint32_t)(uintptr_t)path;
+    open_args[1] = 3u;                     /* "r+b" */
+    open_args[2] = (uint32_t)n;
+    link_fd = semihost(0x01, open_args);   /* SYS_OPEN */
+    if (link_fd < 0)
+        board_exit(3);
+}
+
+size_t board_uart_take(uint8_t *out, size_t max)
+{
+    uint32_t args[3];
+    int left;
+    if (link_fd < 0)
+        link_open();
+    args[0] = (uint32_t)link_fd;
+    args[1] = (uint32_t)(uintptr_t)out;
+    args[2] = (uint32_t)max;
+    left = semihost(0x06, args);           /* SYS_READ: returns the bytes NOT read */
+    if (left < 0 || (size_t)left >= max) {
+        silent_reads++;
+        return 0;
+    }
+    silent_reads = 0;
+    return max - (size_t)left;
+}
+
+unsigned board_link_silent_s(void)
+{
+    return silent_reads;
+}
+
+void board_wait(void)
+{
+}
+
+void board_uart_write(const uint8_t *data, size_t n)
+{
+    uint32_t args[3];
+    if (link_fd < 0)
+        link_open();
+    args[0] = (uint32_t)link_fd;
+    args[1] = (uint32_t)(uintptr_t)data;
+    args[2] = (uint32_t)n;
+    semihost(0x05, args);                  /* SYS_WRITE */
+}
+#else
 size_t board_uart_take(uint8_t *out, size_t max)
 {
     size_t n = 0;
@@ -97,6 +167,12 @@ void board_uart_write(const uint8_t *data, size_t n)
         USART1_DR = data[k];
     }
 }
+
+unsigned board_link_silent_s(void)
+{
+    return 0;                              /* the idle timer runs on virtual time */
+}
+#endif
 
 uint64_t board_ticks(void)
 {

@@ -161,7 +161,8 @@ int main(void)
         board_wait();
         n = board_uart_take(buf, sizeof buf);
         if (n == 0) {
-            if (idle_ticks && board_ticks() - last_rx > idle_ticks) {
+            if ((idle_ticks && board_ticks() - last_rx > idle_ticks)
+                || board_link_silent_s() >= PIL_IDLE_TIMEOUT_S) {
                 print_stats(&proto, &clock, "no frame for the idle timeout: bench gone");
                 return 4;
             }

@@ -122,13 +122,14 @@ class PilKind(TargetKind):
 
     def open(self, checked):
         from hil.targets.emulated import EmulatedTarget
-        from hil.targets.pil_build import build, qemu_argv
-        elf = build(checked.request.sil_numeric, need_qemu=True)
+        from hil.targets.pil_build import build, pil_link, qemu_argv
+        kind = pil_link()                  # $PMSM_PIL_LINK: semihosting (default) | usart
+        elf = build(checked.request.sil_numeric, need_qemu=True, link=kind)
         # (QEMU has no polling knob; and a bench polling for QEMU's answer only takes the
         # second core from it)
         options = emulated_options(checked.bench)
         options = replace(options, spin_us=0.0, dut=replace(
-            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link)))
+            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link, kind)))
         return EmulatedTarget(options, name=self.name)
 
 

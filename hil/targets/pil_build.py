@@ -6,9 +6,16 @@
 ``firmware/pil/`` (startup code, linker script, USART + SysTick drivers, a main) links
 the same ``firmware/src/`` as the host SIL build for an STM32F405 (Cortex-M4F) with
 ``arm-none-eabi-gcc`` and newlib-nano, and ``qemu-system-arm -machine netduinoplus2``
-runs it: USART1 is the pty the bench opens for the DUT (:func:`qemu_argv`), and
-``-icount shift=0`` makes one guest instruction one nanosecond of virtual time, so the
-firmware's SysTick counts instructions (docs/firmware.md, "Processor in the loop").
+runs it, with the bench's pty as its link (:func:`qemu_argv`), and ``-icount shift=0``
+makes one guest instruction one nanosecond of virtual time, so the firmware's SysTick
+counts instructions (docs/firmware.md, "Processor in the loop").
+
+Two links (``PMSM_PIL_LINK``, :data:`LINKS`): ``semihosting`` (the default) moves the
+bytes by semihosting host-file I/O on the pty, a whole period per call; ``usart`` is
+USART1 itself, which QEMU's model feeds one byte per main-loop turn (20–25 µs a byte:
+2.1–2.5 ms a lockstep period, against 0.07–0.19 ms over semihosting, same switching
+digests; ``python benchmarks/pil.py``). The firmware, its protocol code and its step
+are the same; only the board's three link functions differ (firmware/pil/board.h).
 
 The firmware reports its loop time as instructions / 170 MHz (a motor-control M4F at
 one cycle per instruction; firmware/pil/main.c): :func:`instructions_per_step` turns
@@ -46,6 +53,9 @@ NO_NEWLIB = ("arm-none-eabi-gcc has no newlib-nano (nano.specs): install "
              "libnewlib-arm-none-eabi (apt-get install libnewlib-arm-none-eabi)")
 NO_QEMU = "qemu-system-arm not found: install qemu-system-arm (apt-get install qemu-system-arm)"
 NO_MAKE = "make not found: install make (apt-get install make)"
+#: the bench link of the PIL build: semihosting host-file I/O (default) or USART1
+LINKS = ("semihosting", "usart")
+LINK_ENV = "PMSM_PIL_LINK"
 
 
 class PilUnavailable(SilUnavailable):
@@ -84,9 +94,19 @@ def build_dir() -> Path:
     return (Path(env).resolve() if env else FIRMWARE / "build") / "pil"
 
 
-def elf_path(numeric: str = "float") -> Path:
+def pil_link(link: str | None = None) -> str:
+    """The PIL build's bench link: ``link``, else $PMSM_PIL_LINK, else semihosting."""
+    link = link or os.environ.get(LINK_ENV) or LINKS[0]
+    if link not in LINKS:
+        raise HilError(f"{LINK_ENV}={link!r}: the PIL build's link is one of "
+                       f"{', '.join(LINKS)}")
+    return link
+
+
+def elf_path(numeric: str = "float", link: str | None = None) -> Path:
     _check_numeric(numeric)
-    return build_dir() / f"pmsm_pil_{numeric}.elf"
+    suffix = "" if pil_link(link) == "usart" else "_semihosting"
+    return build_dir() / f"pmsm_pil_{numeric}{suffix}.elf"
 
 
 def _inputs() -> list[Path]:
@@ -96,13 +116,15 @@ def _inputs() -> list[Path]:
     return files
 
 
-def build(numeric: str = "float", force: bool = False, need_qemu: bool = False) -> Path:
-    """Build (if needed) and return the ELF of the ``float`` or ``fixed`` PIL build."""
+def build(numeric: str = "float", force: bool = False, need_qemu: bool = False,
+          link: str | None = None) -> Path:
+    """Build (if needed) and return the ELF of the ``float`` or ``fixed`` PIL build with
+    its bench ``link`` (:func:`pil_link`)."""
     _check_numeric(numeric)
     why = unavailable_reason(need_qemu=need_qemu)
     if why:
         raise PilUnavailable(why)
-    out = elf_path(numeric)
+    out = elf_path(numeric, link)
     with _lock(out.parent):
         if not force and not _stale(out, _inputs()):
             return out
@@ -112,9 +134,12 @@ def build(numeric: str = "float", force: bool = False, need_qemu: bool = False) 
     return out
 
 
-def qemu_argv(elf: Path, link: str) -> list[str]:
-    """QEMU running ``elf`` with USART1 on the bench's pty (``serial:/dev/pts/N``);
-    the semihosting console (exit status, the counters line) goes to stderr."""
+def qemu_argv(elf: Path, link: str, pil_link_kind: str | None = None) -> list[str]:
+    """QEMU running ``elf`` on the bench's pty (``serial:/dev/pts/N``): as USART1, or
+    (``semihosting``) as the host file the firmware opens by semihosting, whose path it
+    reads from the semihosting command line. The semihosting console (exit status, the
+    counters line) goes to stderr either way."""
+    kind = pil_link(pil_link_kind)
     binary = qemu()
     if binary is None:
         raise PilUnavailable(NO_QEMU)
@@ -124,11 +149,35 @@ def qemu_argv(elf: Path, link: str) -> list[str]:
     if path.startswith("can:") or not path.startswith("/"):
         raise HilError(f"the PIL build speaks serial only (a pty), not {link!r}: "
                        "use --link serial")
-    return [binary, "-machine", MACHINE, "-nodefaults", "-display", "none",
-            "-icount", "shift=0",
-            "-chardev", "file,id=console,path=/dev/stderr",
-            "-semihosting-config", "enable=on,target=native,chardev=console",
-            "-serial", path, "-kernel", str(elf)]
+    head = [binary, "-machine", MACHINE, "-nodefaults", "-display", "none",
+            "-icount", "shift=0", "-chardev", "file,id=console,path=/dev/stderr"]
+    if kind == "usart":
+        return head + ["-semihosting-config", "enable=on,target=native,chardev=console",
+                       "-serial", path, "-kernel", str(elf)]
+    _wake_every_second(path)
+    return head + ["-semihosting-config",
+                   f"enable=on,target=native,chardev=console,arg={path}",
+                   "-kernel", str(elf)]
+
+
+def _wake_every_second(tty_path: str) -> None:
+    """A semihosting read waits with the guest stopped, so the firmware's idle timer
+    (virtual time) would never run out: the pty returns an empty read after 1 s of
+    silence instead (VMIN 0, VTIME 10; the setting stays with the tty when QEMU opens
+    it), and the firmware counts those seconds (firmware/pil/board_stm32f4.c)."""
+    import termios
+    try:
+        fd = os.open(tty_path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+    except OSError as err:
+        raise HilError(f"cannot open the PIL link {tty_path}: {err}") from None
+    try:
+        attrs = termios.tcgetattr(fd)
+        attrs[6][termios.VMIN], attrs[6][termios.VTIME] = 0, 10
+        termios.tcsetattr(fd, termios.TCSANOW, attrs)
+    except termios.error as err:
+        raise HilError(f"the PIL link {tty_path} is not a tty: {err}") from None
+    finally:
+        os.close(fd)
 
 
 #: ACTUATION carries the loop time in 0.1 µs, truncated (firmware/src/protocol.c)
