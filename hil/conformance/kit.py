@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from importlib import metadata
 
 from drivers.protocol import FLAG_LOCKSTEP, Command, Control
+from plant_rt.params import PlantConfig
 
 from hil.conformance import clauses as C
 from hil.conformance.clauses import FAIL, NOT_APPLICABLE, PASS, SKIPPED, Outcome
@@ -86,7 +87,7 @@ def check_conformance(target, *, quick: bool = False, itae_tolerance: float = 0.
             if progress is not None:
                 progress(o)
 
-    stream_ts = ModelStream("E7", "aave", periods=1).ts_s
+    stream_ts = PlantConfig().ts_s           # the control period every experiment runs at
     # power-on is known only for a DUT process started here, not for one that earlier
     # runs of the session configured, nor for a board
     fresh = target.kept_dut is None

@@ -8,11 +8,11 @@ come. Everything goes over the session's real link (a pty, a socket, a CAN bus).
 
 from __future__ import annotations
 
-import binascii
 import struct
 import time
 
 from drivers.cobs import cobs_encode
+from drivers.framing import DELIMITER, crc16, encode_frame
 from drivers.protocol import (FLAG_LOCKSTEP, Actuation, Command, Committed, Control, Hello,
                               Ident, IdentBuild, IdentCaps, MsgId, Nack, ParamValue)
 
@@ -104,19 +104,16 @@ class Probe:
         if not self.serial:
             return False
         body = bytes([int(msg.ID)]) + msg.pack()
-        crc = binascii.crc_hqx(body, 0xFFFF)
         bad = bytearray(body)
         bad[flip_byte] ^= 0x5A
-        self.link.write_raw(cobs_encode(bytes(bad) + struct.pack("<H", crc)) + b"\x00")
+        self.link.write_raw(cobs_encode(bytes(bad) + struct.pack("<H", crc16(body)))
+                            + DELIMITER)
         return True
 
     def send_truncated(self, msg, keep: int = 6) -> None:
         """``msg`` cut short: a serial packet of ``keep`` bytes with its delimiter, or a
         CAN frame whose data length is ``keep``."""
-        body = bytes([int(msg.ID)]) + msg.pack()
         if self.serial:
-            crc = binascii.crc_hqx(body, 0xFFFF)
-            packet = cobs_encode(body + struct.pack("<H", crc))
-            self.link.write_raw(packet[:keep] + b"\x00")
+            self.link.write_raw(encode_frame(msg)[:keep] + DELIMITER)
         else:
             self.link.send_raw(self.link.base_id + int(msg.ID), msg.pack()[:keep])
