@@ -87,7 +87,23 @@ FLAG_LOCKSTEP = 0x01
 FLAG_TRUTH = 0x02         # TRUTH_* frames precede each sample (ideal sensing)
 # ACTUATION status flags
 ACT_OVERRUN = 0x01        # the DUT's loop time exceeded Ts
-ACT_FAULT = 0x02          # the DUT is in a fault state (it holds V0)
+ACT_FAULT = 0x02          # the DUT is in a fault state (it holds V0); `horizon` is the code
+#: the DUT's fault codes: with ACT_FAULT set, ACTUATION's `horizon` field carries one of
+#: these (docs/protocol.md, "Drive protection"); latched until CONTROL RESET
+FAULT_NONE = 0
+FAULT_OVERCURRENT = 1     # a measured phase current above protect_overcurrent_a
+FAULT_NO_MOTION = 2       # current above protect_no_motion_a, the count unchanged for
+                          # protect_no_motion_periods: encoder lost or rotor locked
+FAULT_UNDERVOLTAGE = 3    # the DC link below protect_vdc_min_v
+FAULT_OVERVOLTAGE = 4     # the DC link above protect_vdc_max_v
+FAULT_BENCH_TRIP = 5      # a SENSE_TRIPPED sample: the plant's own protection tripped
+DUT_FAULTS = {
+    FAULT_OVERCURRENT: "over-current",
+    FAULT_NO_MOTION: "no motion (encoder lost or rotor locked)",
+    FAULT_UNDERVOLTAGE: "DC-link under-voltage",
+    FAULT_OVERVOLTAGE: "DC-link over-voltage",
+    FAULT_BENCH_TRIP: "bench trip (SENSE_TRIPPED)",
+}
 # IDENT_CAPS feature bits (byte 5; a DUT of the first v2 sends 0 there)
 CAP_COMMIT = 0x01         # PARAM_SETs are staged and applied together by CONTROL COMMIT
 # SENSOR_POS status flags

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, types
 
 from drivers.framing import WIRE_BYTES
-from drivers.protocol import ACT_FAULT, ACT_OVERRUN, SENSE_TRIPPED, MsgId
+from drivers.protocol import ACT_FAULT, ACT_OVERRUN, FAULT_BENCH_TRIP, SENSE_TRIPPED, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_f64, get_i32, get_u,
                                   put_frame, put_u, unframe)
 from plant_rt import layout as PL
@@ -124,8 +124,7 @@ def on_sensor_cur(asm, meas, seq, adc_a, adc_b, vdc_dv):
         asm[A_LAST_STATE] = 0.0
         asm[A_LAST_FLAGS] = ACT_FAULT
         asm[A_LAST_LOOP] = 0.0
-        if asm[A_LAST_HORIZON] < 1.0:
-            asm[A_LAST_HORIZON] = 1.0
+        asm[A_LAST_HORIZON] = FAULT_BENCH_TRIP      # with ACT_FAULT: the fault code
         return ANSWER_AGAIN
     if asm[A_LAST_SEQ] != NONE and seq == asm[A_LAST_SEQ]:
         asm[A_POS_OK] = 0.0
@@ -143,12 +142,18 @@ def on_sensor_cur(asm, meas, seq, adc_a, adc_b, vdc_dv):
 
 
 @njit(cache=True, nogil=True)
-def answered(asm, state, horizon, loop_ns):
-    """Store the answer of the sample just computed (the one a re-send gets again)."""
+def answered(asm, state, out, loop_ns):
+    """Store the answer of the sample just computed (the one a re-send gets again); in
+    the drive's fault state (``out[O_FAULT]``) ACT_FAULT with the code as the horizon."""
     asm[A_LAST_SEQ] = asm[A_CUR_SEQ]
     asm[A_LAST_STATE] = state
     asm[A_LAST_FLAGS] = ACT_OVERRUN if loop_ns > asm[A_TS_NS] else 0
-    asm[A_LAST_HORIZON] = horizon
+    fault = out[CL.O_FAULT]
+    if fault != 0.0:
+        asm[A_LAST_FLAGS] += ACT_FAULT
+        asm[A_LAST_HORIZON] = fault
+    else:
+        asm[A_LAST_HORIZON] = out[CL.O_HORIZON]
     asm[A_LAST_LOOP] = min(loop_ns // 100, 0xFFFF)
     asm[A_PERIODS] += 1.0
 
@@ -213,7 +218,7 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock
             if verdict == COMPUTE:
                 t0 = monotonic_ns(clock)
                 state = controller_step(c, x, asm[A_THETA_REF], meas, out)
-                answered(asm, state, out[CL.O_HORIZON], monotonic_ns(clock) - t0)
+                answered(asm, state, out, monotonic_ns(clock) - t0)
             if verdict != SILENT:
                 tx_n = put_answer(asm, tx, tx_n, raw)
                 counts[1] += 1

@@ -152,7 +152,7 @@ class SimulatedDsp:
         t0 = time.perf_counter_ns()
         state = controller_step(self.c, self.x, self.asm[K.A_THETA_REF], self.meas, self.out)
         dt_ns = time.perf_counter_ns() - t0
-        K.answered(self.asm, state, self.out[CL.O_HORIZON], dt_ns)
+        K.answered(self.asm, state, self.out, dt_ns)
 
     def _set(self, msg: ParamSet):
         """PARAM_SET: check the value on its own (its range; non-zero bytes beyond a

@@ -31,7 +31,7 @@ BLOCK_CHANNELS = {
     "/reference": ("theta_ref_rad", "omega_ref_rad_s"),
     "/plant_state": ("theta_rad", "omega_rad_s", "i_d_a", "i_q_a", "load_nm"),
     "/sensor": ("theta_meas_rad", "omega_meas_rad_s"),
-    "/actuation": ("chosen_state", "applied_state"),
+    "/actuation": ("chosen_state", "applied_state", "dut_fault"),
     "/horizon": ("horizon",),
     "/loop_time": ("f2812_model_us", "loop_time_dut_us"),
     "/link": ("response_us", "late", "bench_lateness_us"),

@@ -29,6 +29,7 @@ from dsp_sim.controllers.decode import (count_difference_speed, counts_to_theta_
                                         lowpass_speed, observer_gains, observer_update,
                                         phase_codes_to_dq, window_speed)
 from dsp_sim.controllers.horizon import next_horizon, next_horizon_rising
+from dsp_sim.controllers.protection import protection_check
 
 
 @njit(inline="always", cache=True)
@@ -132,7 +133,20 @@ def decode_sample(c, x, meas):
 
 @njit(cache=True)
 def controller_step(c, x, theta_ref, meas, out):
-    """One control period. Returns the chosen switching state; details go to ``out``."""
+    """One control period. Returns the chosen switching state; details go to ``out``.
+
+    The drive protection runs first (:mod:`dsp_sim.controllers.protection`): a tripped or
+    latched fault answers V0 with the fault code in ``out[O_FAULT]``, the controller not run.
+    """
+    fault = x[L.X_FAULT]
+    if fault == 0.0:
+        fault = protection_check(c, x, meas)
+        x[L.X_FAULT] = fault
+    if fault != 0.0:
+        out[:] = np.nan
+        out[L.O_STATE] = 0
+        out[L.O_FAULT] = fault
+        return 0
     theta, omega, i_d, i_q = decode_sample(c, x, meas)
     omega_ref = c[L.C_KP] * (theta_ref - theta)
     horizon = int(x[L.X_HORIZON])
@@ -168,4 +182,5 @@ def controller_step(c, x, theta_ref, meas, out):
     out[L.O_IQ] = i_q
     out[L.O_COST] = best
     out[L.O_SPEED_ERR] = err
+    out[L.O_FAULT] = 0
     return best_state

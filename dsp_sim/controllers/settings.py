@@ -38,6 +38,12 @@ _RANGES = {
     "speed_window": dict(ge=1, le=64, integer=True),
     "speed_tau_s": dict(unit="s", gt=0, le=1),
     "speed_bw_rad_s": dict(unit="rad/s", gt=0, le=1e5),
+    # drive protection (dsp_sim/controllers/protection.py); 0 turns a check off
+    "protect_overcurrent_a": dict(unit="A", ge=0, le=1e4),
+    "protect_no_motion_a": dict(unit="A", ge=0, le=1e4),
+    "protect_no_motion_periods": dict(ge=1, le=65535, integer=True),
+    "protect_vdc_min_v": dict(unit="V", ge=0, le=6553),
+    "protect_vdc_max_v": dict(unit="V", ge=0, le=6553),
 }
 
 
@@ -69,6 +75,15 @@ class ControllerParams:
     speed_window: int = 4
     speed_tau_s: float = 1e-3
     speed_bw_rad_s: float = 1000.0
+    #: drive protection, checked on every sample before the controller runs
+    #: (dsp_sim/controllers/protection.py, docs/protocol.md "Drive protection"): a trip
+    #: answers V0 with ACT_FAULT and a fault code until RESET. 0 turns a check off, and
+    #: all are off by default so that the paper's experiments run as published.
+    protect_overcurrent_a: float = 0.0
+    protect_no_motion_a: float = 0.0
+    protect_no_motion_periods: int = 20
+    protect_vdc_min_v: float = 0.0
+    protect_vdc_max_v: float = 0.0
 
     def __post_init__(self):
         for name in (*_CHOICES, *_RANGES):
@@ -163,4 +178,9 @@ class ControllerParams:
         a[L.C_SPEED_N] = self.speed_window
         a[L.C_SPEED_TAU] = self.speed_tau_s
         a[L.C_SPEED_BW] = self.speed_bw_rad_s
+        a[L.C_PROT_OC_A] = self.protect_overcurrent_a
+        a[L.C_PROT_STILL_A] = self.protect_no_motion_a
+        a[L.C_PROT_STILL_N] = self.protect_no_motion_periods
+        a[L.C_PROT_VDC_MIN_V] = self.protect_vdc_min_v
+        a[L.C_PROT_VDC_MAX_V] = self.protect_vdc_max_v
         return a

@@ -73,6 +73,14 @@ _IDS = (
     (21, "speed_tau", "speed_tau_s", "f64", "lowpass estimator: time constant of the low-pass"),
     (22, "speed_bw", "speed_bw_rad_s", "f64",
      "observer estimator: both observer poles at exp(-bw Ts)"),
+    (23, "oc_trip", "protect_overcurrent_a", "f64",
+     "protection: over-current trip on the measured phase currents (0: off)"),
+    (24, "still_current", "protect_no_motion_a", "f64",
+     "protection: current above which an unmoving encoder is a fault (0: off)"),
+    (25, "still_periods", "protect_no_motion_periods", "u16",
+     "protection: samples of current without a count change before the no-motion fault"),
+    (26, "vdc_min", "protect_vdc_min_v", "f64", "protection: DC-link under-voltage trip (0: off)"),
+    (27, "vdc_max", "protect_vdc_max_v", "f64", "protection: DC-link over-voltage trip (0: off)"),
 )
 MAX_PARAMETERS = 32                 # ids 0 ... 31: PARAM_SET 0x40 + id, PARAM_VALUE 0x60 + id
 

@@ -37,13 +37,18 @@
 #define PFW_PARAM_SPEED_WINDOW 20  /* u8 -: speed_window */
 #define PFW_PARAM_SPEED_TAU 21  /* f64 s: speed_tau_s */
 #define PFW_PARAM_SPEED_BW 22  /* f64 rad/s: speed_bw_rad_s */
+#define PFW_PARAM_OC_TRIP 23  /* f64 A: protect_overcurrent_a */
+#define PFW_PARAM_STILL_CURRENT 24  /* f64 A: protect_no_motion_a */
+#define PFW_PARAM_STILL_PERIODS 25  /* u16 -: protect_no_motion_periods */
+#define PFW_PARAM_VDC_MIN 26  /* f64 V: protect_vdc_min_v */
+#define PFW_PARAM_VDC_MAX 27  /* f64 V: protect_vdc_max_v */
 
-#define PFW_N_PARAMS 23
+#define PFW_N_PARAMS 28
 #define PFW_PARAM_SET_BASE 0x40
 #define PFW_PARAM_VALUE_BASE 0x60
 #define PFW_MAX_PARAMS 32
 
 /* wire type of each id, PFW_PARAM_TYPES[id] */
-#define PFW_PARAM_TYPES { PFW_T_ENUM, PFW_T_U16, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U32, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U8, PFW_T_F64, PFW_T_F64 }
+#define PFW_PARAM_TYPES { PFW_T_ENUM, PFW_T_U16, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U32, PFW_T_U8, PFW_T_F64, PFW_T_ENUM, PFW_T_U8, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_F64, PFW_T_U16, PFW_T_F64, PFW_T_F64 }
 
 #endif /* PMSM_PARAMETERS_H */

@@ -13,6 +13,8 @@ metrics computed from them are the same numbers wherever the controller ran:
   from the true θ: the two disagreed in E7's itae_speed, 336.84 vs 336.81);
 * the **DUT's answer**: chosen switching state and horizon P, and the state the plant
   applied (which differs from the chosen one after a sensing delay or a late answer);
+  the DUT's fault code (``dut_fault``, 0 while it runs; with a fault the horizon is NaN:
+  the ACTUATION's horizon field then carries the code, docs/protocol.md);
 * **link telemetry** (DUT loop time, response time, late flag, bench lateness): NaN
   and false where there is no link (model target).
 """
@@ -31,12 +33,12 @@ from dsp_sim.controllers.controller import decode_sample
 # columns of the per-period record (sampled at the start of period k)
 R_TIME, R_THETA_REF, R_THETA, R_OMEGA, R_ID, R_IQ = 0, 1, 2, 3, 4, 5
 R_APPLIED, R_CHOSEN, R_HORIZON, R_OMEGA_REF, R_LOAD = 6, 7, 8, 9, 10
-R_THETA_MEAS, R_OMEGA_MEAS = 11, 12
-R_LOOP_TIME_DUT, R_LATE, R_RESPONSE, R_BENCH_LATENESS = 13, 14, 15, 16
-NR = 17
+R_THETA_MEAS, R_OMEGA_MEAS, R_DUT_FAULT = 11, 12, 13
+R_LOOP_TIME_DUT, R_LATE, R_RESPONSE, R_BENCH_LATENESS = 14, 15, 16, 17
+NR = 18
 RECORD_COLUMNS = ("time_s", "theta_ref_rad", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a",
                   "applied_state", "chosen_state", "horizon", "omega_ref_rad_s", "load_nm",
-                  "theta_meas_rad", "omega_meas_rad_s",
+                  "theta_meas_rad", "omega_meas_rad_s", "dut_fault",
                   "loop_time_dut_us", "late", "response_us", "bench_lateness_us")
 #: columns only a target with a link fills (NaN / false elsewhere)
 LINK_COLUMNS = RECORD_COLUMNS[R_LOOP_TIME_DUT:]
@@ -71,10 +73,11 @@ def record_sample(row, view, c, theta_ref_k, meas):
 
 
 @njit(cache=True, nogil=True)
-def record_answer(row, chosen, horizon, applied):
+def record_answer(row, chosen, horizon, applied, fault):
     row[R_CHOSEN] = chosen
     row[R_HORIZON] = horizon
     row[R_APPLIED] = applied
+    row[R_DUT_FAULT] = fault
 
 
 def new_record(periods: int) -> np.ndarray:

@@ -39,7 +39,7 @@ def run_closed_loop(prm, c, x0, theta_ref, load_t, load_v, record):
         record_sample(row, view, c, theta_ref[k], meas)
         chosen = controller_step(c, x, theta_ref[k], meas, out)
         trip = plant_advance(state, prm, chosen, load_t, load_v)
-        record_answer(row, chosen, out[CL.O_HORIZON], state[PL.S_APPLIED])
+        record_answer(row, chosen, out[CL.O_HORIZON], state[PL.S_APPLIED], out[CL.O_FAULT])
         if trip != PL.TRIP_NONE:
             return k + 1, trip
     return n, PL.TRIP_NONE

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from drivers.errors import LinkError
-from drivers.protocol import (FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, SEQ_MODULO, Actuation,
+from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, SEQ_MODULO, Actuation,
                               Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
 from plant_rt.emulator import PlantEmulator
@@ -189,8 +189,8 @@ class _CompiledPath(_ReferencePath):
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         run, emu = self.run, self.run.emu
-        trip = self._end(run.rec[k], emu.state, emu.params, state,
-                          float(act.horizon) if act is not None else np.nan,
+        horizon, fault = answer_fields(act)
+        trip = self._end(run.rec[k], emu.state, emu.params, state, horizon, fault,
                           act.loop_time_us if act is not None else np.nan,
                           run.load_t, run.load_v, emu.sample_buf)
         if trip:
@@ -471,10 +471,20 @@ def _apply(run: "_Run", k: int, act: Actuation | None, state: int) -> bool:
         run.emu.step(state)
     except PlantTrip as trip:
         run.trip = trip.reason
-    # (always a float: an int would make numba compile a second version mid-run)
-    record_answer(row, state, float(act.horizon) if act is not None else np.nan,
-                  run.emu.applied_state)
+    horizon, fault = answer_fields(act)
+    record_answer(row, state, horizon, run.emu.applied_state, fault)
     return run.trip is None
+
+
+def answer_fields(act: Actuation | None) -> tuple[float, float]:
+    """(horizon, fault code) of an answer for the record: NaN, NaN without one; with
+    ACT_FAULT the horizon field is the DUT's fault code (docs/protocol.md). Always floats:
+    an int would make numba compile a second version mid-run."""
+    if act is None:
+        return np.nan, np.nan
+    if act.flags & ACT_FAULT:
+        return np.nan, float(act.horizon)
+    return float(act.horizon), 0.0
 
 
 def _lost(dut, k: int, ts: float, err: Exception) -> DutError:

@@ -81,10 +81,10 @@ def begin_period(row, state, prm, meas, view, c, theta_ref_k, load_t, load_v, k,
 
 
 @njit(cache=True, nogil=True)
-def end_period(row, state, prm, chosen, horizon, loop_time_us, load_t, load_v, meas):
+def end_period(row, state, prm, chosen, horizon, fault, loop_time_us, load_t, load_v, meas):
     """Step the plant with ``chosen`` (the answer, or the held state), record the answer;
     the plant's trip code (0: none)."""
     row[R_LOOP_TIME_DUT] = loop_time_us
     trip = plant_step(state, prm, chosen, load_t, load_v, meas)
-    record_answer(row, chosen, horizon, state[PL.S_APPLIED])
+    record_answer(row, chosen, horizon, state[PL.S_APPLIED], fault)
     return trip

@@ -21,7 +21,7 @@ SUFFIX_UNITS = (
     ("_s", "s"),
 )
 #: names whose unit the suffix does not give ("" = dimensionless)
-UNITS = {"chosen_state": "", "applied_state": "", "horizon": "", "late": ""}
+UNITS = {"chosen_state": "", "applied_state": "", "horizon": "", "late": "", "dut_fault": ""}
 
 COMMENTS = {
     TIME: "time at the start of period k (master channel)",
@@ -38,7 +38,11 @@ COMMENTS = {
     "chosen_state": "switching state the controller chose, index of V0 … V7",
     "applied_state": "switching state the plant applied (after the computation delay or "
                      "a late answer), index of V0 … V7",
-    "horizon": "prediction horizon P the controller used (steps of Ts)",
+    "horizon": "prediction horizon P the controller used (steps of Ts); NaN while the DUT "
+               "is in its fault state",
+    "dut_fault": "the DUT's fault code (docs/protocol.md, Drive protection): 0 while it "
+                 "runs, 1 over-current, 2 no motion, 3 under-voltage, 4 over-voltage, "
+                 "5 bench trip",
     "f2812_model_us": "loop time of the TMS320F2812 model for the horizon P",
     "loop_time_dut_us": "the DUT's own loop time from its ACTUATION frame (NaN without a "
                         "link)",
