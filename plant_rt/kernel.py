@@ -21,6 +21,9 @@ import numpy as np
 from numba import njit
 
 from plant_rt import layout as L
+from plant_rt.fault_kernels import (faults_late_periods, faults_on_codes, faults_on_reading,
+                                    faults_on_switching, faults_reset, faults_update,
+                                    faults_vdc)
 from plant_rt.inverter import switching_voltage_ab
 from plant_rt.load import load_torque_at, load_torque_before
 from plant_rt.motor import derivs_cs
@@ -29,8 +32,11 @@ from plant_rt.sensors import adc_code, encoder_count, gaussian_noise, phase_curr
 
 @njit(cache=True)
 def _take_sample(state, prm):
-    """Store the sample of the current period in its ring slot."""
+    """Store the sample of the current period in its ring slot (the faults of the period
+    decided first: plant_rt/fault_kernels.py)."""
     k = int(state[L.S_PERIOD])
+    faults_update(state, prm, k)
+    faulty = state[L.S_FAULT_MASK] != 0.0
     base = L.S_SENSE_RING + (k % L.RING) * L.NM
     i_d = state[L.S_ID]
     i_q = state[L.S_IQ]
@@ -39,8 +45,11 @@ def _take_sample(state, prm):
     state[base + L.M_OMEGA_E] = state[L.S_OMEGA_E]
     state[base + L.M_ID] = i_d
     state[base + L.M_IQ] = i_q
-    state[base + L.M_ENC_COUNT] = encoder_count(th, prm[L.P_POLES], prm[L.P_CPR])
+    count = encoder_count(th, prm[L.P_POLES], prm[L.P_CPR])
     i_a, i_b = phase_currents_ab(i_d, i_q, th)
+    if faulty:
+        count, i_a, i_b = faults_on_reading(state, prm, k, count, i_a, i_b)
+    state[base + L.M_ENC_COUNT] = count
     bits = prm[L.P_ADC_BITS]
     fs = prm[L.P_ADC_FS]
     noise_std = prm[L.P_ADC_NOISE]
@@ -50,9 +59,13 @@ def _take_sample(state, prm):
         seed = int(prm[L.P_SEED])
         n_a = gaussian_noise(seed, k, 0)
         n_b = gaussian_noise(seed, k, 1)
-    state[base + L.M_ADC_A] = adc_code(i_a, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_a)
-    state[base + L.M_ADC_B] = adc_code(i_b, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_b)
-    state[base + L.M_VDC] = prm[L.P_VDC]
+    code_a = adc_code(i_a, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_a)
+    code_b = adc_code(i_b, bits, fs, noise_std, prm[L.P_ADC_OFFSET], n_b)
+    if faulty:
+        code_a, code_b = faults_on_codes(state, prm, k, code_a, code_b)
+    state[base + L.M_ADC_A] = code_a
+    state[base + L.M_ADC_B] = code_b
+    state[base + L.M_VDC] = faults_vdc(state, prm)
 
 
 @njit(cache=True)
@@ -63,6 +76,7 @@ def plant_reset(state, prm, i_d, i_q, omega_e, theta_e):
     state[L.S_IQ] = i_q
     state[L.S_OMEGA_E] = omega_e
     state[L.S_THETA_E] = theta_e
+    faults_reset(state)
     _take_sample(state, prm)
     first = L.S_SENSE_RING
     for slot in range(1, L.RING):
@@ -73,7 +87,7 @@ def plant_reset(state, prm, i_d, i_q, omega_e, theta_e):
 @njit(cache=True)
 def plant_sample(state, prm, out):
     """Copy the sample the controller receives this period into ``out`` (length NM)."""
-    k = int(state[L.S_PERIOD]) - int(prm[L.P_SAMPLE_DELAY])
+    k = int(state[L.S_PERIOD]) - int(prm[L.P_SAMPLE_DELAY]) - faults_late_periods(state, prm)
     if k < 0:
         k = 0
     base = L.S_SENSE_RING + (k % L.RING) * L.NM
@@ -98,12 +112,17 @@ def _rotated(c0, s0, th, delta):
 
 
 @njit(inline="always", cache=True)
-def _rk4_substep(i_d, i_q, w, th, t, h, v_al, v_be, load_t, load_v,
+def _rk4_substep(i_d, i_q, w, th, t, h, v_al, v_be, load_t, load_v, extra_nm,
                  rs, ls, j, b, p, psi, lock):
-    """Classic RK4 over [t, t + h] with v_αβ held and re-Parked at every stage angle."""
+    """Classic RK4 over [t, t + h] with v_αβ held and re-Parked at every stage angle;
+    ``extra_nm`` is an injected load impulse (added only when non-zero)."""
     tl0 = load_torque_at(t, load_t, load_v)
     tlm = load_torque_at(t + 0.5 * h, load_t, load_v)
     tl1 = load_torque_before(t + h, load_t, load_v)
+    if extra_nm != 0.0:
+        tl0 += extra_nm
+        tlm += extra_nm
+        tl1 += extra_nm
     c0 = math.cos(th)
     s0 = math.sin(th)
     a1, a2, a3, a4 = derivs_cs(i_d, i_q, w, c0, s0, v_al, v_be, tl0, rs, ls, j, b, p, psi, lock)
@@ -139,7 +158,6 @@ def plant_advance(state, prm, chosen_state, load_t, load_v):
     if kd >= 0:
         applied = int(state[L.S_ACT_RING + (kd % L.RING)])
     state[L.S_APPLIED] = applied
-    v_al, v_be = switching_voltage_ab(applied, prm[L.P_VDC])
 
     rs = prm[L.P_RS]
     ls = prm[L.P_LS]
@@ -157,10 +175,22 @@ def plant_advance(state, prm, chosen_state, load_t, load_v):
     i_q = state[L.S_IQ]
     w = state[L.S_OMEGA_E]
     th = state[L.S_THETA_E]
+    vdc = prm[L.P_VDC]
+    extra_nm = 0.0
+    if state[L.S_FAULT_MASK] != 0.0:      # the faults of this period (fault_kernels.py)
+        vdc = faults_vdc(state, prm)
+        extra_nm = state[L.S_FAULT_LOAD]
+        i_a, i_b = phase_currents_ab(i_d, i_q, th)
+        applied, extra_b, jam = faults_on_switching(state, prm, applied, i_a, i_b)
+        b += extra_b
+        if jam:                           # the rotor held where it stands
+            w = 0.0
+            lock = True
+    v_al, v_be = switching_voltage_ab(applied, vdc)
     trip = L.TRIP_NONE
     for s in range(n):
         i_d, i_q, w, th = _rk4_substep(i_d, i_q, w, th, t0 + s * h, h, v_al, v_be,
-                                       load_t, load_v, rs, ls, j, b, p, psi, lock)
+                                       load_t, load_v, extra_nm, rs, ls, j, b, p, psi, lock)
         if not (math.isfinite(i_d) and math.isfinite(i_q) and math.isfinite(w)):
             trip = L.TRIP_NONFINITE
         elif i_d * i_d + i_q * i_q > i_max2:

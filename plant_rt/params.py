@@ -192,9 +192,16 @@ class PlantConfig:
     substeps: int = 10             #: RK4 sub-steps per control period
     lock_speed: bool = False       #: dynamometer holds the shaft at its initial speed
     seed: int = 0                  #: seed of the ADC noise generator
+    #: injected faults (plant_rt/faults.py, docs/faults.md): at most layout.MAX_FAULTS
+    faults: tuple = ()
 
     def __post_init__(self):
         o = type(self).__name__
+        if not isinstance(self.faults, tuple):
+            object.__setattr__(self, "faults", tuple(self.faults))
+        from plant_rt.faults import encode_faults
+        encode_faults(self.faults, np.zeros(L.NP), self.ts_s,
+                      self.timing.sample_delay_periods)     # a bad fault: ConfigError now
         check_range(o, "ts_s", self.ts_s, unit="s", gt=0, le=0.1)
         check_range(o, "substeps", self.substeps, ge=1, le=10_000, integer=True)
         check_range(o, "seed", self.seed, ge=0, lt=2**32, integer=True)
@@ -226,4 +233,7 @@ class PlantConfig:
         arr[L.P_SAMPLE_DELAY] = self.timing.sample_delay_periods
         arr[L.P_COMPUTE_DELAY] = self.timing.compute_delay_periods
         arr[L.P_SEED] = self.seed
+        if self.faults:
+            from plant_rt.faults import encode_faults
+            encode_faults(self.faults, arr, self.ts_s, self.timing.sample_delay_periods)
         return arr

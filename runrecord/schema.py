@@ -34,6 +34,7 @@ BLOCK_CHANNELS = {
     "/actuation": ("chosen_state", "applied_state", "dut_fault"),
     "/horizon": ("horizon",),
     "/loop_time": ("f2812_model_us", "loop_time_dut_us"),
+    "/plant_faults": ("plant_faults",),
     "/link": ("response_us", "late", "bench_lateness_us"),
 }
 EVENT_TOPIC = "/events"

@@ -38,6 +38,8 @@ class Case:
     label: str
     reference: object
     load: LoadTable = field(default_factory=no_load)
+    #: plant faults injected in this case's runs (plant_rt/faults.py; the F experiments)
+    faults: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -374,3 +376,8 @@ def get_experiment(name: str) -> Experiment:
         raise ConfigError(f"unknown experiment {name!r}: choose one of "
                           f"{', '.join(EXPERIMENTS)}")
     return EXPERIMENTS[key]
+
+
+# the fault-reaction experiments F1 … (docs/faults.md): registered here, so that every
+# front end lists them with E1 … X1
+from hil.plan import fault_experiments  # noqa: E402,F401

@@ -85,6 +85,8 @@ def build_configs(exp: Experiment, controller: str, point: SweepPoint,
 def plan_run(exp: Experiment, case: Case, point: SweepPoint, controller: str,
              overrides: dict | None = None, plant: PlantConfig | None = None) -> RunPlan:
     plant_cfg, control = build_configs(exp, controller, point, overrides, plant)
+    if case.faults:
+        plant_cfg = replace(plant_cfg, faults=plant_cfg.faults + tuple(case.faults))
     return RunPlan(exp, case, point, controller, plant_cfg, control)
 
 

@@ -4,7 +4,9 @@ Every target — the in-process ``model`` loop, the emulated DSP over a pty or C
 firmware's SIL build, a board — fills the same columns with the same kernels, so the
 metrics computed from them are the same numbers wherever the controller ran:
 
-* the **true plant state** at the start of period k (θ, ω, i_d, i_q, load torque);
+* the **true plant state** at the start of period k (θ, ω, i_d, i_q, load torque with
+  an injected load impulse), and the bit mask of the injected faults active in period k
+  (``plant_faults``: bit i = the plant config's fault i, plant_rt/faults.py);
 * the **bench's view of the sample it sent**: θ_meas, ω_meas decoded from the sample
   exactly as docs/protocol.md tells a firmware to decode it, and the speed reference
   ω* = Kp·(θ* − θ_meas) with the run's Kp. The DUT does not report its own ω*; the
@@ -33,12 +35,12 @@ from dsp_sim.controllers.controller import decode_sample
 # columns of the per-period record (sampled at the start of period k)
 R_TIME, R_THETA_REF, R_THETA, R_OMEGA, R_ID, R_IQ = 0, 1, 2, 3, 4, 5
 R_APPLIED, R_CHOSEN, R_HORIZON, R_OMEGA_REF, R_LOAD = 6, 7, 8, 9, 10
-R_THETA_MEAS, R_OMEGA_MEAS, R_DUT_FAULT = 11, 12, 13
-R_LOOP_TIME_DUT, R_LATE, R_RESPONSE, R_BENCH_LATENESS = 14, 15, 16, 17
-NR = 18
+R_THETA_MEAS, R_OMEGA_MEAS, R_DUT_FAULT, R_PLANT_FAULTS = 11, 12, 13, 14
+R_LOOP_TIME_DUT, R_LATE, R_RESPONSE, R_BENCH_LATENESS = 15, 16, 17, 18
+NR = 19
 RECORD_COLUMNS = ("time_s", "theta_ref_rad", "theta_rad", "omega_rad_s", "i_d_a", "i_q_a",
                   "applied_state", "chosen_state", "horizon", "omega_ref_rad_s", "load_nm",
-                  "theta_meas_rad", "omega_meas_rad_s", "dut_fault",
+                  "theta_meas_rad", "omega_meas_rad_s", "dut_fault", "plant_faults",
                   "loop_time_dut_us", "late", "response_us", "bench_lateness_us")
 #: columns only a target with a link fills (NaN / false elsewhere)
 LINK_COLUMNS = RECORD_COLUMNS[R_LOOP_TIME_DUT:]
@@ -56,7 +58,8 @@ def record_plant(row, state, theta_ref_k, load_t, load_v):
     row[R_OMEGA] = state[PL.S_OMEGA_E]
     row[R_ID] = state[PL.S_ID]
     row[R_IQ] = state[PL.S_IQ]
-    row[R_LOAD] = load_torque_at(t, load_t, load_v)
+    row[R_LOAD] = load_torque_at(t, load_t, load_v) + state[PL.S_FAULT_LOAD]
+    row[R_PLANT_FAULTS] = state[PL.S_FAULT_MASK]
 
 
 @njit(cache=True, nogil=True)

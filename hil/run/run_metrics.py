@@ -16,6 +16,7 @@ import numpy as np
 from plant_rt.params import PlantConfig
 
 from hil.run import metrics as M
+from hil.run.fault_metrics import FAULT_METRIC_UNITS, fault_metrics
 from dsp_sim.controllers.loop_time import f2812_loop_time_us
 from hil.plan.experiments import Experiment
 
@@ -28,7 +29,8 @@ METRIC_UNITS = {"itae_pos": "rad·s²", "itae_speed": "rad/s·s²", "max_static_
                 "late_periods": "", "late_fraction": "",
                 "loop_time_f2812_mean_us": "µs", "loop_time_f2812_max_us": "µs",
                 "loop_time_host_mean_us": "µs", "loop_time_dut_mean_us": "µs",
-                "loop_time_dut_max_us": "µs", "loop_time_dut_p99_us": "µs"}
+                "loop_time_dut_max_us": "µs", "loop_time_dut_p99_us": "µs",
+                **FAULT_METRIC_UNITS}
 #: metric keys that depend on the host's timing, not on the closed loop
 HOST_TIMING_KEYS = ("loop_time_host_mean_us", "loop_time_dut_mean_us", "loop_time_dut_max_us",
                     "loop_time_dut_p99_us", "bench_lateness_us")
@@ -43,17 +45,17 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
     ts = plant.ts_s
     t = d["time_s"]
     err = d["theta_ref_rad"] - d["theta_rad"]
-    horizon = d["horizon"]
+    horizon = d["horizon"]        # NaN while the DUT is in its fault state
     poles = plant.motor.pole_pairs
-    loop_us = f2812_loop_time_us(horizon)
+    loop_us = f2812_loop_time_us(np.nan_to_num(horizon, nan=0.0))
     out = {
         "itae_pos": M.itae(t, err, ts),
         "itae_speed": M.itae(t, d["omega_ref_rad_s"] - d["omega_rad_s"], ts),
         "max_static_error_rad": M.max_static_error(t, err, exp.steady_after_s),
         "max_delay_s": M.max_delay(t, d["theta_ref_rad"], d["theta_rad"]),
         "xcorr_delay_s": M.xcorr_delay(d["theta_ref_rad"], d["theta_rad"], ts),
-        "mean_horizon": float(np.mean(horizon)),
-        "max_horizon": float(np.max(horizon)),
+        "mean_horizon": _nan_or(np.nanmean, horizon),
+        "max_horizon": _nan_or(np.nanmax, horizon),
         "horizon_convergence_s": M.horizon_convergence_time(t, horizon),
         "max_speed_rpm": float(np.max(np.abs(d["omega_rad_s"])) / poles * 60 / (2 * math.pi)),
         "peak_current_a": float(np.max(np.hypot(d["i_d_a"], d["i_q_a"]))),
@@ -71,6 +73,7 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
         out.update({"loop_time_dut_mean_us": float(np.nanmean(lt)),
                     "loop_time_dut_max_us": float(np.nanmax(lt)),
                     "loop_time_dut_p99_us": float(np.nanpercentile(lt, 99))})
+    out.update(fault_metrics(d, plant))
     if realtime:
         late = d["late"]
         out["late_periods"] = int(np.sum(late))
@@ -80,6 +83,11 @@ def compute_metrics(data: dict, plant: PlantConfig, exp: Experiment, *, periods:
             "p50": float(np.nanpercentile(bl, 50)), "p99": float(np.nanpercentile(bl, 99)),
             "max": float(np.nanmax(bl))}
     return out
+
+
+def _nan_or(f, x) -> float:
+    """f(x) over the values that are not NaN; NaN when there are none."""
+    return float(f(x)) if np.any(~np.isnan(x)) else float("nan")
 
 
 def closed_loop_metrics(metrics: dict) -> dict:

@@ -21,7 +21,8 @@ SUFFIX_UNITS = (
     ("_s", "s"),
 )
 #: names whose unit the suffix does not give ("" = dimensionless)
-UNITS = {"chosen_state": "", "applied_state": "", "horizon": "", "late": "", "dut_fault": ""}
+UNITS = {"chosen_state": "", "applied_state": "", "horizon": "", "late": "", "dut_fault": "",
+         "plant_faults": ""}
 
 COMMENTS = {
     TIME: "time at the start of period k (master channel)",
@@ -40,6 +41,8 @@ COMMENTS = {
                      "a late answer), index of V0 … V7",
     "horizon": "prediction horizon P the controller used (steps of Ts); NaN while the DUT "
                "is in its fault state",
+    "plant_faults": "bit mask of the injected plant faults active in the period (bit i: "
+                    "fault i of the run's plant config, the run's /faults topic)",
     "dut_fault": "the DUT's fault code (docs/protocol.md, Drive protection): 0 while it "
                  "runs, 1 over-current, 2 no motion, 3 under-voltage, 4 over-voltage, "
                  "5 bench trip",
