@@ -58,6 +58,37 @@ def _labels_for(runs: list) -> dict:
     return out
 
 
+#: injected plant faults (the run's /faults topic) and the DUT's fault state, as bands
+FAULT_COLOUR = "#d62728"
+DUT_FAULT_COLOUR = "#ff7f0e"
+
+
+def fault_bands(run, panel_series: list) -> list:
+    """Bands over the y range of ``panel_series``: each injected fault of ``run`` from
+    its onset to its end, and the DUT's fault state from its first faulty answer on."""
+    ys = [np.asarray(s.y, dtype=float) for s in panel_series]
+    ys = [y[np.isfinite(y)] for y in ys]
+    ys = [y for y in ys if y.size]
+    t = run.data.get("time_s")
+    if not ys or t is None or not len(t):
+        return []
+    lo, hi = min(float(y.min()) for y in ys), max(float(y.max()) for y in ys)
+    t_end = float(t[-1])
+    bands = []
+    for f in getattr(run, "faults", ()) or ():
+        if f.get("onset_s") is None:
+            continue
+        x = [f["onset_s"], f["end_s"] if f.get("end_s") is not None else t_end]
+        bands.append(svg.Band(f"fault {f.get('index', '')}: {f.get('name', '')}", x,
+                              [lo, lo], [hi, hi], FAULT_COLOUR))
+    code = run.data.get("dut_fault")
+    if code is not None and np.any(np.nan_to_num(code) > 0):
+        k = int(np.argmax(np.nan_to_num(code) > 0))
+        bands.append(svg.Band("DUT fault state", [float(t[k]), t_end], [lo, lo], [hi, hi],
+                              DUT_FAULT_COLOUR))
+    return bands
+
+
 def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
                compact: bool = False) -> Plots | None:
     """θ*/θ/error, ω (+ load), i_q/i_d, horizon P, loop time and its histogram; only
@@ -87,8 +118,14 @@ def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
     pos += series("theta_rad")
     err = [svg.Series(lab[id(r)], e[0], e[1], col[id(r)]) for r in runs
            if (e := model.position_error(r)) is not None]
-    figs.append(figure(f"{case}: position θ*, θ and error θ* − θ (electrical)", svg.line_plot(
-        [svg.Panel(pos, "θ", "rad"), svg.Panel(err, "θ* − θ", "rad", height=150)],
+    faulted = len(runs) == 1 and (getattr(runs[0], "faults", None)
+                                  or np.any(np.nan_to_num(runs[0].data.get("dut_fault",
+                                                                          [0])) > 0))
+    figs.append(figure(f"{case}: position θ*, θ and error θ* − θ (electrical)"
+                       + ("; injected faults and the DUT's fault state shaded" if faulted
+                          else ""), svg.line_plot(
+        [svg.Panel(pos, "θ", "rad", bands=fault_bands(runs[0], pos) if faulted else []),
+         svg.Panel(err, "θ* − θ", "rad", height=150)],
         title=f"position {case}", max_points=max_points)))
     if compact:
         return Plots(figs, compact=True)
@@ -104,7 +141,8 @@ def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
     iq, idd = series("i_q_a", width=1.0), series("i_d_a", width=1.0)
     if iq or idd:
         figs.append(figure(f"{case}: currents i_q (top) and i_d (bottom)", svg.line_plot(
-            [svg.Panel(iq, "i_q", "A"), svg.Panel(idd, "i_d", "A", height=150)],
+            [svg.Panel(iq, "i_q", "A", bands=fault_bands(runs[0], iq) if faulted else []),
+             svg.Panel(idd, "i_d", "A", height=150)],
             title=f"currents {case}", max_points=max_points)))
     hor = series("horizon", step=True, width=1.6)
     if hor:

@@ -40,6 +40,8 @@ BLOCK_CHANNELS = {
 EVENT_TOPIC = "/events"
 MEASUREMENT_TOPIC = "/measurements"
 LINK_STATS_TOPIC = "/link_stats"
+#: one message per injected plant fault (docs/faults.md): what, onset and end period
+FAULT_TOPIC = "/faults"
 
 
 class RunLogError(HilError):
@@ -65,6 +67,14 @@ _MEAS_SCHEMA = {"title": "measurement", "type": "object", "properties": {
     "limit_text": {"type": "string"},
     "paper": {"type": "number", "description": "the paper's value; null where it has none"},
     "outcome": {"type": "string"}}}
+_FAULT_SCHEMA = {"title": "fault", "type": "object", "properties": {
+    "index": {"type": "integer", "description": "its place in the plant config's faults"},
+    "name": {"type": "string"}, "family": {"type": "string"},
+    "description": {"type": "string"},
+    "onset_period": {"type": "integer", "description": "null: the trigger never fired"},
+    "end_period": {"type": "integer", "description": "first period without it; null: "
+                   "active to the end (or never)"},
+    "onset_s": {"type": "number"}, "end_s": {"type": "number"}}}
 _STATS_SCHEMA = {"title": "link_stats", "type": "object", "properties": {
     name: {"type": "integer"} for name in ("sent", "received", "crc_errors", "framing_errors",
                                            "unknown_ids", "wrong_direction", "timeouts",

@@ -23,6 +23,7 @@ from dsp_sim.controllers.loop_time import f2812_loop_time_us
 from dsp_sim.controllers.wire_parameters import planned_settings
 from dsp_sim.controllers.registry import presentation
 from hil.plan.experiments import EXPERIMENTS, SENSING_REGIMES, Experiment
+from hil.run.fault_metrics import fault_name, fault_windows
 from hil.run.run_metrics import METRIC_UNITS
 from hil.plan.sensing_chain import describe_chain
 from hil.plan.run_plan import RunPlan
@@ -65,6 +66,9 @@ def run_meta(exp: Experiment, *, case: str, point: str, controller: str, target:
         "sensing_text": SENSING_REGIMES[exp.sensing], "target": target,
         "timing": timing, "link": link, "dut": dut, "git_revision": _git(),
         "plant": asdict(plant), "control": asdict(control),
+        # the injected plant faults as planned (asdict above drops their kinds' names)
+        "faults": [{"index": i, "name": f.name, "family": f.FAMILY,
+                    "description": f.describe()} for i, f in enumerate(plant.faults)],
         # the settings the bench writes to a DUT, by wire name (the report sets the
         # DUT's readback, ``dut_settings``, beside them)
         "planned_settings": planned_settings(control),
@@ -135,6 +139,13 @@ def finish_run_log(log: RunLog, r: RunResult) -> RunLog:
     log.write_blocks(with_derived(r.data), r.periods_done, r.plant.ts_s)
     for ev in r.events:
         log.event(ev.get("time_s", 0.0), ev.get("kind", ""), ev.get("detail", ""))
+    for window in fault_windows(r.data, r.plant):
+        log.fault(window)
+    dut_fault = r.metrics.get("detection_period")
+    if dut_fault is not None and dut_fault == dut_fault:          # (not NaN)
+        log.event(dut_fault * r.plant.ts_s, "dut_fault",
+                  f"the DUT reported {fault_name(r.metrics['dut_fault_code'])} at period "
+                  f"{dut_fault:g}")
     if r.trip:
         log.event(r.periods_done * r.plant.ts_s, "trip", r.trip)
     if r.error:
