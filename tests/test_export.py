@@ -156,7 +156,8 @@ def test_units_come_from_the_name():
                                  "response_us", "horizon", "late")] == \
         ["s", "rad", "rad/s", "A", "N·m", "µs", "", ""]
     assert csv_header("omega_rad_s") == "omega_rad_s [rad/s]" and csv_header("late") == "late"
-    assert all(unit_of(n) or n in ("chosen_state", "applied_state", "horizon", "late")
+    assert all(unit_of(n) or n in ("chosen_state", "applied_state", "horizon", "late",
+                                   "dut_fault", "plant_faults")
                for n in ALL_FIELDS)
 
 

@@ -18,8 +18,13 @@ def test_shipped_thresholds_load_and_every_limit_has_its_paper_value():
     assert paper_value("E1", "itae_pos", "aave") == 0.7771
     assert e1.limit.low == pytest.approx(0.7771 * 0.9, abs=1e-4)
     assert all(th.why for th in t.values())
-    missing = [k for k in t if paper_value(*k) is None]
+    # the fault-reaction experiments are not in the paper: their limits come from the
+    # drive protection's specification, and say so
+    from hil.plan.fault_experiments import FAULT_EXPERIMENTS
+    missing = [k for k in t if paper_value(*k) is None and k[0] not in FAULT_EXPERIMENTS]
     assert not missing, f"thresholds without a paper value in hil/plan/experiments.py: {missing}"
+    faults = [th for k, th in t.items() if k[0] in FAULT_EXPERIMENTS]
+    assert faults and all("docs/faults.md" in th.why or "hard trip" in th.why for th in faults)
 
 
 def test_a_paper_value_in_the_thresholds_file_is_refused_and_says_where_they_live():

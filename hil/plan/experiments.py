@@ -377,7 +377,3 @@ def get_experiment(name: str) -> Experiment:
                           f"{', '.join(EXPERIMENTS)}")
     return EXPERIMENTS[key]
 
-
-# the fault-reaction experiments F1 … (docs/faults.md): registered here, so that every
-# front end lists them with E1 … X1
-from hil.plan import fault_experiments  # noqa: E402,F401
