@@ -73,6 +73,12 @@ def _on_segment(i, t, times_s, torques_nm):
     return torques_nm[i] + (torques_nm[i + 1] - torques_nm[i]) * (t - t0) / (t1 - t0)
 
 
+#: above this many points a table's segment is found by bisection: the linear scan costs
+#: a recorded load of 15 000 points (hil/plan/recorded_stimuli.py) 1.4 s per 1.5 s run;
+#: below it the scan is quicker than a search call. Both find the same segment.
+SCAN_POINTS = 16
+
+
 @njit(cache=True)
 def load_torque_at(t, times_s, torques_nm):
     """Interpolate the breakpoint table at ``t`` (held constant outside it)."""
@@ -81,6 +87,9 @@ def load_torque_at(t, times_s, torques_nm):
         return torques_nm[0]
     if t >= times_s[n - 1]:
         return torques_nm[n - 1]
+    if n > SCAN_POINTS:        # the last i with times_s[i] <= t (i ≤ n − 2 here)
+        return _on_segment(np.searchsorted(times_s, t, side="right") - 1, t, times_s,
+                           torques_nm)
     i = 0
     while i + 1 < n and times_s[i + 1] <= t:
         i += 1
@@ -99,6 +108,9 @@ def load_torque_before(t, times_s, torques_nm):
         return torques_nm[0]
     if t > times_s[n - 1]:
         return torques_nm[n - 1]
+    if n > SCAN_POINTS:        # the last i with times_s[i] < t
+        return _on_segment(np.searchsorted(times_s, t, side="left") - 1, t, times_s,
+                           torques_nm)
     i = 0
     while i + 1 < n and times_s[i + 1] < t:
         i += 1

@@ -173,3 +173,21 @@ def test_bad_fault_lists_in_a_plant_config_are_refused():
     with pytest.raises(ConfigError, match="exceed"):
         PlantConfig(timing=SensorTiming(sample_delay_periods=3),
                     faults=(F.LateSample(AT, periods=2),))
+
+
+def test_a_long_load_table_is_searched_to_the_same_segment_as_a_short_one():
+    """load_torque_at bisects tables of more than SCAN_POINTS points: same values as the
+    scan, steps (repeated times) included."""
+    from plant_rt.load import SCAN_POINTS, load_torque_at, load_torque_before
+    rng = np.random.default_rng(1)
+    times = np.sort(np.concatenate([rng.uniform(0, 1, 40), [0.5, 0.5, 0.25, 0.25]]))
+    torques = rng.normal(size=times.size)
+    assert times.size > SCAN_POINTS
+    for t in np.concatenate([times, rng.uniform(-0.1, 1.1, 500)]):
+        for f in (load_torque_at, load_torque_before):
+            # the scan's answer: tables of ≤ SCAN_POINTS points around t
+            i = np.searchsorted(times, t)
+            lo, hi = max(0, i - 6), min(times.size, i + 6)
+            if lo == 0 or hi == times.size:
+                continue                      # (a window at an end would clip)
+            assert f(t, times, torques) == f(t, times[lo:hi], torques[lo:hi])
