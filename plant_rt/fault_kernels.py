@@ -83,6 +83,37 @@ def signal_value(state, prm, signal):
     return state[L.S_TIME]
 
 
+@njit(inline="always", cache=True)
+def crossing_step(v, level, hyst, edge, armed):
+    """One sample of the level-crossing rule every trigger uses (a plant fault's, a
+    capture's): (fires, armed after it). ``armed`` +1: the value was below
+    level − hysteresis since the last crossing; −1: above level + hysteresis; 0: neither
+    yet. A rising edge fires on an armed +1 value reaching the level, a falling one on
+    an armed −1 value reaching it, ``either`` on both."""
+    fire = (armed > 0.0 and edge >= 0.0 and v >= level) or \
+           (armed < 0.0 and edge <= 0.0 and v <= level)
+    if v < level - hyst:
+        armed = 1.0
+    elif v > level + hyst:
+        armed = -1.0
+    return fire, armed
+
+
+@njit(cache=True)
+def first_crossing(values, level, hyst, edge):
+    """The first index at which ``values`` fires :func:`crossing_step` (−1: none); NaN
+    values neither fire nor arm."""
+    armed = 0.0
+    for k in range(values.shape[0]):
+        v = values[k]
+        if v != v:
+            continue
+        fire, armed = crossing_step(v, level, hyst, edge, armed)
+        if fire:
+            return k
+    return -1
+
+
 @njit(cache=True)
 def _fires(state, prm, r, s, k):
     """Whether fault row r's trigger fires in period k (it has not fired before)."""
@@ -93,16 +124,8 @@ def _fires(state, prm, r, s, k):
         onset = state[_slots(int(prm[r + L.F_T_AFTER])) + L.SF_ONSET]
         return onset >= 0.0 and k >= onset + prm[r + L.F_T_DELAY]
     v = signal_value(state, prm, int(prm[r + L.F_T_SIGNAL]))
-    level = prm[r + L.F_T_LEVEL]
-    hyst = prm[r + L.F_T_HYST]
-    edge = prm[r + L.F_T_EDGE]
-    armed = state[s + L.SF_ARMED]       # +1: was below level − hyst, −1: above level + hyst
-    fire = (armed > 0.0 and edge >= 0.0 and v >= level) or \
-           (armed < 0.0 and edge <= 0.0 and v <= level)
-    if v < level - hyst:
-        state[s + L.SF_ARMED] = 1.0
-    elif v > level + hyst:
-        state[s + L.SF_ARMED] = -1.0
+    fire, state[s + L.SF_ARMED] = crossing_step(v, prm[r + L.F_T_LEVEL], prm[r + L.F_T_HYST],
+                                                prm[r + L.F_T_EDGE], state[s + L.SF_ARMED])
     return fire
 
 

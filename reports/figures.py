@@ -167,7 +167,52 @@ def time_plots(runs: list, case: str, hints: Hints, max_points: int = 1500,
         figs.append(figure(f"{case}: link response time", svg.line_plot(
             svg.Panel(resp, "response", "µs"), title=f"link response {case}",
             max_points=max_points)))
+    for r in runs:
+        figs += capture_figures(r, lab[id(r)], col[id(r)], case)
     return Plots(figs)
+
+
+def capture_figures(run, label: str, colour: str, case: str) -> list:
+    """One zoomed figure per triggered capture of ``run`` (its ``/capture`` messages):
+    currents, position and the switching state at full rate around the trigger, the
+    trigger period shaded."""
+    out = []
+    for c in getattr(run, "captures", ()) or ():
+        cols = c.get("columns") or {}
+        ts, k0 = float(c.get("ts_s") or 0.0), int(c.get("k0", 0))
+        n = len(cols.get("time_s") or ())
+        if not n or not ts:
+            continue
+        t = (k0 + np.arange(n)) * ts
+
+        def arr(name):
+            return np.array([np.nan if v is None else v for v in cols.get(name, [None] * n)],
+                            dtype=float)
+
+        tk = float(c.get("trigger_period", k0)) * ts
+        i_panel = [svg.Series(f"{label} i_q", t, arr("i_q_a"), colour),
+                   svg.Series(f"{label} i_d", t, arr("i_d_a"), colour, dash="4 2")]
+        pos = [svg.Series("θ*", t, arr("theta_ref_rad"), "#000000", dash="5 3"),
+               svg.Series(f"{label} θ", t, arr("theta_rad"), colour)]
+        states = [svg.Series(f"{label} applied state", t, arr("applied_state"), colour,
+                             step=True)]
+
+        def trigger_band(series):
+            ys = np.concatenate([np.asarray(s.y, dtype=float) for s in series])
+            ys = ys[np.isfinite(ys)]
+            lo, hi = (float(ys.min()), float(ys.max())) if ys.size else (0.0, 1.0)
+            return [svg.Band("trigger period", [tk, tk + ts], [lo, lo], [hi, hi],
+                             FAULT_COLOUR)]
+
+        out.append(figure(
+            f"{case}: capture “{c.get('name', '')}” — {c.get('trigger', '')} at period "
+            f"{c.get('trigger_period')}, {c.get('pre_s', 0) * 1e3:g} ms before to "
+            f"{c.get('post_s', 0) * 1e3:g} ms after, every period",
+            svg.line_plot([svg.Panel(i_panel, "i", "A", bands=trigger_band(i_panel)),
+                           svg.Panel(pos, "θ", "rad", height=120),
+                           svg.Panel(states, "state", "", height=90)],
+                          title=f"capture {c.get('name', '')}", max_points=4000)))
+    return out
 
 
 @dataclass(frozen=True)

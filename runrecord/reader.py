@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from runrecord.schema import (BLOCK_CHANNELS, EVENT_TOPIC, FAULT_TOPIC, LINK_STATS_TOPIC,
-    MEASUREMENT_TOPIC, RunLogError)
+from runrecord.schema import (BLOCK_CHANNELS, CAPTURE_TOPIC, EVENT_TOPIC, FAULT_TOPIC,
+                              LINK_STATS_TOPIC, MEASUREMENT_TOPIC, RunLogError)
 
 
 
@@ -31,6 +31,8 @@ class RunRecord:
     link_stats: dict = field(default_factory=dict)
     #: the injected plant faults (FAULT_TOPIC): index, name, onset and end period …
     faults: list = field(default_factory=list)
+    #: triggered captures (CAPTURE_TOPIC): name, trigger period, window, columns
+    captures: list = field(default_factory=list)
     truncated: bool = False
     #: the per-period blocks were not read (``read_run(keep_data=…)`` said so): ``data``
     #: is empty on purpose, and a truncated file then counts as incomplete
@@ -171,6 +173,8 @@ def _take_message(rec: RunRecord, topic: str, payload) -> None:
         rec.link_stats = payload
     elif topic == FAULT_TOPIC:
         rec.faults.append(payload)
+    elif topic == CAPTURE_TOPIC:
+        rec.captures.append(payload)
 
 
 def _take_metadata(rec: RunRecord, record_) -> bool:
@@ -207,7 +211,8 @@ def _without_blocks(path, keep_data) -> RunRecord | None:
             if not profile_ok or keep_data(rec.meta):
                 return None
             for _schema, channel, message in reader.iter_messages(
-                    topics=[EVENT_TOPIC, MEASUREMENT_TOPIC, LINK_STATS_TOPIC, FAULT_TOPIC],
+                    topics=[EVENT_TOPIC, MEASUREMENT_TOPIC, LINK_STATS_TOPIC, FAULT_TOPIC,
+                            CAPTURE_TOPIC],
                     log_time_order=False):
                 _take_message(rec, channel.topic, json.loads(message.data))
     except Exception:  # noqa: BLE001 — anything odd: the streaming reader decides

@@ -42,6 +42,8 @@ MEASUREMENT_TOPIC = "/measurements"
 LINK_STATS_TOPIC = "/link_stats"
 #: one message per injected plant fault (docs/faults.md): what, onset and end period
 FAULT_TOPIC = "/faults"
+#: triggered captures (hil/run/capture.py): one message per window, its columns as arrays
+CAPTURE_TOPIC = "/capture"
 
 
 class RunLogError(HilError):
@@ -75,6 +77,14 @@ _FAULT_SCHEMA = {"title": "fault", "type": "object", "properties": {
     "end_period": {"type": "integer", "description": "first period without it; null: "
                    "active to the end (or never)"},
     "onset_s": {"type": "number"}, "end_s": {"type": "number"}}}
+_CAPTURE_SCHEMA = {"title": "capture", "type": "object", "properties": {
+    "name": {"type": "string"}, "trigger": {"type": "string"},
+    "trigger_period": {"type": "integer"}, "trigger_s": {"type": "number"},
+    "k0": {"type": "integer", "description": "first period of the window"},
+    "k1": {"type": "integer", "description": "first period after the window"},
+    "pre_s": {"type": "number"}, "post_s": {"type": "number"}, "ts_s": {"type": "number"},
+    "columns": {"type": "object", "description": "record column → one value per period "
+                                                  "of the window"}}}
 _STATS_SCHEMA = {"title": "link_stats", "type": "object", "properties": {
     name: {"type": "integer"} for name in ("sent", "received", "crc_errors", "framing_errors",
                                            "unknown_ids", "wrong_direction", "timeouts",

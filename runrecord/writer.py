@@ -10,9 +10,9 @@ import json
 from pathlib import Path
 
 
-from runrecord.schema import (BLOCK, BLOCK_CHANNELS, CHUNK_BYTES, EVENT_TOPIC, FAULT_TOPIC,
-    LINK_STATS_TOPIC, MEASUREMENT_TOPIC, PROFILE, _EVENT_SCHEMA, _FAULT_SCHEMA, _MEAS_SCHEMA,
-    _STATS_SCHEMA,
+from runrecord.schema import (BLOCK, BLOCK_CHANNELS, CAPTURE_TOPIC, CHUNK_BYTES, EVENT_TOPIC,
+    FAULT_TOPIC, LINK_STATS_TOPIC, MEASUREMENT_TOPIC, PROFILE, _CAPTURE_SCHEMA, _EVENT_SCHEMA,
+    _FAULT_SCHEMA, _MEAS_SCHEMA, _STATS_SCHEMA,
     _block_schema, _clean, _finite_or_none, _json_default, _metadata)
 
 
@@ -33,6 +33,7 @@ class RunLog:
         self._channels[MEASUREMENT_TOPIC] = self._register(MEASUREMENT_TOPIC, _MEAS_SCHEMA)
         self._channels[LINK_STATS_TOPIC] = self._register(LINK_STATS_TOPIC, _STATS_SCHEMA)
         self._channels[FAULT_TOPIC] = self._register(FAULT_TOPIC, _FAULT_SCHEMA)
+        self._channels[CAPTURE_TOPIC] = self._register(CAPTURE_TOPIC, _CAPTURE_SCHEMA)
         self._seq = 0
         self._written = 0            # periods already written as blocks
         self._finished = False
@@ -117,6 +118,12 @@ class RunLog:
     def fault(self, window: dict) -> None:
         """One injected plant fault: what it was, its onset and end (FAULT_TOPIC)."""
         self._add(FAULT_TOPIC, window.get("onset_s") or 0.0, window)
+
+    def capture(self, window: dict) -> None:
+        """A triggered capture's window (CAPTURE_TOPIC), on disk at once like a
+        measurement."""
+        self._add(CAPTURE_TOPIC, window.get("trigger_s") or 0.0, window)
+        self._sync()
 
     def link_stats(self, stats: dict, time_s: float) -> None:
         self._add(LINK_STATS_TOPIC, time_s, stats)

@@ -19,6 +19,7 @@ import pytest
 
 from drivers.protocol import DUT_FAULTS
 from hil.plan.fault_experiments import EXPECTED, FAULT_EXPERIMENTS, ONSET_S
+from hil.run.capture import OnFaultOnset
 from hil.run.fault_metrics import fault_name
 
 CASES = [(eid, case) for (eid, case) in EXPECTED]
@@ -44,6 +45,17 @@ def test_fault_starts_in_its_planned_period(runs, eid, case):
     """The fault's onset (from the run's /plant_faults record) is the trigger's period."""
     r = _run(runs, eid, case)
     assert r.metrics["onset_period"] == round(ONSET_S / r.plant.ts_s), r.metrics
+
+
+@pytest.mark.parametrize("eid,case", CASES)
+def test_capture_around_the_fault(runs, capture, eid, case):
+    """Every period from 2 ms before the onset to 15 ms after it, in the run's log and the
+    report; the window starts exactly pre_s/Ts before the trigger period (lockstep)."""
+    r = _run(runs, eid, case)
+    w = capture(r, OnFaultOnset(0), pre_s=0.002, post_s=0.015, name="fault onset")
+    assert w is not None and w.trigger_period == r.metrics["onset_period"]
+    assert (w.k0, w.k1) == (w.trigger_period - 20, w.trigger_period + 151)
+    assert len(w.data["i_q_a"]) == w.k1 - w.k0
 
 
 @pytest.mark.parametrize("eid,case", CASES)

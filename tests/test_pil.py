@@ -142,8 +142,12 @@ def test_lockstep_switching_equals_sil(e7_pil, numeric, exp_id):
 def test_the_semihosting_link_gives_the_usart_links_switching(numeric, monkeypatch):
     """The default link (semihosting host-file I/O, a period per call) against USART1 (a
     byte per QEMU main-loop turn) on the first 0.3 s of E7: the same switching, period for
-    period, and the same loop-time figures (the step's instructions do not depend on the
-    link; benchmarks/pil.py times both)."""
+    period, and the same loop-time figures within 1 µs (the step's instructions do not
+    depend on the link, but where the tick counter's rollover lands in a step does: the
+    links spend different instruction counts between steps, and a read that straddles a
+    rollover is retried — 345.1 against 345.0 µs p99 measured for the float build; the
+    figures were equal until the bench wrote five more parameters before the run, which
+    moved that phase. benchmarks/pil.py times both)."""
     plans = plan_experiment(dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.3),
                             ("aave",))
     runs = {}
@@ -154,7 +158,7 @@ def test_the_semihosting_link_gives_the_usart_links_switching(numeric, monkeypat
     assert semi.complete and usart.complete, semi.error or usart.error
     assert semi.switching_digest == usart.switching_digest
     for key in ("loop_time_dut_max_us", "loop_time_dut_p99_us"):
-        assert semi.metrics[key] == usart.metrics[key], key
+        assert semi.metrics[key] == pytest.approx(usart.metrics[key], abs=1.0), key
 
 
 def test_a_bad_pil_link_is_an_error_naming_the_variable(monkeypatch):

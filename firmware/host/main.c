@@ -157,7 +157,7 @@ static void print_stats(const pfw_t *p, const char *why)
             "%s: %s %d.%d (%s): %s; periods=%lu resent=%lu incomplete=%lu frames=%lu "
             "crc_errors=%lu framing_errors=%lu unknown_ids=%lu wrong_direction=%lu "
             "bad_commands=%lu version_mismatch=%lu overruns=%lu hellos=%lu resets=%lu "
-            "param_sets=%lu commits=%lu nacks=%lu\n",
+            "param_sets=%lu commits=%lu nacks=%lu faults=%lu\n",
             prog, PFW_FW_NAME, PFW_FW_MAJOR, PFW_FW_MINOR, PM_NUMERIC_NAME, why,
             (unsigned long)s->computed, (unsigned long)s->resent_answers,
             (unsigned long)s->incomplete_samples, (unsigned long)s->frames,
@@ -165,7 +165,8 @@ static void print_stats(const pfw_t *p, const char *why)
             (unsigned long)s->unknown_ids, (unsigned long)s->wrong_direction,
             (unsigned long)s->bad_commands, (unsigned long)s->version_mismatch,
             (unsigned long)s->overruns, (unsigned long)s->hellos, (unsigned long)s->resets,
-            (unsigned long)s->param_sets, (unsigned long)s->commits, (unsigned long)s->nacks);
+            (unsigned long)s->param_sets, (unsigned long)s->commits, (unsigned long)s->nacks,
+            (unsigned long)s->fault_answers);
 }
 
 static int run_replay(pfw_t *p, host_t *h, const char *in_path, const char *out_path)

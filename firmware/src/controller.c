@@ -77,6 +77,11 @@ void ctl_default_config(ctl_config_t *cfg)
     cfg->speed_window = 4;
     cfg->speed_tau_s = 1e-3;
     cfg->speed_bw_rad_s = 1000.0;
+    cfg->protect_overcurrent_a = 0.0;     /* protection off by default: the paper's */
+    cfg->protect_no_motion_a = 0.0;       /* experiments run as published            */
+    cfg->protect_no_motion_periods = 20;
+    cfg->protect_vdc_min_v = 0.0;
+    cfg->protect_vdc_max_v = 0.0;
 }
 
 /* the ranges of dsp_sim/controllers/settings.py ControllerParams and plant_rt/params.py;
@@ -119,6 +124,15 @@ static const char *check_config(const ctl_config_t *g, int cross)
         return "speed-tau must be > 0 and <= 1 s";
     if (!(g->speed_bw_rad_s > 0.0 && g->speed_bw_rad_s <= 1e5))
         return "speed-bw must be > 0 and <= 100000 rad/s";
+    if (!(g->protect_overcurrent_a >= 0.0 && g->protect_overcurrent_a <= 1e4))
+        return "oc-trip must be >= 0 and <= 10000 A (0: off)";
+    if (!(g->protect_no_motion_a >= 0.0 && g->protect_no_motion_a <= 1e4))
+        return "still-current must be >= 0 and <= 10000 A (0: off)";
+    if (g->protect_no_motion_periods < 1 || g->protect_no_motion_periods > 65535)
+        return "still-periods must be an integer 1 ... 65535";
+    if (!(g->protect_vdc_min_v >= 0.0 && g->protect_vdc_min_v <= 6553.0)
+        || !(g->protect_vdc_max_v >= 0.0 && g->protect_vdc_max_v <= 6553.0))
+        return "vdc-min and vdc-max must be >= 0 and <= 6553 V (0: off)";
     return 0;
 }
 
@@ -145,6 +159,94 @@ void ctl_reset(ctl_t *c)
     c->ring_fill = 0;
     c->w_est = 0;
     c->th_est = 0;
+    c->fault = CTL_FAULT_NONE;
+    c->prot_have = 0;
+    c->prot_count = 0;
+    c->prot_still = 0;
+}
+
+/* ---------------------------------------------------------------------------------- */
+/* drive protection (dsp_sim/controllers/protection.py)                                */
+
+/* floor(v) and ceil(v) of a v >= 0 in double without the maths library (the fixed build
+   links none), saturated at INT32_MAX: a level no 16-bit code or vdc_dv reaches */
+static int32_t floor_level(double v)
+{
+    if (!(v < 2147483647.0))
+        return INT32_MAX;
+    return v > 0.0 ? (int32_t)v : 0;
+}
+
+static int32_t ceil_level(double v)
+{
+    int32_t t;
+    if (!(v < 2147483647.0))
+        return INT32_MAX;
+    if (!(v > 0.0))
+        return 0;
+    t = (int32_t)v;                      /* truncation = floor for v >= 0 */
+    return (double)t < v ? t + 1 : t;
+}
+
+/* the levels of protection.py in wire units, once per configuration: a current level in
+   ADC code steps from 0 A, floor(I * 2^(bits-1) / FS) (left to right, as
+   current_codes_level), the DC-link levels ceil(10 V_min) and floor(10 V_max) in 0.1 V */
+static void configure_protection(ctl_t *c)
+{
+    const ctl_config_t *g = &c->cfg;
+    double half = (double)((int32_t)1 << (g->adc_bits - 1));
+    c->prot_half = (int32_t)1 << (g->adc_bits - 1);
+    c->prot_oc_on = g->protect_overcurrent_a > 0.0;
+    c->prot_oc_codes = floor_level(g->protect_overcurrent_a * half / g->adc_fs_a);
+    c->prot_still_on = g->protect_no_motion_a > 0.0;
+    c->prot_still_codes = floor_level(g->protect_no_motion_a * half / g->adc_fs_a);
+    c->prot_still_n = g->protect_no_motion_periods;
+    c->prot_vmin_on = g->protect_vdc_min_v > 0.0;
+    c->prot_vmin_dv = ceil_level(g->protect_vdc_min_v * 10.0);
+    c->prot_vmax_on = g->protect_vdc_max_v > 0.0;
+    c->prot_vmax_dv = floor_level(g->protect_vdc_max_v * 10.0);
+}
+
+static int32_t abs32(int32_t v)
+{
+    return v < 0 ? -v : v;
+}
+
+int ctl_protect(ctl_t *c, const ctl_sample_t *s)
+{
+    int32_t ca, cb, i_codes;
+    if (c->fault != CTL_FAULT_NONE)
+        return c->fault;
+    /* the over-current quantity: max(|c_a|, |c_b|, |c_a + c_b|), c = code - 2^(bits-1)
+       (phase c from a + b + c = 0); |c| <= 2^16, no overflow */
+    ca = (int32_t)s->adc_a - c->prot_half;
+    cb = (int32_t)s->adc_b - c->prot_half;
+    i_codes = abs32(ca);
+    if (abs32(cb) > i_codes)
+        i_codes = abs32(cb);
+    if (abs32(ca + cb) > i_codes)
+        i_codes = abs32(ca + cb);
+    /* checked in this order, the first that trips gives the code; these three return
+       before the no-motion memory below is updated (as protection.py) */
+    if (c->prot_oc_on && i_codes > c->prot_oc_codes)
+        return c->fault = CTL_FAULT_OVERCURRENT;
+    if (c->prot_vmin_on && (int32_t)s->vdc_dv < c->prot_vmin_dv)
+        return c->fault = CTL_FAULT_UNDERVOLTAGE;
+    if (c->prot_vmax_on && (int32_t)s->vdc_dv > c->prot_vmax_dv)
+        return c->fault = CTL_FAULT_OVERVOLTAGE;
+    /* no motion (encoder lost, rotor locked): current above the level while the
+       multi-turn count equals the previous sample's, for prot_still_n samples */
+    if (c->prot_still_on) {
+        if (c->prot_have && s->count == c->prot_count && i_codes > c->prot_still_codes)
+            c->prot_still++;
+        else
+            c->prot_still = 0;
+    }
+    c->prot_count = s->count;            /* whether or not that check is on */
+    c->prot_have = 1;
+    if (c->prot_still_on && c->prot_still >= c->prot_still_n)
+        return c->fault = CTL_FAULT_NO_MOTION;
+    return CTL_FAULT_NONE;
 }
 
 static const char *configure_numeric(ctl_t *c);
@@ -164,6 +266,7 @@ int ctl_configure(ctl_t *c, const ctl_config_t *cfg, const char **why)
         /* ControllerParams.max_horizon / initial_horizon: MPSC is P = 1 */
         c->n2 = cfg->kind == CTL_MPSC ? 1 : cfg->n2;
         c->p_init = c->n2;
+        configure_protection(c);
         err = configure_numeric(c);
     }
     if (err) {

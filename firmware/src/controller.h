@@ -31,6 +31,16 @@ enum ctl_sensing { CTL_SENSING_IDEAL = 0, CTL_SENSING_CODES = 1 };
 /* speed estimator under codes sensing (docs/controllers.md, "Speed estimators") */
 enum ctl_speed_est { CTL_SPEED_DIFFERENCE = 0, CTL_SPEED_WINDOW = 1, CTL_SPEED_LOWPASS = 2, CTL_SPEED_OBSERVER = 3 };
 #define CTL_SPEED_WINDOW_MAX 64
+/* drive protection (dsp_sim/controllers/protection.py, docs/protocol.md "Drive
+   protection"): the fault code a check latches, the wire codes of drivers/protocol.py
+   FAULT_* (protocol.h PFW_FAULT_*; 5, the bench trip, is the protocol's own) */
+enum ctl_fault {
+    CTL_FAULT_NONE = 0,
+    CTL_FAULT_OVERCURRENT = 1,
+    CTL_FAULT_NO_MOTION = 2,
+    CTL_FAULT_UNDERVOLTAGE = 3,
+    CTL_FAULT_OVERVOLTAGE = 4
+};
 
 /* Configuration in SI units (double): used once, by ctl_configure, never per period. */
 typedef struct {
@@ -50,6 +60,13 @@ typedef struct {
     int32_t speed_window;         /* window: N periods, 1 ... CTL_SPEED_WINDOW_MAX */
     double speed_tau_s;           /* lowpass: time constant */
     double speed_bw_rad_s;        /* observer: both poles at exp(-bw Ts) */
+    /* drive protection, checked on every sample before the controller (ctl_protect);
+       a level of 0 turns its check off */
+    double protect_overcurrent_a; /* over-current trip, 0 ... 1e4 A */
+    double protect_no_motion_a;   /* no motion: a current above this, 0 ... 1e4 A, ... */
+    int32_t protect_no_motion_periods;  /* ... the count unchanged: 1 ... 65535 samples */
+    double protect_vdc_min_v;     /* DC-link under-voltage trip, 0 ... 6553 V */
+    double protect_vdc_max_v;     /* DC-link over-voltage trip, 0 ... 6553 V */
 } ctl_config_t;
 
 /* One sample as it came off the wire (decoding is the controller's job). */
@@ -83,6 +100,21 @@ typedef struct {
     int32_t ring_next, ring_fill;
     pm_real w_est, th_est;        /* lowpass / observer estimate, observer angle */
     pm_real obs_l1, obs_l2;       /* observer gains (float builds) */
+    /* drive protection: the levels in the units of the wire, turned into integers once
+       (ctl_configure, in double, protection.py's formulas), so that both numerics trip
+       in the same sample; the per-sample check is integer only */
+    int32_t prot_half;            /* 2^(adc_bits - 1): the code of 0 A */
+    int prot_oc_on, prot_still_on, prot_vmin_on, prot_vmax_on;
+    int32_t prot_oc_codes;        /* floor(I_oc 2^(bits-1) / FS) */
+    int32_t prot_still_codes;     /* floor(I_still 2^(bits-1) / FS) */
+    int32_t prot_still_n;         /* samples without motion before the fault */
+    int32_t prot_vmin_dv;         /* ceil(10 V_min) */
+    int32_t prot_vmax_dv;         /* floor(10 V_max) */
+    /* drive protection state (cleared by ctl_reset) */
+    int fault;                    /* latched enum ctl_fault, 0 while running */
+    int prot_have;                /* a sample since RESET (its count in prot_count) */
+    int64_t prot_count;
+    int32_t prot_still;           /* consecutive samples of current without motion */
 #ifdef PMSM_FIXED
     /* speed estimators in per unit (Q) */
     int64_t th_est_q32;           /* observer angle, rad Q32 */
@@ -119,6 +151,13 @@ const char *ctl_check_config(const ctl_config_t *cfg, int cross);
 
 /* Power-on / CONTROL RESET state: P = initial horizon, no previous count. */
 void ctl_reset(ctl_t *c);
+
+/* Drive protection of one complete sample, before ctl_step (docs/protocol.md "Drive
+   protection", dsp_sim/controllers/protection.py): with no fault latched, run the checks
+   (over-current, under-voltage, over-voltage, no motion, in that order) and latch the
+   first that trips. Returns the latched fault (enum ctl_fault): while it is not 0 the
+   drive answers V0 and does not run ctl_step, until ctl_reset (CONTROL RESET/COMMIT). */
+int ctl_protect(ctl_t *c, const ctl_sample_t *s);
 
 /* One control period; returns the chosen switching state (also in out->state). */
 int32_t ctl_step(ctl_t *c, const ctl_sample_t *s, ctl_output_t *out);

@@ -4,6 +4,13 @@
  */
 #include "protocol.h"
 
+/* the drive's fault codes are the wire's */
+typedef char pfw_fault_codes_agree[(CTL_FAULT_OVERCURRENT == PFW_FAULT_OVERCURRENT
+                                    && CTL_FAULT_NO_MOTION == PFW_FAULT_NO_MOTION
+                                    && CTL_FAULT_UNDERVOLTAGE == PFW_FAULT_UNDERVOLTAGE
+                                    && CTL_FAULT_OVERVOLTAGE == PFW_FAULT_OVERVOLTAGE
+                                    && CTL_FAULT_NONE == PFW_FAULT_NONE) ? 1 : -1];
+
 /* ---------------------------------------------------------------------------------- */
 /* framing                                                                             */
 
@@ -232,6 +239,10 @@ static double *param_double(ctl_config_t *g, unsigned pid)
     case PFW_PARAM_ADC_FS: return &g->adc_fs_a;
     case PFW_PARAM_SPEED_TAU: return &g->speed_tau_s;
     case PFW_PARAM_SPEED_BW: return &g->speed_bw_rad_s;
+    case PFW_PARAM_OC_TRIP: return &g->protect_overcurrent_a;
+    case PFW_PARAM_STILL_CURRENT: return &g->protect_no_motion_a;
+    case PFW_PARAM_VDC_MIN: return &g->protect_vdc_min_v;
+    case PFW_PARAM_VDC_MAX: return &g->protect_vdc_max_v;
     default: return 0;
     }
 }
@@ -244,6 +255,7 @@ static int32_t *param_int(ctl_config_t *g, unsigned pid)
     case PFW_PARAM_CPR: return &g->counts_per_rev;
     case PFW_PARAM_ADC_BITS: return &g->adc_bits;
     case PFW_PARAM_SPEED_WINDOW: return &g->speed_window;
+    case PFW_PARAM_STILL_PERIODS: return &g->protect_no_motion_periods;
     default: return 0;
     }
 }
@@ -372,6 +384,7 @@ static void compute(pfw_t *p, uint16_t seq, const pm_byte *b)
     pm_byte *a = p->last_payload;
     uint32_t dt = 0, t0 = 0, lt;
     int32_t state, horizon;
+    int fault = PFW_FAULT_NONE;
     unsigned flags = 0;
     p->sample.adc_a = rd_u16(b + 2);
     p->sample.adc_b = rd_u16(b + 4);
@@ -380,10 +393,15 @@ static void compute(pfw_t *p, uint16_t seq, const pm_byte *b)
     forget_sample(p);
     if (p->pos_tripped)
         p->fault = 1;                        /* the drive tripped: stop switching */
-    if (p->fault) {
+    /* the fault state: V0, ACT_FAULT and the code as the horizon, the controller not
+       run. SENSE_TRIPPED wins over a fault the drive latched before (the code becomes 5,
+       as dsp_sim/kernels.py on_sensor_cur); else the drive protection of this sample
+       (outside the loop time: the clock runs around ctl_step only, firmware/pil/main.c) */
+    if (p->fault || (fault = ctl_protect(p->ctl, &p->sample)) != PFW_FAULT_NONE) {
         state = 0;
-        horizon = p->ctl->horizon;
+        horizon = p->fault ? PFW_FAULT_BENCH_TRIP : fault;
         flags |= PFW_ACT_FAULT;
+        p->stats.fault_answers++;
     } else {
         if (p->clock_ns)
             t0 = p->clock_ns(p->user);

@@ -18,6 +18,10 @@
  *              sample (REFERENCE [+ 4 TRUTH] before SENSOR_POS, SENSOR_CUR seq equal to
  *              that SENSOR_POS seq), answer one ACTUATION; a SENSOR_CUR with the seq of
  *              the last ACTUATION gets that ACTUATION again, without computing again.
+ *              Each complete sample first goes through the drive protection
+ *              (ctl_protect); a latched fault, or a sample with SENSE_TRIPPED, is answered
+ *              V0 with ACT_FAULT and the fault code (PFW_FAULT_*) as the horizon, the
+ *              controller not run, until CONTROL RESET.
  *
  * Transport-agnostic: the platform gives a `send` hook that receives (id, payload) and
  * frames it (serial: pfw_frame_encode) or puts it in a CAN mailbox (identifier
@@ -80,6 +84,18 @@
 #define PFW_ACT_FAULT 0x02
 #define PFW_SENSE_TRIPPED 0x01
 
+/* fault codes (drivers/protocol.py FAULT_*, docs/protocol.md "Drive protection"): with
+   PFW_ACT_FAULT set, ACTUATION's horizon field carries one of these; latched until
+   CONTROL RESET. 1 ... 4 are the drive's own checks (controller.h enum ctl_fault,
+   ctl_protect), 5 a sample the bench sent with SENSE_TRIPPED. */
+#define PFW_FAULT_NONE 0
+#define PFW_FAULT_OVERCURRENT 1   /* a measured phase current above oc_trip */
+#define PFW_FAULT_NO_MOTION 2     /* current above still_current, the count unchanged for
+                                     still_periods: encoder lost or rotor locked */
+#define PFW_FAULT_UNDERVOLTAGE 3  /* the DC link below vdc_min */
+#define PFW_FAULT_OVERVOLTAGE 4   /* the DC link above vdc_max */
+#define PFW_FAULT_BENCH_TRIP 5    /* SENSE_TRIPPED: the plant's own protection tripped */
+
 #define PFW_RAW_BYTES 11          /* id + 8 payload + CRC */
 #define PFW_WIRE_BYTES 13         /* COBS + delimiter */
 #define PFW_RX_MAX 64             /* longer runs without a delimiter are dropped */
@@ -105,6 +121,7 @@ typedef struct {
     uint32_t param_sets;          /* PARAM_SET accepted */
     uint32_t nacks;               /* PARAM_SET / PARAM_GET / COMMIT refused */
     uint32_t commits;             /* CONTROL COMMITs applied */
+    uint32_t fault_answers;       /* samples answered V0 + ACT_FAULT (not computed) */
 } pfw_stats_t;
 
 typedef void (*pfw_send_fn)(void *user, unsigned id, const pm_byte payload[8]);
@@ -118,7 +135,9 @@ typedef struct {
     /* session */
     uint32_t ts_ns;
     int truth_expected;
-    int fault;                    /* SENSE_TRIPPED seen: V0 + ACT_FAULT until RESET */
+    int fault;                    /* SENSE_TRIPPED seen: V0 + ACT_FAULT, code
+                                     PFW_FAULT_BENCH_TRIP, until RESET (the drive's own
+                                     faults are latched in ctl_t, ctl_protect) */
     /* configuration: PARAM_SETs since the last COMMIT / RESET / HELLO, applied by COMMIT */
     ctl_config_t staged;
     unsigned staged_n;

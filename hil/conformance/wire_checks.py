@@ -138,7 +138,9 @@ def refusal_cases(p) -> list[tuple[str, bytes]]:
     elif p.type == "enum":
         cases.append((f"{p.name} = code 0xFE", bytes([0xFE]) + bytes(7)))
     else:
-        if "le" in rule:
+        # one above the range, when the wire type can carry it (a u16 ranging to 65535
+        # cannot: the byte-7 case below covers values wider than the type)
+        if "le" in rule and int(rule["le"]) + 1 < 1 << (8 * P.WIDTHS[p.type]):
             cases.append((f"{p.name} = {int(rule['le']) + 1}", P.encode_value(p, int(rule["le"]) + 1)))
         low = rule.get("ge", rule.get("gt", 0) + 1 if "gt" in rule else None)
         if low is not None and low - 1 >= 0:

@@ -130,6 +130,21 @@ def measure(request, hil_session):
 
 
 @pytest.fixture
+def capture(hil_session):
+    """``capture(run, trigger, pre_s=0.005, post_s=0.02, name=…)`` →
+    :class:`hil.run.capture.CaptureWindow` (None: the trigger never fired): the periods
+    of ``run`` around its trigger (``OnFaultOnset``, ``OnDutFault``, ``OnLevel``, from
+    hil.run.capture), written to the run's log and zoomed into by the report."""
+    from hil.run.capture import Capture
+
+    def _capture(run, trigger, *, pre_s=0.005, post_s=0.02, name=None):
+        return hil_session.capture(run, Capture(name or trigger.describe(), trigger,
+                                                pre_s, post_s))
+
+    return _capture
+
+
+@pytest.fixture
 def campaign(request, hil_session):
     """``campaign(experiment, controllers=None, overrides=None)`` →
     :class:`hil.session.campaign_outcome.CampaignOutcome`: the experiment run as a

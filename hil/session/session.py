@@ -327,6 +327,22 @@ class Session:
             log.measurement(m)
         return m
 
+    def capture(self, run, capture) -> "CaptureWindow | None":
+        """The window of ``capture`` (hil/run/capture.py) in ``run``'s record, written to
+        the run's log (``/capture``: the report zooms into it); None when the trigger never
+        fired, and nothing is written."""
+        from hil.run.capture import take_capture
+        window = take_capture(run.data, run.plant.ts_s, capture)
+        log = self.logs.get(id(run))
+        if log is not None and log.finished:
+            raise ConfigError(
+                f"capture({capture.name!r}): the log of run {run_label(run)} was finished "
+                "when the tests of the file that ran it were done; capture a run in a test "
+                "of the file that runs it")
+        if window is not None and log is not None:
+            log.capture(window.to_message())
+        return window
+
     def judge_metrics(self, results: ResultSet, reader: str) -> list[Measurement]:
         """Each run's metrics against the thresholds entries that name exactly that run:
         the experiment, the metric by its name and a controller with one run in
