@@ -30,9 +30,16 @@ def _fmt(v, spec=".4g"):
     return format(v, spec) if isinstance(v, (int, float)) else str(v)
 
 
+#: the table's columns; a run with injected faults shows what the drive did instead
+TRACKING_COLUMNS = ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s",
+                    "mean_horizon", "horizon_convergence_s")
+FAULT_COLUMNS = ("onset_period", "detection_period", "detection_periods", "dut_fault_code",
+                 "peak_current_after_fault_a")
+
+
 def _print_table(results, exp, out) -> None:
-    cols = ("itae_pos", "itae_speed", "max_static_error_rad", "max_delay_s", "mean_horizon",
-            "horizon_convergence_s")
+    faulted = any("onset_period" in r.metrics for r in results)
+    cols = FAULT_COLUMNS if faulted else TRACKING_COLUMNS
     header = ["case", "point", "controller", *cols, "loop_time_f2812_max_us", "status"]
     rows = []
     for r in results:

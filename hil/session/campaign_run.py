@@ -24,6 +24,7 @@ from hil.session.campaign import (CampaignResult, CampaignRun, RunCache, cacheab
                                   take_from_cache)
 from hil.session.campaign_exec import open_executor
 from hil.session.campaign_verdicts import judge, gains, perturbation_text, statistics
+from hil.session.sweep import headline
 from hil.session.results import RefusedRun
 
 #: the result cache's folder when not RUNS_DIR/cache (several runs folders sharing one)
@@ -94,8 +95,7 @@ def run_campaign(session, exp: Experiment, runs: int, controllers=None, override
                 session.progress(
                     f"{exp.id} campaign [{len(done)}/{len(plans)}] draw={plan.draw.index} "
                     f"case={item.case} point={item.point} controller={item.controller}: "
-                    f"itae_pos={item.metrics.get('itae_pos', float('nan')):.4f} "
-                    f"{item.status}")
+                    f"{headline(item.metrics)} {item.status}")
         except BenchSetupError:
             if not done:
                 session.book.discard()

@@ -77,10 +77,22 @@ def run_plans(target: Target, plans: list[RunPlan], *,
         if progress:
             status = r.status
             progress(f"{plan.experiment.id} [{i}/{len(plans)}] case={r.case} point={r.point} "
-                     f"controller={r.controller}: "
-                     f"itae_pos={r.metrics.get('itae_pos', float('nan')):.4f} "
+                     f"controller={r.controller}: {headline(r.metrics)} "
                      f"{status} ({r.host_wall_s:.2f} s)")
     return results
+
+
+def headline(metrics: dict) -> str:
+    """The progress line's figure: the position ITAE, and with injected faults the
+    onset and what the DUT reported when."""
+    text = f"itae_pos={metrics.get('itae_pos', float('nan')):.4f}"
+    if "onset_period" in metrics:
+        from hil.run.fault_metrics import fault_name
+        det = metrics.get("detection_periods", float("nan"))
+        text += (f", fault onset {metrics['onset_period']:g}, DUT: "
+                 + (f"{fault_name(metrics['dut_fault_code'])} after {det:g} periods"
+                    if det == det else "no fault"))
+    return text
 
 
 def run_experiment(exp: Experiment, target: Target | None = None,
