@@ -92,3 +92,29 @@ def test_capture_reaches_the_log_and_the_report(tmp_path):
     assert (cap["name"], cap["k0"], cap["trigger_period"], cap["k1"]) == ("jam", 970, 1000, 1101)
     assert len(cap["columns"]["i_q_a"]) == 131
     assert "capture “jam”" in (session / "report.html").read_text()
+
+
+def test_the_faults_and_captures_are_exported_with_the_run(tmp_path):
+    """hil export of a faulted run with a capture: the plant_faults and dut_fault columns,
+    the /faults messages and the capture's window in the run document."""
+    import json
+
+    from scipy.io import loadmat
+
+    from hil.run.log_run import write_run_log
+    from runrecord.export import export_run
+    exp = dataclasses.replace(EXPERIMENTS["F3"], duration_s=0.12)
+    case = next(c for c in exp.cases if c.label == "dc sag")
+    r = ModelTarget().run(plan_run(exp, case, exp.points()[0], "aave"))
+    log = write_run_log(r, exp, tmp_path / "run.mcap")
+    w = take_capture(r.data, r.plant.ts_s, Capture("sag", OnFaultOnset(0), 0.001, 0.002))
+    log.capture(w.to_message())
+    log.finish()
+    csv = export_run(tmp_path / "run.mcap", "csv", tmp_path / "run.csv").path
+    header = csv.read_text().splitlines()[0]
+    assert "plant_faults" in header and "dut_fault" in header
+    mat = loadmat(export_run(tmp_path / "run.mcap", "mat", tmp_path / "run.mat").path)
+    doc = json.loads(str(mat["meta"]["export_json"][0, 0][0]))
+    assert doc["faults"][0]["name"] == "DcLinkSag" and doc["faults"][0]["onset_period"] == 1000
+    assert doc["captures"][0]["k0"] == 990 and "columns" not in doc["captures"][0]
+    assert json.loads(str(mat["meta"]["faults_json"][0, 0][0])) == doc["faults"]

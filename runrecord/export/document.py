@@ -21,14 +21,19 @@ HEADLINE = ("experiment", "title", "case", "point", "controller", "target", "tim
 
 def run_document(rec: RunRecord, source: str | Path, columns: dict) -> dict:
     """The run as exported: the log's metadata records, measurements, events, link
-    statistics, completeness, and the exported ``columns`` (name → {unit, comment})."""
+    statistics, the injected plant faults (onset and end period) and the triggered
+    captures' windows (the columns are the run's own), completeness, and the exported
+    ``columns`` (name → {unit, comment})."""
     return {
         "format": "pmsm-hil run export", "format_version": FORMAT_VERSION,
         "source": Path(source).name,
         "complete": rec.complete, "incomplete_reason": rec.incomplete_reason,
         "run": rec.meta, "result": rec.result, "metrics": rec.result.get("metrics") or {},
         "measurements": rec.measurements, "events": rec.events,
-        "link_stats": rec.link_stats, "columns": columns,
+        "link_stats": rec.link_stats,
+        "faults": rec.faults,
+        "captures": [{k: v for k, v in c.items() if k != "columns"} for c in rec.captures],
+        "columns": columns,
     }
 
 

@@ -3,7 +3,8 @@
 Variables: one n×1 double per column (``time_s``, ``theta_rad``, …); ``units`` and
 ``comments``, structs with one string field per column; ``meta``, a struct of strings
 (the headline fields, and ``run_json``, ``result_json``, ``measurements_json``,
-``events_json``, ``link_stats_json``, ``export_json``: JSON text for ``jsondecode``);
+``events_json``, ``link_stats_json``, ``faults_json``, ``export_json``: JSON text for
+``jsondecode``);
 ``metrics``, a struct of doubles (NaN where a metric is undefined).
 
 Streams: savemat writes the file header and the structs; each column is then appended
@@ -66,7 +67,7 @@ def _number(v) -> float:
 def write(spool, out: str | Path, doc: dict, chunk_rows: int) -> None:
     from scipy.io import savemat
     meta = headline(doc)
-    for key in ("run", "result", "measurements", "events", "link_stats"):
+    for key in ("run", "result", "measurements", "events", "link_stats", "faults"):
         meta[f"{key}_json"] = to_json(doc[key])
     meta["export_json"] = to_json(doc)
     structs = {
