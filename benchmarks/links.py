@@ -114,7 +114,10 @@ def lockstep_row(link: str, exp_id: str, duration_s: float, codec: str = "compil
 
 def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = "dsp",
                  fs_hz: float = 10_000.0, dut_spin_us: float = 0.0, cpu: int | None = None,
-                 substeps: int | None = None) -> dict:
+                 substeps: int | None = None, capture: bool = False) -> dict:
+    """One real-time row. ``capture``: after the run, a triggered capture (the load step,
+    5 ms before to 20 ms after: hil/run/capture.py) is cut from its record, timed, and its
+    alignment checked (the window's first period − (trigger period − pre_s/Ts))."""
     from hil.targets.emulated import EmulatedOptions, run_emulated
     from hil.plan.experiments import EXPERIMENTS
     from plant_rt.params import PlantConfig, ProtectionParams
@@ -139,7 +142,17 @@ def realtime_row(link: str, seconds: float, codec: str = "compiled", dut: str = 
     from reports.timing_section import longest_streak
     longest = longest_streak(late)
     stats = r.link_stats or {}
-    return {"link": link, "codec": codec, "dut": dut, "seconds": seconds, "fs_hz": fs_hz,
+    cap = {}
+    if capture:
+        from hil.run.capture import Capture, OnLevel, take_capture
+        c = Capture("load step", OnLevel("load_nm", 1.0), pre_s=0.005, post_s=0.02)
+        t1 = time.perf_counter()
+        w = take_capture(r.data, plant.ts_s, c)
+        cap = {"capture_ms": (time.perf_counter() - t1) * 1e3,
+               "capture_align": (None if w is None else
+                                 w.k0 - (w.trigger_period - round(c.pre_s / plant.ts_s)))}
+    return {**cap, "link": link, "codec": codec, "dut": dut, "seconds": seconds,
+            "fs_hz": fs_hz,
             "dut_spin_us": dut_spin_us, "cpu": cpu, "substeps": plant.substeps,
             "planned": r.periods_planned,
             "periods": r.periods_done, "wall_s": r.host_wall_s, "total_s": total_s,

@@ -337,6 +337,17 @@ def main(argv=None) -> int:
           "bench loop past\n  a deadline (data['bench_lateness_us']); RTT over on-time "
           "periods.")
     summary["realtime"] = rows
+    print(f"  with a triggered capture (the load step, 5 ms before to 20 ms after; socket, "
+          f"CPU {cpu}):")
+    caps = [links.realtime_row("socket", rt_s, "compiled", dut, cpu=cpu, capture=True)
+            for dut in ("sil", "dsp")]
+    table(["DUT", "late %", "capture ms", "window start − (trigger − pre) periods"],
+          [[r["dut"], f"{100 * r['late_frac']:.3f}", _f(r["capture_ms"], ".2f"),
+            str(r["capture_align"])] for r in caps], "lrrr")
+    print("  the window is cut from the run's full-rate record after the run: the timing "
+          "loop is the\n  one above, so the late share is that row's again, within the "
+          "host's noise.")
+    summary["realtime_capture"] = caps
 
     rule()
     rate_s = 1.0 if args.quick else 3.0
