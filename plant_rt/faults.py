@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 from plant_rt import fault_kernels as K
 from plant_rt import layout as L
@@ -34,9 +35,10 @@ from plant_rt.validation import check_range
 SIGNALS = {"omega_m_rad_s": K.SIG_OMEGA_M, "theta_m_rad": K.SIG_THETA_M,
            "i_abs_a": K.SIG_I_ABS, "i_q_a": K.SIG_I_Q, "time_s": K.SIG_TIME}
 EDGES = {"rising": K.EDGE_RISING, "either": K.EDGE_EITHER, "falling": K.EDGE_FALLING}
+#: a current-sensor fault's phase → the kernel's phase mask (bit 0: a, bit 1: b)
 PHASES = {"a": 1, "b": 2, "both": 3}
 LEGS = {"a": 0, "b": 1, "c": 2}
-SWITCHES = ("upper", "lower")
+SWITCHES = {"upper": 1, "lower": 0}
 
 
 # --- triggers ---
@@ -135,29 +137,42 @@ TRIGGERS = (AtTime, AtPeriod, OnSignal, AfterFault)
 # --- faults ---
 @dataclass(frozen=True)
 class PlantFault:
-    """Base: a trigger, a duration (None: until the end), and the kind's parameters."""
+    """Base: a trigger, a duration (None: until the end), and the kind's parameters.
+
+    A kind declares its parameters instead of code: ``RULES`` (field → the bounds of
+    plant_rt.validation.check_range), ``CHOICES`` (field → its allowed names and their
+    kernel codes) and ``PARAMS``, the fields that fill the kernel row's F_A, F_B, F_C in
+    that order (plant_rt/fault_kernels.py reads them).
+    """
 
     trigger: object = field(default_factory=lambda: AtTime(0.0))
     duration_s: float | None = None
 
     KIND = 0
     FAMILY = ""
+    RULES: ClassVar[dict] = {}
+    CHOICES: ClassVar[dict] = {}
+    PARAMS: ClassVar[tuple] = ()
 
     def __post_init__(self):
-        o = type(self).__name__
+        o = self.name
         if not isinstance(self.trigger, TRIGGERS):
             raise ConfigError(f"{o}.trigger = {self.trigger!r} is not a trigger: use one of "
                               f"{', '.join(t.__name__ for t in TRIGGERS)}")
         if self.duration_s is not None:
             check_range(o, "duration_s", self.duration_s, unit="s", gt=0)
-        self.check()
-
-    def check(self) -> None:
-        """The kind's own parameters (subclasses)."""
+        for name, choices in self.CHOICES.items():
+            if getattr(self, name) not in choices:
+                raise ConfigError(f"{o}.{name} = {getattr(self, name)!r}: choose one of "
+                                  f"{', '.join(choices)}")
+        for name, rule in self.RULES.items():
+            check_range(o, name, getattr(self, name), **rule)
 
     def params(self) -> tuple:
-        """(F_A, F_B, F_C) of the kernel row (subclasses)."""
-        return 0.0, 0.0, 0.0
+        """(F_A, F_B, F_C) of the kernel row: ``PARAMS``' values, a choice as its code."""
+        values = [float(self.CHOICES[n][getattr(self, n)]) if n in self.CHOICES
+                  else float(getattr(self, n)) for n in self.PARAMS]
+        return tuple(values + [0.0] * (3 - len(values)))
 
     def encode(self, row, ts_s: float, index: int) -> None:
         row[L.F_KIND] = self.KIND
@@ -197,13 +212,8 @@ class EncoderOffsetJump(PlantFault):
     """The count jumps by ``offset_counts`` (a lost index, a slipped coupling)."""
     offset_counts: int = 100
     KIND, FAMILY = K.ENC_OFFSET, "encoder"
-
-    def check(self):
-        check_range(self.name, "offset_counts", self.offset_counts, integer=True,
-                    ge=-2**30, le=2**30)
-
-    def params(self):
-        return float(self.offset_counts), 0.0, 0.0
+    RULES = {"offset_counts": dict(integer=True, ge=-2**30, le=2**30)}
+    PARAMS = ("offset_counts",)
 
 
 @dataclass(frozen=True)
@@ -211,12 +221,8 @@ class EncoderNoiseBurst(PlantFault):
     """Missed and extra counts: rint(std_counts · N(0, 1)) added every period (seeded)."""
     std_counts: float = 5.0
     KIND, FAMILY = K.ENC_NOISE, "encoder"
-
-    def check(self):
-        check_range(self.name, "std_counts", self.std_counts, gt=0, le=2**20)
-
-    def params(self):
-        return float(self.std_counts), 0.0, 0.0
+    RULES = {"std_counts": dict(gt=0, le=2**20)}
+    PARAMS = ("std_counts",)
 
 
 @dataclass(frozen=True)
@@ -225,76 +231,56 @@ class EncoderDirectionFlip(PlantFault):
     KIND, FAMILY = K.ENC_FLIP, "encoder"
 
 
-# current sensor
+# current sensor: ``phase`` a, b or both
 @dataclass(frozen=True)
-class _CurrentFault(PlantFault):
-    phase: str = "a"
-    FAMILY = "current sensor"
-
-    def check(self):
-        if self.phase not in PHASES:
-            raise ConfigError(f"{self.name}.phase = {self.phase!r}: choose one of "
-                              f"{', '.join(PHASES)}")
-
-    def params(self):
-        return float(PHASES[self.phase]), self.value(), 0.0
-
-    def value(self) -> float:
-        return 0.0
-
-
-@dataclass(frozen=True)
-class CurrentOffset(_CurrentFault):
+class CurrentOffset(PlantFault):
     """``offset_a`` added to the phase current before the ADC."""
+    phase: str = "a"
     offset_a: float = 1.0
-    KIND = K.CUR_OFFSET
-
-    def check(self):
-        super().check()
-        check_range(self.name, "offset_a", self.offset_a, unit="A", ge=-1e4, le=1e4)
-
-    def value(self):
-        return float(self.offset_a)
+    KIND, FAMILY = K.CUR_OFFSET, "current sensor"
+    CHOICES = {"phase": PHASES}
+    RULES = {"offset_a": dict(unit="A", ge=-1e4, le=1e4)}
+    PARAMS = ("phase", "offset_a")
 
 
 @dataclass(frozen=True)
-class CurrentGain(_CurrentFault):
+class CurrentGain(PlantFault):
     """The phase current multiplied by ``gain`` before the ADC (a drifted shunt)."""
+    phase: str = "a"
     gain: float = 1.2
-    KIND = K.CUR_GAIN
-
-    def check(self):
-        super().check()
-        check_range(self.name, "gain", self.gain, ge=-100, le=100)
-
-    def value(self):
-        return float(self.gain)
+    KIND, FAMILY = K.CUR_GAIN, "current sensor"
+    CHOICES = {"phase": PHASES}
+    RULES = {"gain": dict(ge=-100, le=100)}
+    PARAMS = ("phase", "gain")
 
 
 @dataclass(frozen=True)
-class CurrentStuck(_CurrentFault):
+class CurrentStuck(PlantFault):
     """The ADC code freezes at its value of the onset period."""
-    KIND = K.CUR_STUCK
+    phase: str = "a"
+    KIND, FAMILY = K.CUR_STUCK, "current sensor"
+    CHOICES = {"phase": PHASES}
+    PARAMS = ("phase",)
 
 
 @dataclass(frozen=True)
-class CurrentSaturation(_CurrentFault):
+class CurrentSaturation(PlantFault):
     """The sensor clips at ±``limit_a`` (an amplifier with a lower range than the ADC)."""
+    phase: str = "a"
     limit_a: float = 5.0
-    KIND = K.CUR_SATURATION
-
-    def check(self):
-        super().check()
-        check_range(self.name, "limit_a", self.limit_a, unit="A", gt=0, le=1e4)
-
-    def value(self):
-        return float(self.limit_a)
+    KIND, FAMILY = K.CUR_SATURATION, "current sensor"
+    CHOICES = {"phase": PHASES}
+    RULES = {"limit_a": dict(unit="A", gt=0, le=1e4)}
+    PARAMS = ("phase", "limit_a")
 
 
 @dataclass(frozen=True)
-class CurrentPhaseLost(_CurrentFault):
+class CurrentPhaseLost(PlantFault):
     """The sensor reads 0 A (the mid code): a broken wire to the ADC."""
-    KIND = K.CUR_LOST
+    phase: str = "a"
+    KIND, FAMILY = K.CUR_LOST, "current sensor"
+    CHOICES = {"phase": PHASES}
+    PARAMS = ("phase",)
 
 
 # inverter
@@ -304,27 +290,18 @@ class SwitchOpen(PlantFault):
     leg: str = "a"
     switch: str = "upper"
     KIND, FAMILY = K.SWITCH_OPEN, "inverter"
-
-    def check(self):
-        if self.leg not in LEGS or self.switch not in SWITCHES:
-            raise ConfigError(f"{self.name}: leg = {self.leg!r} (a, b, c), switch = "
-                              f"{self.switch!r} (upper, lower)")
-
-    def params(self):
-        return float(LEGS[self.leg]), 1.0 if self.switch == "upper" else 0.0, 0.0
+    CHOICES = {"leg": LEGS, "switch": SWITCHES}
+    PARAMS = ("leg", "switch")
 
 
 @dataclass(frozen=True)
 class DcLinkSag(PlantFault):
-    """The DC link drops to (1 − ``fraction``) of its voltage (a weak supply)."""
+    """The DC link drops to (1 − ``fraction``) of its voltage (a weak supply); a negative
+    fraction is a swell."""
     fraction: float = 0.3
     KIND, FAMILY = K.VDC_SAG, "inverter"
-
-    def check(self):
-        check_range(self.name, "fraction", self.fraction, gt=-10, lt=1)
-
-    def params(self):
-        return float(self.fraction), 0.0, 0.0
+    RULES = {"fraction": dict(gt=-10, lt=1)}
+    PARAMS = ("fraction",)
 
 
 @dataclass(frozen=True)
@@ -333,13 +310,8 @@ class DcLinkRipple(PlantFault):
     fraction: float = 0.1
     frequency_hz: float = 100.0
     KIND, FAMILY = K.VDC_RIPPLE, "inverter"
-
-    def check(self):
-        check_range(self.name, "fraction", self.fraction, gt=0, lt=1)
-        check_range(self.name, "frequency_hz", self.frequency_hz, unit="Hz", gt=0)
-
-    def params(self):
-        return float(self.fraction), float(self.frequency_hz), 0.0
+    RULES = {"fraction": dict(gt=0, lt=1), "frequency_hz": dict(unit="Hz", gt=0)}
+    PARAMS = ("fraction", "frequency_hz")
 
 
 # mechanics
@@ -348,12 +320,8 @@ class LoadImpulse(PlantFault):
     """``torque_nm`` of extra load while active (give a duration for an impulse)."""
     torque_nm: float = 1.0
     KIND, FAMILY = K.LOAD_IMPULSE, "mechanics"
-
-    def check(self):
-        check_range(self.name, "torque_nm", self.torque_nm, unit="N·m", ge=-1000, le=1000)
-
-    def params(self):
-        return float(self.torque_nm), 0.0, 0.0
+    RULES = {"torque_nm": dict(unit="N·m", ge=-1000, le=1000)}
+    PARAMS = ("torque_nm",)
 
 
 @dataclass(frozen=True)
@@ -367,12 +335,8 @@ class FrictionStep(PlantFault):
     """Viscous friction rises by ``b_nms`` (N·m per mechanical rad/s): a dry bearing."""
     b_nms: float = 0.01
     KIND, FAMILY = K.FRICTION_STEP, "mechanics"
-
-    def check(self):
-        check_range(self.name, "b_nms", self.b_nms, unit="N·m·s", ge=0, le=100)
-
-    def params(self):
-        return float(self.b_nms), 0.0, 0.0
+    RULES = {"b_nms": dict(unit="N·m·s", ge=0, le=100)}
+    PARAMS = ("b_nms",)
 
 
 # timing
@@ -381,13 +345,8 @@ class LateSample(PlantFault):
     """The DUT gets the sample of ``periods`` periods earlier (a slow conversion)."""
     periods: int = 1
     KIND, FAMILY = K.LATE_SAMPLE, "timing"
-
-    def check(self):
-        check_range(self.name, "periods", self.periods, ge=1, le=L.MAX_DELAY_PERIODS,
-                    integer=True)
-
-    def params(self):
-        return float(self.periods), 0.0, 0.0
+    RULES = {"periods": dict(ge=1, le=L.MAX_DELAY_PERIODS, integer=True)}
+    PARAMS = ("periods",)
 
 
 FAULT_CLASSES = (EncoderStuck, EncoderLost, EncoderOffsetJump, EncoderNoiseBurst,
