@@ -22,15 +22,17 @@ from hil.targets.kinds import TARGET_KINDS
 _SUBJECTS = {
     C.READBACK.key: "parameters", C.REFUSED.key: "parameters",
     C.CONTROLLER.key: "controllers", C.ESTIMATOR.key: "estimators",
+    C.PROTECTION.key: "protection checks",
 }
 
 
 def _cases():
     from dsp_sim.controllers.registry import CONTROLLERS
     from dsp_sim.controllers.wire_parameters import PARAMETERS
-    from hil.conformance.run_checks import ESTIMATORS
+    from hil.conformance.run_checks import ESTIMATORS, PROTECTION_RUNS
     names = {"parameters": [p.name for p in PARAMETERS], "controllers": list(CONTROLLERS),
-             "estimators": list(ESTIMATORS)}
+             "estimators": list(ESTIMATORS),
+             "protection checks": [check for _, _, check in PROTECTION_RUNS]}
     for clause in C.CLAUSES:
         for subject in names.get(_SUBJECTS.get(clause.key), [""]):
             yield pytest.param(clause.key, subject,

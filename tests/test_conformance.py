@@ -164,7 +164,7 @@ def test_the_pytest_module_checks_the_sessions_dut(tmp_path):
                        env={**os.environ, "PYTHONPATH": str(REPO / "tests")})
     assert r.returncode == 1, r.stdout[-2000:]
     assert "FAILED testcases/test_protocol_conformance.py::test_clause[params.readback[kp]]" in r.stdout
-    assert "1 failed, 68 passed, 1 skipped" in r.stdout, r.stdout[-1500:]
+    assert "1 failed, 82 passed, 1 skipped" in r.stdout, r.stdout[-1500:]
     assert "--quick: waits up to 30 s" in r.stdout
 
 

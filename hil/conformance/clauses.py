@@ -106,6 +106,10 @@ ESTIMATOR = _c("estimators.run", "docs/controllers.md (speed estimators)",
 IDEAL = _c("sensing.ideal", "§1 TRUTH_*",
            "ideal sensing (TRUTH_* frames) runs a short E1 as the model target does",
            "controllers")
+PROTECTION = _c("protection.reaction", "§1 Drive protection",
+                "each check (over-current, no motion, DC-link under / over-voltage) trips in "
+                "the sample the model target's does, with its code, in an F1–F4 fault run",
+                "protection")
 STOP = _c("session.stop", "§3 Session, step 6", "CONTROL STOP: the DUT process exits with status 0",
           "session")
 IDLE = _c("session.idle_timeout", "§3 Session, step 6",
@@ -114,5 +118,5 @@ IDLE = _c("session.idle_timeout", "§3 Session, step 6",
 #: every clause, in the order they are checked and reported
 CLAUSES = (HELLO, CAPS, DEFAULTS, READBACK, REFUSED, UNKNOWN, LAMBDA, RESET, ANSWER, RESEND,
            INCOMPLETE, TRIPPED, BAD_CRC, TRUNCATED, LOOP_TIME, CONTROLLER, ESTIMATOR, IDEAL,
-           STOP, IDLE)
+           PROTECTION, STOP, IDLE)
 BY_KEY = {c.key: c for c in CLAUSES}

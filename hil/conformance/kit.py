@@ -21,7 +21,7 @@ from hil.conformance import clauses as C
 from hil.conformance.clauses import FAIL, NOT_APPLICABLE, PASS, SKIPPED, Outcome
 from hil.conformance.probe import Probe
 from hil.conformance.run_checks import (check_controllers, check_estimators, check_ideal,
-                                        main_controller)
+                                        check_protection, main_controller)
 from hil.conformance.stream import ModelStream
 from hil.conformance import wire_checks as W
 from hil.dut.dut_process import DutSession
@@ -112,6 +112,7 @@ def check_conformance(target, *, quick: bool = False, itae_tolerance: float = 0.
     add(check_controllers(target, caps, itae_tolerance))
     add(check_estimators(target, caps, itae_tolerance))
     add(check_ideal(target, caps, itae_tolerance))
+    add(check_protection(target, caps))
     add([_check_stop(target, stream_ts)])
     if quick:
         add([Outcome(C.IDLE, SKIPPED, f"--quick: waits up to {idle_timeout_s:g} s")])

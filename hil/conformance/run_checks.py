@@ -95,6 +95,56 @@ def check_estimators(target, caps, tolerance: float) -> list[Outcome]:
     return out
 
 
+#: the fault runs of the protection clause: one per check, (experiment, case, the check)
+PROTECTION_RUNS = (("F1", "direction flip", "over-current"),
+                   ("F4", "locked rotor", "no motion"),
+                   ("F3", "dc sag", "under-voltage"), ("F3", "dc swell", "over-voltage"))
+#: the wire parameters of the drive protection (docs/protocol.md, "Drive protection")
+PROTECTION_PARAMETERS = ("oc_trip", "still_current", "still_periods", "vdc_min", "vdc_max")
+
+
+def check_protection(target, caps) -> list[Outcome]:
+    """The drive protection: the same detection period and fault code as the model target
+    in one fault run per check. Its decisions are integer comparisons on the wire's
+    values, so a fixed-point build must be exact too (no tolerance)."""
+    from drivers.protocol import DUT_FAULTS
+    from dsp_sim.controllers.wire_parameters import BY_NAME
+    missing = [n for n in PROTECTION_PARAMETERS if not caps.param_mask >> BY_NAME[n].pid & 1]
+    if missing:
+        return [Outcome(C.PROTECTION, NOT_CLAIMED, f"IDENT_CAPS does not claim "
+                        f"{', '.join(missing)}", check) for _, _, check in PROTECTION_RUNS]
+    out = []
+    for eid, label, check in PROTECTION_RUNS:
+        exp = EXPERIMENTS[eid]
+        case = next(c for c in exp.cases if c.label == label)
+        plan = plan_run(exp, case, exp.points()[0], main_controller(caps))
+        model = ModelTarget().run(plan)
+        try:
+            r = target.run(plan)
+        except (DutCannotConfigure, DutConfigMismatch) as err:
+            out.append(Outcome(C.PROTECTION, FAIL, f"{eid} {label}: {err}", check))
+            continue
+        keys = ("onset_period", "detection_period", "dut_fault_code")
+        want = tuple(model.metrics.get(k) for k in keys)
+        got = tuple(r.metrics.get(k) for k in keys)
+        if r.error or r.periods_done != plan.periods:
+            out.append(Outcome(C.PROTECTION, FAIL, f"{eid} {label}: the run ended after "
+                               f"{r.periods_done}/{plan.periods} periods: {r.error or r.trip}",
+                               check))
+        elif got == want:
+            out.append(Outcome(C.PROTECTION, PASS, f"{eid} {label}: fault at period "
+                               f"{want[0]:g}, {DUT_FAULTS[int(want[2])]} reported at period "
+                               f"{want[1]:g}, as the model target", check))
+        else:
+            def said(m):
+                return (f"{DUT_FAULTS.get(int(m[2]), 'no fault')} at period {m[1]:g}"
+                        if m[2] else "no fault")
+            out.append(Outcome(C.PROTECTION, FAIL, f"{eid} {label}: the DUT reported "
+                               f"{said(got)}; the model target {said(want)} (docs/protocol.md"
+                               ", Drive protection)", check))
+    return out
+
+
 def check_ideal(target, caps, tolerance: float) -> list[Outcome]:
     return [_compare(C.IDEAL, "", target, SHORT_E1, SHORT_E1.points()[0], main_controller(caps),
                      tolerance)]
