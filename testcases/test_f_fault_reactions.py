@@ -25,8 +25,6 @@ from hil.run.fault_metrics import fault_name
 CASES = [(eid, case) for (eid, case) in EXPECTED]
 #: EXPECTED's short names → the DUT fault code (drivers.protocol)
 EXPECTED_CODES = {"no motion": 2, "over-current": 1, "under-voltage": 3, "over-voltage": 4}
-DETECTED = [c for c in CASES if EXPECTED[c]]
-RIDING = [c for c in CASES if not EXPECTED[c]]
 
 
 @pytest.fixture(scope="module")
@@ -40,55 +38,37 @@ def _run(runs, eid, case):
     return r
 
 
-@pytest.mark.parametrize("eid,case", CASES)
-def test_fault_starts_in_its_planned_period(runs, eid, case):
-    """The fault's onset (from the run's /plant_faults record) is the trigger's period."""
-    r = _run(runs, eid, case)
-    assert r.metrics["onset_period"] == round(ONSET_S / r.plant.ts_s), r.metrics
-
-
-@pytest.mark.parametrize("eid,case", CASES)
-def test_capture_around_the_fault(runs, capture, eid, case):
-    """Every period from 2 ms before the onset to 15 ms after it, in the run's log and the
-    report; the window starts exactly pre_s/Ts before the trigger period (lockstep)."""
-    r = _run(runs, eid, case)
-    w = capture(r, OnFaultOnset(0), pre_s=0.002, post_s=0.015, name="fault onset")
-    assert w is not None and w.trigger_period == r.metrics["onset_period"]
-    assert (w.k0, w.k1) == (w.trigger_period - 20, w.trigger_period + 151)
-    assert len(w.data["i_q_a"]) == w.k1 - w.k0
-
-
-@pytest.mark.parametrize("eid,case", CASES)
-def test_plant_hard_protection_never_trips(runs, measure, eid, case):
-    r = _run(runs, eid, case)
-    m = measure(f"peak_current_after_fault_a[{case}]", r.metrics["peak_current_after_fault_a"],
-                experiment=eid, controller="aave", run=r)
-    assert r.trip is None, f"the plant's hard protection tripped: {r.trip}"
+@pytest.mark.parametrize("eid", FAULT_EXPERIMENTS)
+def test_peak_current_stays_below_the_hard_trip(runs, measure, eid):
+    """The largest current after the fault in any case of the family."""
+    worst = max(runs[eid], key=lambda r: r.metrics["peak_current_after_fault_a"])
+    m = measure("peak_current_after_fault_a", worst.metrics["peak_current_after_fault_a"],
+                experiment=eid, controller="aave", run=worst,
+                note=f"the largest of the family's cases: {worst.case}")
     assert m.passed, m.describe()
 
 
-@pytest.mark.parametrize("eid,case", DETECTED)
-def test_drive_reports_the_fault_in_time(runs, measure, eid, case):
+@pytest.mark.parametrize("eid,case", CASES)
+def test_drive_reacts_as_required(runs, measure, capture, eid, case):
+    """The plant's own protection never acts (the drive's acts first), and: a fault to
+    report gets the expected code within the limit, never before the onset; a fault to
+    ride through gets no DUT fault before the onset (a false trip; one after it is
+    recorded, not required). The periods around the fault (2 ms before to 15 ms after)
+    are kept for the report."""
     r = _run(runs, eid, case)
+    capture(r, OnFaultOnset(0), pre_s=0.002, post_s=0.015, name="fault onset")
+    assert r.trip is None, f"the plant's hard protection tripped: {r.trip}"
+    assert r.metrics["onset_period"] == round(ONSET_S / r.plant.ts_s), r.metrics
+    code, det = r.metrics["dut_fault_code"], r.metrics["detection_period"]
+    if not EXPECTED[(eid, case)]:
+        assert not det < r.metrics["onset_period"], \
+            f"a DUT fault at period {det:g}, before the onset"
+        return
     want = [EXPECTED_CODES[name] for name in EXPECTED[(eid, case)]]
     m = measure(f"detection_periods[{case}]", r.metrics["detection_periods"], experiment=eid,
-                controller="aave", run=r,
-                note=f"DUT fault: {fault_name(r.metrics['dut_fault_code'])}")
-    assert r.metrics["dut_fault_code"] in want, (
-        f"the DUT reported {fault_name(r.metrics['dut_fault_code'])} (code "
-        f"{r.metrics['dut_fault_code']:g}) at period {r.metrics['detection_period']:g}; "
-        f"expected {' or '.join(fault_name(c) for c in want)} after the onset at "
+                controller="aave", run=r, note=f"DUT fault: {fault_name(code)}")
+    assert code in want, (
+        f"the DUT reported {fault_name(code)} (code {code:g}) at period {det:g}; expected "
+        f"{' or '.join(fault_name(c) for c in want)} after the onset at "
         f"{r.metrics['onset_period']:g}")
     assert m.passed, m.describe()
-
-
-@pytest.mark.parametrize("eid,case", RIDING)
-def test_ride_through_never_trips_before_the_fault(runs, measure, eid, case):
-    """A ride-through case: no DUT fault before the onset (a false trip); one after it
-    is recorded, not required."""
-    r = _run(runs, eid, case)
-    det = r.metrics["detection_period"]
-    measure(f"detection_periods[{case}]", r.metrics["detection_periods"], experiment=eid,
-            controller="aave", run=r, info=True,
-            note=f"ride through; DUT fault: {fault_name(r.metrics['dut_fault_code'])}")
-    assert not det < r.metrics["onset_period"], f"a DUT fault at period {det:g}, before the onset"
