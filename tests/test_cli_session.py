@@ -106,7 +106,7 @@ def test_the_report_sets_what_the_dut_confirmed_beside_the_plan(tmp_path, capsys
     assert main(["run", "E1", "--target", "emulated", "--controller", "aave", "--runs-dir",
                  str(runs)]) == EXIT_OK
     page = ((runs / "latest") / "report.html").read_text()
-    assert "Settings the DUT confirmed" in page and "23 of 23 planned" in page
+    assert "Settings the DUT confirmed" in page and "28 of 28 planned" in page
     log = read_run(next((runs / "latest").glob("E1_*.mcap")))
     row = settings_row(log)
     assert row.dut == "SIMD 2.0 / py-ref" and not row.differences
