@@ -17,7 +17,6 @@ after 28, the DC link in the onset period; every case below 150 A.
 
 import pytest
 
-from drivers.protocol import DUT_FAULTS
 from hil.plan.fault_experiments import EXPECTED, FAULT_EXPERIMENTS, ONSET_S
 from hil.run.capture import OnFaultOnset
 from hil.run.fault_metrics import fault_name

@@ -9,7 +9,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from plant_rt import faults as F
 from plant_rt.errors import ConfigError
 
 from hil.plan.experiments import EXPERIMENTS

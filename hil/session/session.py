@@ -327,10 +327,10 @@ class Session:
             log.measurement(m)
         return m
 
-    def capture(self, run, capture) -> "CaptureWindow | None":
-        """The window of ``capture`` (hil/run/capture.py) in ``run``'s record, written to
-        the run's log (``/capture``: the report zooms into it); None when the trigger never
-        fired, and nothing is written."""
+    def capture(self, run, capture):
+        """The :class:`~hil.run.capture.CaptureWindow` of ``capture`` in ``run``'s record,
+        written to the run's log (``/capture``: the report zooms into it); None when the
+        trigger never fired, and nothing is written."""
         from hil.run.capture import take_capture
         window = take_capture(run.data, run.plant.ts_s, capture)
         log = self.logs.get(id(run))
