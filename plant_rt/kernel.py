@@ -45,7 +45,7 @@ def _take_sample(state, prm):
     state[base + L.M_OMEGA_E] = state[L.S_OMEGA_E]
     state[base + L.M_ID] = i_d
     state[base + L.M_IQ] = i_q
-    count = encoder_count(th, prm[L.P_POLES], prm[L.P_CPR])
+    count = encoder_count(th, prm[L.P_POLES], prm[L.P_CPR], prm[L.P_ENC_OFFSET])
     i_a, i_b = phase_currents_ab(i_d, i_q, th)
     if faulty:
         count, i_a, i_b = faults_on_reading(state, prm, k, count, i_a, i_b)

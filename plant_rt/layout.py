@@ -22,7 +22,10 @@ MAX_FAULTS = 8
 F_KIND, F_TRIG, F_T_PERIOD, F_T_SIGNAL, F_T_LEVEL, F_T_EDGE, F_T_HYST = 0, 1, 2, 3, 4, 5, 6
 F_T_AFTER, F_T_DELAY, F_DURATION, F_A, F_B, F_C = 7, 8, 9, 10, 11, 12
 FW = 13
-NP = P_FAULT_ROWS + MAX_FAULTS * FW
+#: the encoder's zero offset within one count (EncoderParams.zero_offset_counts), after
+#: the fault rows so that no earlier slot moved
+P_ENC_OFFSET = P_FAULT_ROWS + MAX_FAULTS * FW
+NP = P_ENC_OFFSET + 1
 
 # --- one sensor sample (what the controller can see, before its own decoding) ---
 M_THETA_E, M_OMEGA_E, M_ID, M_IQ = 0, 1, 2, 3      # true values (ideal sensing)

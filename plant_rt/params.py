@@ -76,12 +76,20 @@ class EncoderParams:
     """
 
     counts_per_rev: int = 10_000
+    #: where the counter's edges lie against the rotor's zero angle, as a fraction of
+    #: one count (0 ≤ it < 1): how far past an edge the rotor stood at power-on. An
+    #: incremental counter starts at 0 wherever the rotor is, so only this part of an
+    #: initial angle or a zero offset is noise; a whole-count offset is a commissioning
+    #: error of the angle (``faults.EncoderOffsetJump``). A campaign draws it
+    #: (``encoder_offset_counts`` in hil/plan/perturbations.py).
+    zero_offset_counts: float = 0.0
 
-    RULES = {"counts_per_rev": dict(ge=4, le=2**30, integer=True)}
+    RULES = {"counts_per_rev": dict(ge=4, le=2**30, integer=True),
+             "zero_offset_counts": dict(unit="count", ge=0, lt=1)}
 
     def __post_init__(self):
-        check_range(type(self).__name__, "counts_per_rev", self.counts_per_rev,
-                    **self.RULES["counts_per_rev"])
+        for name, rule in self.RULES.items():
+            check_range(type(self).__name__, name, getattr(self, name), **rule)
 
     @classmethod
     def incremental(cls, lines: int) -> "EncoderParams":
@@ -223,6 +231,7 @@ class PlantConfig:
         arr[L.P_TS] = self.ts_s
         arr[L.P_SUBSTEPS] = self.substeps
         arr[L.P_CPR] = self.encoder.counts_per_rev
+        arr[L.P_ENC_OFFSET] = self.encoder.zero_offset_counts
         arr[L.P_ADC_BITS] = a.bits
         arr[L.P_ADC_FS] = a.full_scale_a
         arr[L.P_ADC_NOISE] = a.noise_std_a

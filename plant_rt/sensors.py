@@ -16,13 +16,15 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(inline="always", cache=True)
-def encoder_count(theta_e, pole_pairs, counts_per_rev):
+def encoder_count(theta_e, pole_pairs, counts_per_rev, zero_offset_counts=0.0):
     """Signed incremental count of the mechanical angle θ_e/p, truncated toward −∞.
 
     floor() keeps the error in [0, 1) count for either direction of rotation, like
-    a quadrature counter that started at zero.
+    a quadrature counter that started at zero. ``zero_offset_counts`` (0 ≤ it < 1) is
+    how far past an edge the rotor stood when the counter started: the count is still 0
+    at θ = 0, but the next edge comes that much earlier (adding 0.0 changes nothing).
     """
-    return math.floor(theta_e / pole_pairs * counts_per_rev / TWO_PI)
+    return math.floor(theta_e / pole_pairs * counts_per_rev / TWO_PI + zero_offset_counts)
 
 
 @njit(inline="always", cache=True)

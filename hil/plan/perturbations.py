@@ -31,6 +31,8 @@ from plant_rt.load import LoadTable
 TOLERANCE_FIELDS = {"rs": "rs_ohm", "ls": "ls_h", "psi_m": "psi_m_wb", "j": "j_kgm2",
                     "b": "b_nms"}
 DISTRIBUTIONS = ("uniform", "normal")
+#: the largest zero offset below one count (an offset of 1 would be the next edge)
+_BELOW_ONE = float(np.nextafter(1.0, 0.0))
 
 
 def _number(v) -> bool:
@@ -58,6 +60,13 @@ class Perturbations:
     #: RK4 sub-steps per period drawn from these (the integration must not matter);
     #: () keeps the experiment's own
     substeps: tuple = (10, 20)
+    #: the encoder's zero offset within one count (``EncoderParams.zero_offset_counts``),
+    #: drawn uniform in [0, this) counts: where the counter's edges lie against the
+    #: rotor's angle at power-on (the only part of an initial rotor angle an incremental
+    #: counter, which starts at 0, can see): the default 1.0 draws it over a whole count,
+    #: so no verdict rests on where the edges happen to lie (in E7 alone it moves position
+    #: ITAE by up to 9 %). Acts only where the controller reads counts.
+    encoder_offset_counts: float = 1.0
 
     def __post_init__(self):
         if not (_number(self.noise_std_a) and 0 <= self.noise_std_a <= 10):
@@ -66,6 +75,10 @@ class Perturbations:
         if not (_number(self.load_jitter_s) and 0 <= self.load_jitter_s <= 0.1):
             raise ConfigError(f"perturbation load_jitter_s = {self.load_jitter_s!r} must be "
                               "0 … 0.1 s (0 switches it off)")
+        if not (_number(self.encoder_offset_counts) and 0 <= self.encoder_offset_counts <= 1):
+            raise ConfigError(f"perturbation encoder_offset_counts = "
+                              f"{self.encoder_offset_counts!r} must be 0 … 1 (counts; 0 "
+                              "switches it off, 1 draws over a whole count)")
         if not isinstance(self.tolerance_pct, dict):
             raise ConfigError(f"perturbation tolerance_pct = {self.tolerance_pct!r} must be a "
                               "table (rs = 5.0, …)")
@@ -125,6 +138,7 @@ class Draw:
     load_shift_s: float
     ratios: dict            # "rs" → true / nameplate
     substeps: int | None
+    encoder_offset_counts: float = 0.0
 
     def describe(self) -> dict:
         return asdict(self)
@@ -142,8 +156,13 @@ def draw(perturbations: Perturbations, campaign_seed: int, index: int) -> Draw:
         pct = perturbations.tolerance_pct.get(name, 0.0)
         ratios[name] = 1.0 + u * pct / 100.0
     k = int(rng.integers(0, len(perturbations.substeps))) if perturbations.substeps else None
+    # drawn last and always, so that switching it on or off leaves every other draw as
+    # it was (campaigns measured before it existed keep their plants)
+    u = float(rng.uniform(0.0, 1.0))
     return Draw(index=index, noise_seed=noise_seed, load_shift_s=shift, ratios=ratios,
-                substeps=perturbations.substeps[k] if k is not None else None)
+                substeps=perturbations.substeps[k] if k is not None else None,
+                encoder_offset_counts=min(u * perturbations.encoder_offset_counts,
+                                          _BELOW_ONE))
 
 
 def shifted_load(load: LoadTable, shift_s: float, end_s: float) -> LoadTable:
@@ -163,7 +182,9 @@ def perturbed(plan, d: Draw, perturbations: Perturbations):
     motor = plant.motor.scaled(**d.ratios)
     adc = replace(plant.adc, noise_std_a=perturbations.noise_std_a) \
         if perturbations.noise_std_a > 0 and plant.adc.noise_std_a == 0 else plant.adc
-    plant = replace(plant, motor=motor, adc=adc, seed=d.noise_seed,
+    encoder = replace(plant.encoder, zero_offset_counts=d.encoder_offset_counts) \
+        if d.encoder_offset_counts else plant.encoder
+    plant = replace(plant, motor=motor, adc=adc, encoder=encoder, seed=d.noise_seed,
                     substeps=d.substeps or plant.substeps)
     load = shifted_load(plan.case.load, d.load_shift_s, plan.experiment.duration_s)
     case = replace(plan.case, load=load) if load is not plan.case.load else plan.case

@@ -39,7 +39,9 @@ def perturbation_text(rules) -> str:
              f"load steps ±{p.load_jitter_s * 1e3:g} ms" if p.load_jitter_s else
              "load steps fixed",
              f"RK4 sub-steps {'|'.join(map(str, p.substeps))}" if p.substeps else
-             "sub-steps fixed"]
+             "sub-steps fixed",
+             f"encoder zero offset 0 … {p.encoder_offset_counts:g} count"
+             if p.encoder_offset_counts else "encoder zero offset fixed"]
     return "; ".join(parts) + f"; seed {rules.seed}"
 
 
