@@ -81,13 +81,45 @@ def test_draws_depend_on_seed_and_index_only():
 
 def test_every_perturbation_switched_off_gives_the_experiment_s_own_run():
     off = Perturbations(noise_std_a=0.0, load_jitter_s=0.0, substeps=(),
-                        tolerance_pct={k: 0.0 for k in ("rs", "ls", "psi_m", "j", "b")})
-    exp = get_experiment("E1")
+                        tolerance_pct={k: 0.0 for k in ("rs", "ls", "psi_m", "j", "b")},
+                        encoder_offset_counts=0.0)
+    for exp_id in ("E1", "E7"):                 # ideal sensing; encoder counts and ADC
+        exp = replace(get_experiment(exp_id), duration_s=0.2)
+        plan = plan_experiment(exp, ("aave",))[0]
+        twin = perturbed(plan, draw(off, 7, 3), off)
+        assert twin.plant.motor == plan.plant.motor and twin.case == plan.case
+        assert twin.plant.encoder == plan.plant.encoder
+        target = ModelTarget()
+        assert target.run(twin).switching_digest == target.run(plan).switching_digest
+
+
+def test_the_encoder_zero_offset_is_drawn_within_one_count_and_last():
+    """Each draw puts the encoder's edges elsewhere within one count (an incremental
+    counter starts at 0 wherever the rotor stands); it is drawn after everything else,
+    so switching it off leaves every other draw — and the campaigns measured before it
+    existed — as they were. In E7 (2 500 lines) it changes the run."""
+    on, off = Perturbations(), Perturbations(encoder_offset_counts=0.0)
+    assert on.encoder_offset_counts == 1.0                  # on by default
+    offsets = [draw(on, 0, i).encoder_offset_counts for i in range(64)]
+    assert all(0.0 <= x < 1.0 for x in offsets) and max(offsets) - min(offsets) > 0.8
+    for i in range(16):
+        a, b = draw(on, 0, i), draw(off, 0, i)
+        assert b.encoder_offset_counts == 0.0
+        assert replace(a, encoder_offset_counts=0.0) == b
+    half = Perturbations(encoder_offset_counts=0.25)
+    assert all(draw(half, 0, i).encoder_offset_counts < 0.25 for i in range(32))
+    exp = replace(get_experiment("E7"), duration_s=0.2)
     plan = plan_experiment(exp, ("aave",))[0]
-    twin = perturbed(plan, draw(off, 7, 3), off)
-    assert twin.plant.motor == plan.plant.motor and twin.case == plan.case
+    d = draw(on, 0, 0)
+    moved = perturbed(plan, d, on)
+    assert moved.plant.encoder.zero_offset_counts == d.encoder_offset_counts > 0.5
+    assert moved.plant.encoder.counts_per_rev == plan.plant.encoder.counts_per_rev
+    still = perturbed(plan, replace(d, encoder_offset_counts=0.0), on)
     target = ModelTarget()
-    assert target.run(twin).switching_digest == target.run(plan).switching_digest
+    assert target.run(moved).switching_digest != target.run(still).switching_digest
+    with pytest.raises(ConfigError, match=r"t\.toml: perturbation encoder_offset_counts = "
+                                          r"1\.5 must be 0 … 1"):
+        Perturbations.from_table({"encoder_offset_counts": 1.5}, "t.toml")
 
 
 def test_perturbation_tables_are_checked_and_name_the_key():

@@ -137,6 +137,31 @@ def test_encoder_forward_then_reverse_trajectory():
     assert counts[-1] == counts[0]
 
 
+def test_encoder_zero_offset_moves_the_edges_not_the_zero():
+    """With the counter's edges φ of a count ahead of the rotor's zero (0 ≤ φ < 1) the
+    count is still 0 at θ = 0 and −1 just below it, but the next edge comes φ earlier:
+    every count stays within (φ − 1, φ] of the true angle in counts. Through the plant
+    (EncoderParams.zero_offset_counts) the sample's count is the same function."""
+    p, cpr, phi = 4, 10_000, 0.7
+    per_count = TWO_PI * p / cpr               # θ_e of one count
+    assert encoder_count(0.0, p, cpr, phi) == 0
+    assert encoder_count(-1e-9, p, cpr, phi) == 0      # less than φ below zero: still 0
+    assert encoder_count(-(phi + 1e-6) * per_count, p, cpr, phi) == -1
+    assert encoder_count((1 - phi - 1e-6) * per_count, p, cpr, phi) == 0
+    assert encoder_count((1 - phi + 1e-6) * per_count, p, cpr, phi) == 1
+    rng = np.random.default_rng(3)
+    for theta in rng.uniform(-60.0, 60.0, 2000):
+        c = encoder_count(theta, p, cpr, phi)
+        x = theta / per_count
+        assert phi - 1 < c - x <= phi
+    cfg = P.PlantConfig(encoder=P.EncoderParams(zero_offset_counts=phi))
+    assert cfg.as_array()[L.P_ENC_OFFSET] == phi
+    assert P.PlantConfig().as_array()[L.P_ENC_OFFSET] == 0.0
+    for bad in (1.0, -0.1, float("nan")):
+        with pytest.raises(P.ConfigError, match="EncoderParams.zero_offset_counts"):
+            P.EncoderParams(zero_offset_counts=bad)
+
+
 def test_encoder_through_emulator_reversing_run():
     """Real plant run: a six-step drive 90° ahead of the rotor, then 90° behind (reversal).
 

@@ -64,8 +64,9 @@ class Perturbations:
     #: drawn uniform in [0, this) counts: where the counter's edges lie against the
     #: rotor's angle at power-on (the only part of an initial rotor angle an incremental
     #: counter, which starts at 0, can see): the default 1.0 draws it over a whole count,
-    #: so no verdict rests on where the edges happen to lie (in E7 alone it moves position
-    #: ITAE by up to 9 %). Acts only where the controller reads counts.
+    #: so no verdict rests on where the edges happen to lie (over eight offsets E7's
+    #: position ITAE moves by 1.6 % for AAVE, 3.9 % for NMPSC: more than the gain between
+    #: them). Acts only where the controller reads counts.
     encoder_offset_counts: float = 1.0
 
     def __post_init__(self):
