@@ -17,9 +17,11 @@ difference estimator (+2.3 %, +1.4 %); every other cell is worse (window, low-pa
 observer −5 … −26 %); +15 % is reached nowhere. At 800 V the proposed controllers trip
 the 150 A over-current protection in every cell (NMPSC too, except with the difference
 estimator), and with the observer at 540 V all three trip. These are single runs: as a campaign
-(``hil run E9 --campaign 16 --full``, docs/experiments.md) the claim HOLDS in the same two
-difference/2 500-line cells at 311 and 540 V for both proposed controllers (literal
-+0.6 ± 0.4 and +0.8 ± 0.7 %), E7's cell included, where the one run above says −1.6 %.
+(``hil run E9 --campaign 16 --full``, docs/experiments.md) the claim HOLDS in the
+difference/2 500-line cells at 311 V for both proposed controllers (literal +0.5 ± 0.4 %)
+and at 540 V for the rising variant; the literal AAVE in E7's cell, where the one run
+above says −1.6 %, is within the noise over 16 draws (+0.5 ± 0.8 %) and HOLDS over 64
+(+0.47 ± 0.33 %).
 """
 
 import pytest
