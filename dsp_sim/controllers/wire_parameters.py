@@ -44,6 +44,8 @@ _NESTED = {"model": MotorParams, "encoder": EncoderParams, "adc": AdcParams}
 NOT_PARAMETERS = {
     "adc.noise_std_a": "plant-side ADC noise: the plant adds it before coding",
     "adc.offset_a": "plant-side ADC offset: the plant adds it before coding",
+    "encoder.zero_offset_counts": "plant-side: where the encoder's edges lie against the "
+                                  "rotor's zero; a DUT counts from 0 and cannot know it",
 }
 #: (id, wire name, ControllerParams field (dotted), wire type, description). Ids are
 #: stable: append new parameters, never renumber (a board's firmware knows them).
