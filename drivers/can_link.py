@@ -23,7 +23,7 @@ import time
 from collections import Counter
 
 from drivers.errors import FrameError, LinkError, UnknownIdError, require
-from drivers.link import Link
+from drivers.link import Link, give_way
 from drivers.protocol import DEFAULT_BASE_ID, MESSAGE_TYPES, Message, MsgId, decode
 
 log = logging.getLogger(__name__)
@@ -159,6 +159,7 @@ class CanLink(Link):
                         return frame
                     if time.perf_counter() >= t_end:
                         break
+                    give_way()
                 if timeout_s is not None:
                     timeout_s = max(0.0, timeout_s - self.spin_s)
             return self._bus.recv(timeout=timeout_s)

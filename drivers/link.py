@@ -10,6 +10,7 @@ kept as an event, and ``recv`` keeps waiting for a good one until the timeout.
 from __future__ import annotations
 
 import logging
+import os
 import time
 from abc import ABC, abstractmethod
 from collections import deque
@@ -18,6 +19,18 @@ from dataclasses import asdict, dataclass
 from drivers.errors import FrameError, UnknownIdError
 from drivers.framing import CrcError
 from drivers.protocol import PARAM_SET_IDS, PARAM_VALUE_IDS, Message, MsgId
+
+
+def give_way() -> None:
+    """Between two polls of a link, hand the CPU to any other runnable task on it
+    (``sched_yield``). When the other end of the link, or any other work, shares this
+    CPU, a poll spinning through its time slice only delays the answer it waits for
+    (measured: lockstep E5 with one other core busy took 110 s, 67 s with this, 27 s
+    with the machine idle); on an otherwise idle CPU it returns at once."""
+    _sched_yield()
+
+
+_sched_yield = getattr(os, "sched_yield", lambda: None)
 
 log = logging.getLogger(__name__)
 

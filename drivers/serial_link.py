@@ -16,7 +16,7 @@ from collections import deque
 
 from drivers.errors import LinkError, require
 from drivers.framing import DELIMITER, Deframer, decode_packet, encode_frame
-from drivers.link import Link
+from drivers.link import Link, give_way
 from drivers.protocol import Message
 
 
@@ -169,6 +169,7 @@ class SerialLink(Link):
             # a vanished pty peer raises EIO)
             if time.perf_counter() >= t_end:
                 break
+            give_way()
         if timeout_s is None:
             return b"", None
         return b"", max(0.0, timeout_s - self.spin_s)

@@ -30,6 +30,7 @@
 
 #include <errno.h>
 #include <fcntl.h>
+#include <sched.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -313,7 +314,10 @@ static long long mono_ns(void)
     return (long long)ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
-/* bytes read within spin_us (> 0), end of file (0), or none yet (-1, errno EAGAIN) */
+/* bytes read within spin_us (> 0), end of file (0), or none yet (-1, errno EAGAIN).
+ * Between two polls the CPU goes to any other runnable task on it (sched_yield): when
+ * the bench shares this CPU, spinning through the time slice only delays the frame
+ * this loop waits for; with the CPU otherwise idle sched_yield returns at once. */
 static ssize_t spin_read(int fd, unsigned char *buf, size_t cap)
 {
     long long end = mono_ns() + (long long)(spin_us * 1e3);
@@ -322,6 +326,7 @@ static ssize_t spin_read(int fd, unsigned char *buf, size_t cap)
         n = read(fd, buf, cap);
         if (n >= 0 || (errno != EAGAIN && errno != EINTR))
             return n;
+        sched_yield();
     } while (mono_ns() < end);
     errno = EAGAIN;
     return -1;
