@@ -41,6 +41,17 @@ LEGS = {"a": 0, "b": 1, "c": 2}
 SWITCHES = {"upper": 1, "lower": 0}
 
 
+def check_crossing(owner: str, edge: str, level_field: str, level, hysteresis_field: str,
+                   hysteresis) -> None:
+    """The settings of a level crossing (:func:`fault_kernels.first_crossing`), for a
+    fault's trigger and a capture's alike: a known edge, a finite level, a hysteresis
+    ≥ 0; a ConfigError naming ``owner``'s field otherwise."""
+    if edge not in EDGES:
+        raise ConfigError(f"{owner}.edge = {edge!r}: choose one of {', '.join(EDGES)}")
+    check_range(owner, level_field, level)
+    check_range(owner, hysteresis_field, hysteresis, ge=0)
+
+
 # --- triggers ---
 @dataclass(frozen=True)
 class AtTime:
@@ -90,10 +101,8 @@ class OnSignal:
         if self.signal not in SIGNALS:
             raise ConfigError(f"{o}.signal = {self.signal!r} is not a signal: choose one of "
                               f"{', '.join(SIGNALS)}")
-        if self.edge not in EDGES:
-            raise ConfigError(f"{o}.edge = {self.edge!r}: choose one of {', '.join(EDGES)}")
-        check_range(o, "level_si", self.level_si)
-        check_range(o, "hysteresis_si", self.hysteresis_si, ge=0)
+        check_crossing(o, self.edge, "level_si", self.level_si, "hysteresis_si",
+                       self.hysteresis_si)
 
     def encode(self, row, ts_s: float, index: int) -> None:
         row[L.F_TRIG] = K.TRIG_SIGNAL

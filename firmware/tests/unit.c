@@ -111,10 +111,14 @@ static void send_frame(pfw_t *p, unsigned id, const pm_byte payload[8])
     CHECK(pfw_feed(p, wire, 13) == PFW_OK);
 }
 
-static void sample(pfw_t *p, uint16_t seq, int32_t count)
+/* one sample's three frames: REFERENCE 0, SENSOR_POS (count, status), SENSOR_CUR (phase
+ * codes 2048 + ca / cb, the DC link in 0.1 V) */
+static void send_sample(pfw_t *p, uint16_t seq, int32_t count, int32_t ca, int32_t cb,
+                        uint16_t vdc_dv, unsigned status)
 {
     pm_byte b[8] = {0};
     uint32_t c = (uint32_t)count;
+    uint16_t a = (uint16_t)(2048 + ca), bb = (uint16_t)(2048 + cb);
     put_f64(b, 0.0);
     send_frame(p, PFW_REFERENCE, b);
     memset(b, 0, 8);
@@ -124,17 +128,21 @@ static void sample(pfw_t *p, uint16_t seq, int32_t count)
     b[3] = (pm_byte)((c >> 8) & 0xFF);
     b[4] = (pm_byte)((c >> 16) & 0xFF);
     b[5] = (pm_byte)((c >> 24) & 0xFF);
+    b[6] = (pm_byte)status;
     send_frame(p, PFW_SENSOR_POS, b);
-    memset(b, 0, 8);
-    b[0] = (pm_byte)(seq & 0xFF);
-    b[1] = (pm_byte)(seq >> 8);
-    b[2] = 0x00;
-    b[3] = 0x08;                         /* 2048 = 0 A */
-    b[4] = 0x00;
-    b[5] = 0x08;
-    b[6] = (pm_byte)(5400 & 0xFF);
-    b[7] = (pm_byte)(5400 >> 8);
+    b[2] = (pm_byte)(a & 0xFF);
+    b[3] = (pm_byte)(a >> 8);
+    b[4] = (pm_byte)(bb & 0xFF);
+    b[5] = (pm_byte)(bb >> 8);
+    b[6] = (pm_byte)(vdc_dv & 0xFF);
+    b[7] = (pm_byte)(vdc_dv >> 8);
     send_frame(p, PFW_SENSOR_CUR, b);
+}
+
+/* a sample at 0 A on both phases and 540 V, status 0 */
+static void sample(pfw_t *p, uint16_t seq, int32_t count)
+{
+    send_sample(p, seq, count, 0, 0, 5400, 0);
 }
 
 static void test_protocol(void)
@@ -406,28 +414,8 @@ static void test_protection_checks(void)
 static void psample(pfw_t *p, uint16_t seq, int32_t count, int32_t ca, int32_t cb,
                     uint16_t vdc_dv, unsigned status, int *state, int *flags, int *horizon)
 {
-    pm_byte b[8] = {0};
-    uint32_t c = (uint32_t)count;
-    uint16_t a = (uint16_t)(2048 + ca), bb = (uint16_t)(2048 + cb);
     unsigned before = sent_count;
-    put_f64(b, 0.0);
-    send_frame(p, PFW_REFERENCE, b);
-    memset(b, 0, 8);
-    b[0] = (pm_byte)(seq & 0xFF);
-    b[1] = (pm_byte)(seq >> 8);
-    b[2] = (pm_byte)(c & 0xFF);
-    b[3] = (pm_byte)((c >> 8) & 0xFF);
-    b[4] = (pm_byte)((c >> 16) & 0xFF);
-    b[5] = (pm_byte)((c >> 24) & 0xFF);
-    b[6] = (pm_byte)status;
-    send_frame(p, PFW_SENSOR_POS, b);
-    b[2] = (pm_byte)(a & 0xFF);
-    b[3] = (pm_byte)(a >> 8);
-    b[4] = (pm_byte)(bb & 0xFF);
-    b[5] = (pm_byte)(bb >> 8);
-    b[6] = (pm_byte)(vdc_dv & 0xFF);
-    b[7] = (pm_byte)(vdc_dv >> 8);
-    send_frame(p, PFW_SENSOR_CUR, b);
+    send_sample(p, seq, count, ca, cb, vdc_dv, status);
     CHECK(sent_count == before + 1 && sent_id == PFW_ACTUATION);
     CHECK((sent_payload[0] | (sent_payload[1] << 8)) == seq);
     *state = sent_payload[2];

@@ -24,7 +24,7 @@ import numpy as np
 
 from plant_rt.errors import ConfigError
 from plant_rt.fault_kernels import first_crossing
-from plant_rt.faults import EDGES
+from plant_rt.faults import EDGES, check_crossing
 from plant_rt.validation import check_range
 
 from hil.run.recorder import RECORD_COLUMNS
@@ -71,10 +71,7 @@ class OnLevel:
         if self.column not in RECORD_COLUMNS:
             raise ConfigError(f"{o}.column = {self.column!r} is not a record column: choose "
                               f"one of {', '.join(RECORD_COLUMNS)}")
-        if self.edge not in EDGES:
-            raise ConfigError(f"{o}.edge = {self.edge!r}: choose one of {', '.join(EDGES)}")
-        check_range(o, "level", self.level)
-        check_range(o, "hysteresis", self.hysteresis, ge=0)
+        check_crossing(o, self.edge, "level", self.level, "hysteresis", self.hysteresis)
 
     def period(self, data: dict, ts_s: float) -> int | None:
         k = first_crossing(np.asarray(data[self.column], dtype=np.float64), float(self.level),
