@@ -137,3 +137,71 @@ def test_the_whole_suite_alone_gets_workers_and_a_lab_run_never_does(monkeypatch
     monkeypatch.setenv(WORKERS_ENV, "many")
     with pytest.raises(pytest.UsageError, match="HIL_SUITE_WORKERS='many'"):
         suite_workers(_suite_config())
+
+
+#: a pytester project that runs as the whole suite does: tests/parallel_suite.py on two
+#: workers; every test logs when it starts and ends, on which worker
+SUITE_CONFTEST = textwrap.dedent("""
+    import os, sys, time
+    import pytest
+    sys.path.insert(0, {tests!r})
+    from parallel_suite import distribute, take_turns
+
+    @pytest.hookimpl(tryfirst=True)
+    def pytest_cmdline_main(config):
+        distribute(config)
+
+    def pytest_configure(config):
+        config.addinivalue_line("markers", "timing: alone")
+        take_turns(config)
+
+    @pytest.fixture(autouse=True)
+    def log_the_turn(request):
+        worker = os.environ.get("PYTEST_XDIST_WORKER", "-")
+        t0 = time.monotonic()
+        yield
+        with open({log!r}, "a") as f:
+            f.write(f"{{request.node.nodeid}} {{worker}} {{t0}} {{time.monotonic()}}\\n")
+""")
+SUITE_FILE = textwrap.dedent("""
+    import time
+    import pytest
+
+    def test_{name}_first():
+        time.sleep({slow_s})
+
+    @pytest.mark.timing
+    def test_{name}_timed():
+        time.sleep(0.2)
+
+    def test_{name}_between():
+        time.sleep(0.2)
+
+    @pytest.mark.timing
+    def test_{name}_timed_again():
+        time.sleep(0.2)
+""")
+
+
+def test_timing_tests_run_back_to_back_alone_on_one_worker(pytester, tmp_path, monkeypatch):
+    """The timing tests of every file are one work unit, handed out first, and hold the
+    exclusive turn from the first to the last: no other test runs meanwhile, and the
+    timing tests wait once, not once each."""
+    log = tmp_path / "turns.log"
+    pytester.makeconftest(SUITE_CONFTEST.format(tests=str(Path(__file__).parent),
+                                                log=str(log)))
+    pytester.makeini("[pytest]\ntestpaths = .\n")
+    for name, slow_s in (("a", 1.0), ("b", 0.2), ("c", 0.2)):
+        pytester.makepyfile(**{f"test_{name}": SUITE_FILE.format(name=name, slow_s=slow_s)})
+    monkeypatch.setenv("HIL_SUITE_WORKERS", "2")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result.assert_outcomes(passed=12)
+    rows = [line.split() for line in log.read_text().splitlines()]
+    ran = {nodeid: (worker, float(t0), float(t1)) for nodeid, worker, t0, t1 in rows}
+    timed = [n for n in ran if "timed" in n]
+    assert len(timed) == 6 and len({ran[n][0] for n in timed}) == 1, ran
+    start = min(ran[n][1] for n in timed)
+    end = max(ran[n][2] for n in timed)
+    assert end - start < 6 * 0.2 + 1.0, "the timing tests did not follow each other"
+    overlapping = [n for n in ran if n not in timed and ran[n][1] < end and ran[n][2] > start]
+    assert not overlapping, overlapping
