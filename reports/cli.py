@@ -23,7 +23,7 @@ from pathlib import Path
 
 from reports.compare import DEFAULT_COMPARE_TITLE, build_comparison
 from reports.latest import latest_session
-from reports.loading import collect_mcap
+from reports.loading import collect_mcap, collect_sessions
 from reports.report_page import DEFAULT_TITLE, write_report
 from reports.verdict import INCOMPLETE, PASS
 
@@ -135,6 +135,10 @@ def _logs_in(paths, what: str = "") -> list[Path]:
     if missing:
         raise UsageError(f"{what}no such file or folder: {', '.join(missing)}")
     found = collect_mcap(paths)
+    if not found:
+        # a session log without its run logs is a record with its evidence gone: the
+        # report says so (INCOMPLETE, naming what the tests measured), it is no usage error
+        found = collect_sessions(paths)
     if not found:
         raise UsageError(f"{what}no MCAP files in {' '.join(map(str, paths))}")
     return found

@@ -51,6 +51,9 @@ class TestsSection:
     skips: list = field(default_factory=list)           # TestRow (skipped)
     inconclusive: list = field(default_factory=list)    # TestRow (inconclusive)
     unused_thresholds: list = field(default_factory=list)  # (session, key)
+    #: (session, node id, key): a limited measurement the session log says the test took
+    #: (its ``measured``) that is in none of the run logs given
+    unevidenced: list = field(default_factory=list)
     totals: dict = field(default_factory=dict)
     #: a re-judgement: these outcomes were decided against the old limits
     rejudged: bool = False
@@ -75,7 +78,10 @@ def summary_line(counts: dict) -> str:
     return ", ".join(parts) or "no tests ran"
 
 
-def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
+def tests_section(sessions: list, measurement_rows: list,
+                  logged: frozenset = frozenset()) -> TestsSection:
+    """``logged``: (session id, ``experiment.name.controller``) of every measurement the
+    run logs given hold, to check each outcome's ``measured`` against."""
     sec = TestsSection()
     totals: dict[str, int] = {}
     framework: dict[str, int] = {}
@@ -104,6 +110,9 @@ def tests_section(sessions: list, measurement_rows: list) -> TestsSection:
                           duration=fmt_duration(model.as_number(o.get('duration_s'))),
                           session=sid)
             sec.rows.append(row)
+            for key in o.get("measured") or ():
+                if (sid, str(key)) not in logged:
+                    sec.unevidenced.append((sid, row.nodeid, str(key)))
             {"xfailed": sec.deviations, "skipped": sec.skips,
              INCONCLUSIVE: sec.inconclusive}.get(cat, []).append(row)
         for cat, n in (s.summary.get("framework") or {}).items():

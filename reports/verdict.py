@@ -139,9 +139,13 @@ def inconclusive_reasons(rec) -> list[str]:
 def verdict(meas: list[dict], runs: list, bad: list, tests=None,
             missing_sessions=()) -> Verdict:
     """INCOMPLETE when a session did not run to its end (its session log is cut short or
-    says it was interrupted, or a run log was cut mid-run); else FAIL on an unexpected failure, an incomplete run, a failed or errored test or a
-    thresholds entry no test used; else INCONCLUSIVE when the bench broke its contract
-    in a run or a test; PASS when something passed; otherwise no verdict.
+    says it was interrupted, or a run log was cut mid-run); else FAIL on an unexpected
+    failure, an incomplete run, a failed or errored test or a thresholds entry no test
+    used; else INCOMPLETE when the record given is not whole — a log that cannot be read,
+    or a limited measurement a test took that no log given holds (a run log deleted or
+    cut, or left out): what is missing cannot be judged, and a FAIL seen is still true;
+    else INCONCLUSIVE when the bench broke its contract in a run or a test; PASS when
+    something passed; otherwise no verdict.
 
     ``tests`` (a :class:`reports.tests_section.TestsSection`) brings the sessions'
     outcomes; ``missing_sessions``: sessions the run logs name whose session log is not
@@ -169,12 +173,16 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
     inconclusive_tests = totals.get(INCONCLUSIVE_TESTS, 0)
     unused = list(tests.unused_thresholds) if tests is not None else []
     unfinished = list(tests.unfinished) if tests is not None else []
+    unevidenced = list(tests.unevidenced) if tests is not None else []
     unexpected = n[FAIL] - expected
     if unfinished or killed:
         text, cls, key = f"{INCOMPLETE} (the session did not run to its end: no verdict)", \
             "info", INCOMPLETE
     elif unexpected or incomplete or failing or unused:
         text, cls, key = FAIL, "fail", FAIL
+    elif bad or unevidenced:
+        text, cls, key = f"{INCOMPLETE} (the logs given are not the whole record: no " \
+            "verdict)", "info", INCOMPLETE
     elif inconclusive_runs or inconclusive_tests or n[INCONCLUSIVE]:
         text, cls, key = INCONCLUSIVE, "inconclusive", INCONCLUSIVE
     elif missing_sessions:
@@ -212,6 +220,12 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
                    + ") shown, not counted against the verdict")
     if bad:
         why.append(f"{len(bad)} unreadable log(s)")
+    if unevidenced:
+        why.append(f"{len(unevidenced)} limited measurement(s) that the session log says "
+                   "its tests took are in none of the run logs given (a run log deleted, "
+                   "cut or left out): "
+                   + ", ".join(f"[{key}] of {nodeid}" for _, nodeid, key in unevidenced[:3])
+                   + (" …" if len(unevidenced) > 3 else ""))
     counts = [("measurements", len(meas)), (PASS, n[PASS]), (FAIL, n[FAIL]),
               ("of them expected", expected), (INFO, n[INFO])]
     if n[INCONCLUSIVE] or inconclusive_runs:

@@ -10,7 +10,7 @@ from types import SimpleNamespace
 from mcap.reader import make_reader
 
 from helpers import fake_dut
-from hil.cli import EXIT_FAILED, EXIT_OK, EXIT_REFUSED, main
+from hil.cli import EXIT_FAILED, EXIT_INCOMPLETE, EXIT_OK, EXIT_REFUSED, main
 from reports.dut_settings_section import settings_row
 from runrecord import read_run
 from runrecord.session_log import read_session
@@ -99,6 +99,20 @@ def test_a_run_the_dut_refuses_is_kept_as_refused_and_the_others_are_printed(tmp
         ("hil run E1::sine/nominal/mpsc", "skipped")]
     assert "refused by the DUT: DUT SIMD 2.0 cannot set controller = mpsc" in \
         outcomes[1]["reason"]
+
+
+def test_a_dut_that_reads_back_other_settings_is_no_usage_error(tmp_path, capsys):
+    """A DUT that takes a setting but reads back another has misbehaved, the user has
+    not: the run is refused, ``hil run`` says what the DUT did and exits 3 (INCOMPLETE),
+    as its report says, not 2 (usage error)."""
+    runs = tmp_path / "runs"
+    code = main(["run", "E1", "--target", "emulated", "--controller", "aave", "--dut-cmd",
+                 fake_dut("--misreport", "lambda_i"), "--runs-dir", str(runs)])
+    err = capsys.readouterr().err
+    assert code == EXIT_INCOMPLETE, err[-3000:]
+    assert "hil: the DUT failed: DUT SIMD 2.0 reads back other settings than the bench " \
+           "wrote: lambda_i = 0.75 (written 0.5)" in err
+    assert "Traceback" not in err and "verdict INCOMPLETE" in err
 
 
 def test_the_report_sets_what_the_dut_confirmed_beside_the_plan(tmp_path, capsys):

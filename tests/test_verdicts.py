@@ -307,6 +307,31 @@ def test_a_thresholds_entry_of_an_unknown_experiment_is_a_usage_error(pytester, 
     result.stderr.fnmatch_lines(["*experiment(s) x1 unknown; the experiments are E1*"])
 
 
+def test_a_misspelt_controller_or_metric_in_the_thresholds_is_never_silent(tmp_path):
+    """A limit under a controller that does not exist would be judged by nothing: a usage
+    error naming the file and the entry, before anything runs. A metric no run has
+    (a test case's own measurement, or a typo) is listed by ``hil run`` as not judged."""
+    import subprocess
+    import sys
+    bad_controller = tmp_path / "controller.toml"
+    bad_controller.write_text(WIDE_ITAE.replace(".aave]", ".aaev]"))
+    bad_metric = tmp_path / "metric.toml"
+    bad_metric.write_text(WIDE_ITAE + WIDE_ITAE.replace("itae_pos", "itae_poss"))
+
+    def hil_run(limits):
+        return subprocess.run([sys.executable, "-m", "hil.cli", "run", "E1", "--target",
+                               "model", "--controller", "aave", "--runs-dir",
+                               str(tmp_path / "runs"), "--thresholds", str(limits)],
+                              cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    refused = hil_run(bad_controller)
+    assert refused.returncode == 2 and not (tmp_path / "runs").exists(), refused
+    assert f'{bad_controller}: [E1."itae_pos".aaev] name(s) no controller' in refused.stderr
+    listed = hil_run(bad_metric)
+    assert listed.returncode == 0, listed.stderr[-2000:]
+    assert 'not judged here' in listed.stdout and \
+        '[E1."itae_poss".aave]: no metric of the run has that name' in listed.stdout
+
+
 #: tests that must not pass for what they did not measure
 HONEST = textwrap.dedent("""
     import dataclasses
@@ -421,3 +446,51 @@ def test_a_failing_framework_self_test_never_decides_the_acceptance_verdict(pyte
     assert "test_a_parser_detail" not in page
     assert "not part of this page's verdict" in page and "1 failed, 1 passed" in page
     result.stdout.fnmatch_lines(["*HTML report:*(verdict PASS;*"])
+
+
+def test_a_run_log_lost_or_cut_after_the_session_gets_no_pass(pytester, tmp_path, capsys):
+    """What the record lacks cannot pass. A passed session's run log deleted, cut to its
+    first bytes or overwritten: ``hil report`` and ``hil judge`` say INCOMPLETE (exit 3)
+    and name the measurement the session log says its test took, for a pytest session
+    and for a ``hil run`` alike; the whole record still passes."""
+    import shutil
+    import subprocess
+    import sys
+    from hil.cli import main as hil
+    pytester.makepyfile(test_one=ITAE_TEST)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    _, runs = _run(pytester, tmp_path, "--target", "model", thresholds=limits)
+    by_pytest = (runs / "latest").resolve()
+    by_hil_run = tmp_path / "hil-run"
+    ran = subprocess.run([sys.executable, "-m", "hil.cli", "run", "E1", "--target", "model",
+                          "--controller", "aave", "--runs-dir", str(by_hil_run),
+                          "--thresholds", str(limits)], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=300)
+    assert ran.returncode == 0, ran.stderr[-2000:]
+    by_hil_run = (by_hil_run / "latest").resolve()
+    for name, session, damages in (("pytest", by_pytest, ("deleted", "cut", "garbage")),
+                                   ("hil-run", by_hil_run, ("deleted",))):
+        capsys.readouterr()
+        assert hil(["report", str(session), "-o", str(tmp_path / f"{name}.html")]) == 0
+        assert "PASS" in capsys.readouterr().out
+        run_log = next(p for p in session.glob("*.mcap") if p.name != "session.mcap")
+        for damage in damages:
+            copy = tmp_path / f"{name}-{damage}"
+            shutil.copytree(session, copy)
+            lost = copy / run_log.name
+            if damage == "deleted":
+                lost.unlink()
+            elif damage == "cut":
+                lost.write_bytes(run_log.read_bytes()[:100])
+            else:
+                lost.write_bytes(b"not a log" * 100)
+            page = tmp_path / f"{name}-{damage}.html"
+            assert hil(["report", str(copy), "-o", str(page)]) == 3, (name, damage)
+            assert "INCOMPLETE" in capsys.readouterr().out
+            text = page.read_text(encoding="utf-8")
+            assert "Overall: INCOMPLETE" in text and "Overall: PASS" not in text
+            if damage == "deleted":
+                assert "[E1.itae_pos.aave] of" in text, (name, damage)
+                assert hil(["judge", str(copy), "--thresholds", str(limits)]) == 3
+                assert "PASS" not in capsys.readouterr().out

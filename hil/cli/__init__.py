@@ -28,6 +28,7 @@ from pathlib import Path
 
 from drivers.registry import DUT_LINK_SPECS, KINDS as LINK_KINDS
 from plant_rt.errors import HilError
+from hil.errors import BenchSetupError, DutError
 
 from dsp_sim.controllers.registry import CONTROLLERS
 from hil.cli.options import (CHECKOUT, CONTROLLER_OPTIONS, EXIT_FAILED,  # noqa: F401
@@ -190,9 +191,20 @@ def main(argv=None) -> int:
         if args.command == "run":
             from hil.cli.run_command import cmd_run    # deferred: `hil --help` stays quick
             return cmd_run(args)
+    except DutError as err:
+        if isinstance(err, BenchSetupError):    # the DUT was never reached: a setup error
+            print(f"hil: error: {err}", file=sys.stderr)
+            return EXIT_USAGE
+        # the DUT misbehaved (e.g. reads back other settings than written): no usage
+        # error of the user's; the session's report says INCOMPLETE, and so does this
+        print(f"hil: the DUT failed: {err}", file=sys.stderr)
+        return EXIT_INCOMPLETE
     except HilError as err:
         print(f"hil: error: {err}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:        # the logs are closed by then (Session.close)
+        print("hil: interrupted: the session's report says INCOMPLETE", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # `hil run … | head`: the reader left, nothing to report
         sys.stderr.close()
         return EXIT_OK

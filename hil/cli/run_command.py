@@ -129,7 +129,8 @@ def cmd_run(args) -> int:
         print()
     else:
         _print_table(results, exp, sys.stdout)
-        _print_judged(judged, results.refused, settings.thresholds, sys.stdout)
+        _print_judged(judged, results.refused, settings.thresholds, sys.stdout,
+                      session.unjudged_entries(results) if not overrides else [])
     if any(r.inconclusive for r in results):
         return EXIT_INCONCLUSIVE
     if not all(r.complete for r in results):
@@ -139,13 +140,18 @@ def cmd_run(args) -> int:
     return EXIT_FAILED if any(m.outcome == FAIL for m in judged) else EXIT_OK
 
 
-def _print_judged(judged, refused, thresholds, out) -> None:
-    """What the report will say of these runs: each judged limit, each refused run."""
+def _print_judged(judged, refused, thresholds, out, unjudged=()) -> None:
+    """What the report will say of these runs: each judged limit, each entry of the
+    thresholds file left unjudged and why, each refused run."""
     if judged:
         print(f"judged against {thresholds} (the limits only: known deviations are the "
               "test cases'):", file=out)
         for m in judged:
             print(f"  {m.describe()}", file=out)
+    if unjudged:
+        print(f"not judged here, of {thresholds}:", file=out)
+        for line in unjudged:
+            print(f"  {line}", file=out)
     for x in refused:
         print(f"REFUSED {x.case} {x.point} {x.controller}: {x.reason}", file=out)
 
@@ -164,8 +170,10 @@ def _book(session, results, reader: str, judged) -> None:
             category, reason = "failed", "; ".join(m.describe() for m in failed)
         else:
             category, reason = "passed", ""
+        measured = [f"{m.experiment}.{m.name}.{m.controller}" for m in judged
+                    if m.controller == r.controller and m.limit is not None]
         session.book.add(f"{reader}::{r.case}/{r.point}/{r.controller}", "call", category,
-                         reason, r.host_wall_s, r.experiment, hil=True)
+                         reason, r.host_wall_s, r.experiment, hil=True, measured=measured)
     for x in results.refused:
         session.book.add(f"{reader}::{x.case}/{x.point}/{x.controller}", "setup", "skipped",
                          f"refused by the DUT: {x.reason}", 0.0, x.experiment, hil=True)
@@ -196,5 +204,6 @@ def finish_session(session, results):
     page = session.write_report()
     print(f"hil: run logs (MCAP): {session.settings.session_dir}", file=sys.stderr)
     print(f"hil: HTML report: {session.settings.report} (verdict {page.verdict}; "
-          f"{', '.join(f'{n} {c}' for c, n in counts.items())})", file=sys.stderr)
+          f"{', '.join(f'{n} {c}' for c, n in counts.items()) or 'no run booked'})",
+          file=sys.stderr)
     return page

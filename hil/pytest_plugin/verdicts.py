@@ -86,6 +86,7 @@ def pytest_runtest_makereport(item, call):
     if hs is None or rep.when != "call":
         return
     rep.hil_thresholds_used = sorted(hs.thresholds_used.get(item.nodeid, ()))
+    rep.hil_measured = sorted(hs.measured.get(item.nodeid, ()))
     reasons = hs.inconclusive_reasons(item.nodeid)
     if reasons and not (rep.skipped and not hasattr(rep, "wasxfail")):
         rep.outcome = "failed"
@@ -182,7 +183,8 @@ class Booker:
         elif category:
             hs.book.add(report.nodeid, report.when, category, reason_of(report),
                         self._seconds.get(report.nodeid, 0.0),
-                        getattr(report, "hil_experiment", ""), hil=True)
+                        getattr(report, "hil_experiment", ""), hil=True,
+                        measured=getattr(report, "hil_measured", None) or ())
 
 
 def unused_thresholds(config, hs) -> list[str]:

@@ -36,9 +36,14 @@ class OutcomeBook:
     def note_report(self, report) -> None:
         self.thresholds_used.update(getattr(report, "hil_thresholds_used", None) or ())
 
-    def add(self, nodeid, when, category, reason, duration_s, experiment, hil) -> None:
+    def add(self, nodeid, when, category, reason, duration_s, experiment, hil,
+            measured=()) -> None:
+        """``measured``: ``experiment.name.controller`` of the limited measurements the
+        test wrote to run logs (its outcome names them: the report checks they are there)."""
         entry = {"nodeid": nodeid, "when": when, "category": category, "reason": reason,
                  "duration_s": duration_s, "experiment": experiment}
+        if measured:
+            entry["measured"] = sorted(measured)
         self.entries.append(entry)
         if experiment:
             self.categories_by_experiment.setdefault(experiment, set()).add(category)

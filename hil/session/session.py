@@ -75,6 +75,10 @@ class Session:
         self._used: dict[str, dict] = {}
         #: reader → thresholds keys its measurements were judged against
         self.thresholds_used: dict[str, set] = {}
+        #: test → ``experiment.name.controller`` of each limited measurement it wrote to a
+        #: run log: its outcome in the session log names them, so that a report missing
+        #: one of them (a run log deleted or cut) cannot pass (reports/verdict.py)
+        self.measured: dict[str, set] = {}
         self.book = OutcomeBook(settings.session_dir, self.session_meta)
 
     def session_meta(self) -> dict:
@@ -325,6 +329,8 @@ class Session:
                         inconclusive="; ".join(reasons), attachment=attachment)
         if log is not None:
             log.measurement(m)
+            if thr is not None:
+                self.measured.setdefault(reader, set()).add(f"{experiment}.{name}.{controller}")
         return m
 
     def capture(self, run, capture):
@@ -362,6 +368,27 @@ class Session:
                                     note="(hil run: this run's metric against the "
                                          "thresholds entry; known deviations are the test "
                                          "cases')"))
+        return out
+
+    def unjudged_entries(self, results: ResultSet) -> list[str]:
+        """The thresholds entries of the controllers in ``results`` that
+        :meth:`judge_metrics` leaves alone, each with why: ``hil run`` prints them, so
+        that a limit under a misspelt metric name is never dropped in silence."""
+        by_controller: dict[str, list] = {}
+        for r in list.__iter__(results):
+            by_controller.setdefault(r.controller, []).append(r)
+        out = []
+        for (e, metric, controller), _ in sorted(self.thresholds.items()):
+            runs = by_controller.get(controller, [])
+            if not runs or runs[0].experiment != e:
+                continue
+            key = f'[{e}."{metric}".{controller}]'
+            if len(runs) != 1:
+                out.append(f"{key}: {len(runs)} runs of {controller} (a sweep's entry: "
+                           "its test case judges it)")
+            elif metric not in runs[0].metrics:
+                out.append(f"{key}: no metric of the run has that name (a test case's own "
+                           "measurement, which pytest testcases judges — or a typo)")
         return out
 
     # --- ending

@@ -184,4 +184,9 @@ def resolve_thresholds(path: Path, given: str | None, where: str
     if unknown:
         raise ConfigError(f"{path}: experiment(s) {', '.join(unknown)} unknown; the "
                           f"experiments are {', '.join(EXPERIMENTS)}")
+    from dsp_sim.controllers.registry import CONTROLLERS
+    strangers = sorted(f'[{e}."{m}".{c}]' for e, m, c in entries if c not in CONTROLLERS)
+    if strangers:           # a misspelt controller's limit would be judged by nothing
+        raise ConfigError(f"{path}: {', '.join(strangers)} name(s) no controller; the "
+                          f"controllers are {', '.join(CONTROLLERS)}")
     return path, data
