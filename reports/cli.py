@@ -106,11 +106,14 @@ class UsageError(Exception):
     """A CLI input that names no report to make; the message says which and why."""
 
 
-def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str], Path | None]:
+def resolve_runs(runs: list[str], runs_dir: str, merge: bool, judging: bool = True
+                 ) -> tuple[list[str], Path | None]:
     """The paths to report on and the one session folder they are in (None: several).
 
     No RUNS: the latest session under ``runs_dir``. Logs of several session folders
-    need ``merge``. Shared by ``hil report`` and ``hil judge``.
+    need ``merge``. Shared by ``hil report``, ``hil judge`` and ``hil export``;
+    ``judging`` (report, judge): a session log alone is a record to judge (its run logs
+    are gone: INCOMPLETE), not a usage error.
     """
     if not runs:
         latest = latest_session(runs_dir)
@@ -118,7 +121,7 @@ def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str]
             raise UsageError(f"no RUNS given and no session with run logs in --runs-dir "
                              f"{runs_dir}; run `pytest testcases` first, or give RUNS")
         runs = [str(latest)]
-    files = _logs_in(runs)
+    files = _logs_in(runs, sessions_alone=judging)
     folders = sorted({str(Path(f).resolve().parent) for f in files})
     if len(folders) > 1 and not merge:
         shown = ", ".join(folders[:4]) + (f" … ({len(folders)} in all)" if len(folders) > 4
@@ -129,13 +132,14 @@ def resolve_runs(runs: list[str], runs_dir: str, merge: bool) -> tuple[list[str]
     return runs, Path(folders[0]) if len(folders) == 1 else None
 
 
-def _logs_in(paths, what: str = "") -> list[Path]:
-    """The run logs under ``paths``; a UsageError when one is missing or none is found."""
+def _logs_in(paths, what: str = "", sessions_alone: bool = False) -> list[Path]:
+    """The run logs under ``paths``; a UsageError when one is missing or none is found
+    (``sessions_alone``: else the session logs, when there are some)."""
     missing = _missing(paths)
     if missing:
         raise UsageError(f"{what}no such file or folder: {', '.join(missing)}")
     found = collect_mcap(paths)
-    if not found:
+    if not found and sessions_alone:
         # a session log without its run logs is a record with its evidence gone: the
         # report says so (INCOMPLETE, naming what the tests measured), it is no usage error
         found = collect_sessions(paths)

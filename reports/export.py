@@ -74,7 +74,8 @@ def main(argv=None) -> int:
         _error(why)
         return EXIT_USAGE
     try:
-        runs, _session = resolve_runs(args.runs, args.runs_dir, args.merge)
+        runs, _session = resolve_runs(args.runs, args.runs_dir, args.merge,
+                                     judging=False)
     except UsageError as err:
         _error(str(err))
         return EXIT_USAGE

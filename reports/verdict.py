@@ -230,7 +230,10 @@ def verdict(meas: list[dict], runs: list, bad: list, tests=None,
               ("of them expected", expected), (INFO, n[INFO])]
     if n[INCONCLUSIVE] or inconclusive_runs:
         counts += [(INCONCLUSIVE, n[INCONCLUSIVE]), ("inconclusive runs", len(inconclusive_runs))]
-    counts += [("runs", len(runs)), ("incomplete runs", len(incomplete)),
+    # every run that did not finish, as the page's list of them (cut by a kill, tripped,
+    # ended early on an error or INCONCLUSIVE): the count and the list agree
+    counts += [("runs", len(runs)),
+               ("incomplete runs", sum(1 for r in runs if not r.complete)),
                ("unreadable logs", len(bad))]
     return Verdict(text, cls, why, counts, key)
 

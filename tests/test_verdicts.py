@@ -308,8 +308,9 @@ def test_a_thresholds_entry_of_an_unknown_experiment_is_a_usage_error(pytester, 
 
 
 def test_a_misspelt_controller_or_metric_in_the_thresholds_is_never_silent(tmp_path):
-    """A limit under a controller that does not exist would be judged by nothing: a usage
-    error naming the file and the entry, before anything runs. A metric no run has
+    """A limit under a controller that does not exist would be judged by nothing, one in
+    another unit than its metric's against the wrong numbers: a usage error naming the
+    file and the entry, before anything runs. A metric no run has
     (a test case's own measurement, or a typo) is listed by ``hil run`` as not judged."""
     import subprocess
     import sys
@@ -326,6 +327,12 @@ def test_a_misspelt_controller_or_metric_in_the_thresholds_is_never_silent(tmp_p
     refused = hil_run(bad_controller)
     assert refused.returncode == 2 and not (tmp_path / "runs").exists(), refused
     assert f'{bad_controller}: [E1."itae_pos".aaev] name(s) no controller' in refused.stderr
+    bad_unit = tmp_path / "unit.toml"
+    bad_unit.write_text(WIDE_ITAE.replace('unit = "rad·s²"', 'unit = "mrad·s²"'))
+    refused = hil_run(bad_unit)
+    assert refused.returncode == 2 and not (tmp_path / "runs").exists(), refused
+    assert f"[E1.\"itae_pos\".aave] in {bad_unit} has unit = 'mrad·s²', but the " \
+           "measurement is in 'rad·s²'" in refused.stderr
     listed = hil_run(bad_metric)
     assert listed.returncode == 0, listed.stderr[-2000:]
     assert 'not judged here' in listed.stdout and \

@@ -13,6 +13,7 @@ import math
 
 import numpy as np
 
+from plant_rt.errors import ConfigError
 from plant_rt.params import PlantConfig
 
 from hil.run import metrics as M
@@ -31,6 +32,24 @@ METRIC_UNITS = {"itae_pos": "rad·s²", "itae_speed": "rad/s·s²", "max_static_
                 "loop_time_host_mean_us": "µs", "loop_time_dut_mean_us": "µs",
                 "loop_time_dut_max_us": "µs", "loop_time_dut_p99_us": "µs",
                 **FAULT_METRIC_UNITS}
+
+
+def metric_unit(name: str) -> str | None:
+    """The unit of metric ``name`` (a test's ``itae_pos[+]`` is ``itae_pos``'s); None for
+    a name that is no metric (a test case's own measurement)."""
+    return METRIC_UNITS.get(name.split("[", 1)[0])
+
+
+def check_threshold_unit(key: str, path, written: str, measured: str | None) -> None:
+    """A limit is a number in its thresholds entry's unit: an entry whose unit is not the
+    measurement's (``measured``, from the test or :data:`METRIC_UNITS`; None: not known)
+    would hold a value in rad against a limit meant in mrad, and pass it."""
+    if measured is not None and written != measured:
+        raise ConfigError(f"{key} in {path} has unit = {written!r}, but the measurement is "
+                          f"in {measured!r}: write unit = {measured!r}, with the limit in "
+                          "that unit")
+
+
 #: metric keys that depend on the host's timing, not on the closed loop
 HOST_TIMING_KEYS = ("loop_time_host_mean_us", "loop_time_dut_mean_us", "loop_time_dut_max_us",
                     "loop_time_dut_p99_us", "bench_lateness_us")

@@ -30,6 +30,7 @@ from hil.errors import BenchSetupError
 from hil.plan.experiments import Experiment, get_experiment, paper_value
 from hil.plan.run_plan import plan_experiment
 from hil.run.log_run import finish_run_log, log_name, start_run_log, write_run_log
+from hil.run.run_metrics import check_threshold_unit, metric_unit
 from hil.session.outcomes import OutcomeBook
 from hil.session.results import RefusedRun, ResultSet
 from hil.session.settings import SessionSettings
@@ -305,6 +306,8 @@ class Session:
         if thr is not None and info:
             raise ConfigError(f"measure({name!r}, info=True): {key} has a limit in {path} "
                               "— a limited measurement is judged: drop info=True")
+        if thr is not None:
+            check_threshold_unit(key, path, thr.unit, unit or metric_unit(name))
         if thr is not None:
             self.thresholds_used.setdefault(reader, set()).add(
                 f"{experiment}.{name}.{controller}")

@@ -189,4 +189,7 @@ def resolve_thresholds(path: Path, given: str | None, where: str
     if strangers:           # a misspelt controller's limit would be judged by nothing
         raise ConfigError(f"{path}: {', '.join(strangers)} name(s) no controller; the "
                           f"controllers are {', '.join(CONTROLLERS)}")
+    from hil.run.run_metrics import check_threshold_unit, metric_unit
+    for (e, m, c), thr in entries.items():
+        check_threshold_unit(f'[{e}."{m}".{c}]', path, thr.unit, metric_unit(m))
     return path, data
