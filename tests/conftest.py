@@ -35,6 +35,37 @@ def pytest_configure(config):
     take_turns(config)
 
 
+#: ``HIL_SUITE_CPU_LOG=FILE``: one JSON line per test (node id, worker, wall seconds, CPU
+#: seconds of the test process and of the children it reaped: DUTs, pytester sessions,
+#: CLI runs); benchmarks/suite_cpu.py runs the suite with it and sums it up
+CPU_LOG_ENV = "HIL_SUITE_CPU_LOG"
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    path = os.environ.get(CPU_LOG_ENV)
+    if not path:
+        return (yield)
+    import json
+    import resource
+
+    def cpu(who):
+        r = resource.getrusage(who)
+        return r.ru_utime + r.ru_stime
+    t0, own0, kids0 = time.monotonic(), cpu(resource.RUSAGE_SELF), \
+        cpu(resource.RUSAGE_CHILDREN)
+    try:
+        return (yield)
+    finally:
+        line = json.dumps({"nodeid": item.nodeid,
+                           "worker": os.environ.get("PYTEST_XDIST_WORKER", "-"),
+                           "wall_s": time.monotonic() - t0,
+                           "self_cpu_s": cpu(resource.RUSAGE_SELF) - own0,
+                           "children_cpu_s": cpu(resource.RUSAGE_CHILDREN) - kids0})
+        with open(path, "a", encoding="utf-8") as f:   # one short append per test
+            f.write(line + "\n")
+
+
 @pytest.fixture(autouse=True, scope="session")
 def cli_sessions_out_of_the_checkout(tmp_path_factory):
     """Every ``hil run`` a test makes (in-process or as a child) writes its session under a
