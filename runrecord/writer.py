@@ -39,6 +39,9 @@ class RunLog:
         self._finished = False
         self._result_written = False
         self._meta_names: set[str] = set()
+        #: measurements and captures written: a log without any may still get some from a
+        #: later reader of its run (hil/session/session.py keeps it open for that)
+        self.readings = 0
         self._w.add_metadata("run", _metadata(meta))
         self._flush()
 
@@ -112,6 +115,7 @@ class RunLog:
         self._flush()
 
     def measurement(self, m) -> None:
+        self.readings += 1
         self._add(MEASUREMENT_TOPIC, 0.0, m.to_dict())
         self._sync()
 
@@ -122,6 +126,7 @@ class RunLog:
     def capture(self, window: dict) -> None:
         """A triggered capture's window (CAPTURE_TOPIC), on disk at once like a
         measurement."""
+        self.readings += 1
         self._add(CAPTURE_TOPIC, window.get("trigger_s") or 0.0, window)
         self._sync()
 

@@ -66,6 +66,36 @@ def pytest_runtest_protocol(item, nextitem):
             f.write(line + "\n")
 
 
+#: the pytest sessions the tests start hold no property-based test, and hypothesis's
+#: pytest plugin costs each of them ≈ 1 s of CPU at start-up (a one-test session: 2.0 s
+#: with it, 0.9 s without, measured 22 December); this process keeps it (test_fuzz.py)
+NO_HYPOTHESIS = ("-p", "no:hypothesispytest")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def child_pytest_sessions_without_hypothesis():
+    """Sessions started as plain subprocesses (the printed default session) read
+    ``PYTEST_ADDOPTS``; pytester clears it, so :func:`pytester` passes the option."""
+    before = os.environ.get("PYTEST_ADDOPTS")
+    os.environ["PYTEST_ADDOPTS"] = " ".join((before or "", *NO_HYPOTHESIS)).strip()
+    yield
+    if before is None:
+        os.environ.pop("PYTEST_ADDOPTS", None)
+    else:
+        os.environ["PYTEST_ADDOPTS"] = before
+
+
+@pytest.fixture
+def pytester(pytester):
+    """pytester, whose subprocess sessions start without hypothesis's plugin."""
+    run = pytester.runpytest_subprocess
+
+    def runpytest_subprocess(*args, **kwargs):
+        return run(*NO_HYPOTHESIS, *args, **kwargs)
+    pytester.runpytest_subprocess = runpytest_subprocess
+    return pytester
+
+
 @pytest.fixture(autouse=True, scope="session")
 def cli_sessions_out_of_the_checkout(tmp_path_factory):
     """Every ``hil run`` a test makes (in-process or as a child) writes its session under a

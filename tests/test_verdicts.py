@@ -376,6 +376,36 @@ LATER = textwrap.dedent("""
 """)
 
 
+READS_ONLY = textwrap.dedent("""
+    import dataclasses
+    from hil.plan.experiments import EXPERIMENTS
+    E1 = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.05)
+
+    def test_reads_a_bound(hil_session):
+        assert hil_session.run(E1, ("aave",)).get(controller="aave").complete
+""")
+
+
+def test_a_run_read_by_one_file_can_be_measured_by_a_later_one(pytester, tmp_path):
+    """E5 runs E1 for its bound before test_e1 measures E1, wherever the files' order puts
+    them (xdist, or the user's): the first file only read the run, so its log stays open
+    for the later file's measurement, which is in the log and the report."""
+    pytester.makepyfile(test_a=READS_ONLY, test_b=LATER)
+    limits = tmp_path / "limits.toml"
+    limits.write_text(WIDE_ITAE)
+    result, runs = _run(pytester, tmp_path, "--target", "model", "test_a.py", "test_b.py",
+                        thresholds=limits)
+    assert _summary_counts(result.stdout.str()) == {"passed": 2}, result.stdout.str()
+    session = (runs / "latest").resolve()
+    logs = [p for p in session.glob("*.mcap") if p.name != "session.mcap"]
+    assert len(logs) == 1
+    from runrecord import read_run
+    log = read_run(logs[0])
+    assert [m["name"] for m in log.measurements] == ["itae_pos"] and log.complete
+    page = (session / "report.html").read_text(encoding="utf-8")
+    assert "Overall: PASS" in page
+
+
 def test_no_pass_for_what_was_not_measured(pytester, tmp_path):
     """A plain xfail on a bench test is a failure (it cannot tell a deviation from a
     setup error); a claim not met without a run behind it is a failure, not a known
@@ -391,7 +421,7 @@ def test_no_pass_for_what_was_not_measured(pytester, tmp_path):
     out = result.stdout.str()
     assert "may not be a plain xfail" in out or "no limit, no bench" in out
     assert "measured no complete run, so it is no known deviation" in out
-    assert "could not be kept; measure a run in a test of the file that runs it" in out
+    assert "could not be kept; measure a run in the tests of one file" in out
     page = (runs / "latest" / "report.html").read_text(encoding="utf-8")
     assert "Overall: FAIL" in page and "Overall: PASS" not in page
 

@@ -80,6 +80,11 @@ class Session:
         #: run log: its outcome in the session log names them, so that a report missing
         #: one of them (a run log deleted or cut) cannot pass (reports/verdict.py)
         self.measured: dict[str, set] = {}
+        #: id → log of a run whose group ended before any reader measured on it: it stays
+        #: open for a later file that reads the run from the cache and measures it
+        #: (E5 runs E1 for its bound, test_e1 measures E1), until that file is done or
+        #: the session closes (its data and result are on disk already)
+        self._unclaimed: dict[int, object] = {}
         self.book = OutcomeBook(settings.session_dir, self.session_meta)
 
     def session_meta(self) -> dict:
@@ -308,18 +313,17 @@ class Session:
                               "— a limited measurement is judged: drop info=True")
         if thr is not None:
             check_threshold_unit(key, path, thr.unit, unit or metric_unit(name))
-        if thr is not None:
             self.thresholds_used.setdefault(reader, set()).add(
                 f"{experiment}.{name}.{controller}")
         if run is not None:
             self.note_use([run])
-        log = self.logs.get(id(run)) if run is not None else None
+        log = self._claim_log(run, reader)
         if log is not None and log.finished:
             raise ConfigError(
                 f"measure({name!r}): the log of run {run.experiment} {run.case} {run.point} "
-                f"{run.controller} was finished when the tests of the file that ran it were "
-                "done, so this measurement could not be kept; measure a run in a test of the "
-                "file that runs it (its runs are cached, not re-run, for other files)")
+                f"{run.controller} was finished when the tests of the file that first "
+                "measured it were done, so this measurement could not be kept; measure a run "
+                "in the tests of one file (its runs are cached, not re-run, for other files)")
         # a value may come from any run the reader read, not only ``run``
         reasons = list(dict.fromkeys([
             *(f"{run_label(run)}: {x}" for x in getattr(run, "inconclusive", ())),
@@ -342,12 +346,12 @@ class Session:
         trigger never fired, and nothing is written."""
         from hil.run.capture import take_capture
         window = take_capture(run.data, run.plant.ts_s, capture)
-        log = self.logs.get(id(run))
+        log = self._claim_log(run, self.current_test)
         if log is not None and log.finished:
             raise ConfigError(
                 f"capture({capture.name!r}): the log of run {run_label(run)} was finished "
-                "when the tests of the file that ran it were done; capture a run in a test "
-                "of the file that runs it")
+                "when the tests of the file that first measured it were done; capture a run "
+                "in the tests of one file")
         if window is not None and log is not None:
             log.capture(window.to_message())
         return window
@@ -357,9 +361,7 @@ class Session:
         the experiment, the metric by its name and a controller with one run in
         ``results`` (``hil run``). An entry of a sweep (several runs per controller) is
         the test case's to judge: which run or which aggregate it means is in the test."""
-        by_controller: dict[str, list] = {}
-        for r in list.__iter__(results):
-            by_controller.setdefault(r.controller, []).append(r)
+        by_controller = _runs_by_controller(results)
         out = []
         for (e, metric, controller), _ in sorted(self.thresholds.items()):
             runs = by_controller.get(controller, [])
@@ -377,9 +379,7 @@ class Session:
         """The thresholds entries of the controllers in ``results`` that
         :meth:`judge_metrics` leaves alone, each with why: ``hil run`` prints them, so
         that a limit under a misspelt metric name is never dropped in silence."""
-        by_controller: dict[str, list] = {}
-        for r in list.__iter__(results):
-            by_controller.setdefault(r.controller, []).append(r)
+        by_controller = _runs_by_controller(results)
         out = []
         for (e, metric, controller), _ in sorted(self.thresholds.items()):
             runs = by_controller.get(controller, [])
@@ -396,9 +396,25 @@ class Session:
 
     # --- ending
     def finish_logs_of(self, group: str) -> None:
-        """The readers of ``group`` are done: finish the logs of the runs it made, so
-        they are complete on disk (a later SIGKILL of the session cannot touch them)."""
-        _finish_all(self._logs_by_group.pop(group, []))
+        """The readers of ``group`` are done: finish the logs of the runs it made or
+        measured, so they are complete on disk (a later SIGKILL of the session cannot
+        touch them). A log nobody has measured on yet is left open for a later reader
+        (:attr:`_unclaimed`)."""
+        done = []
+        for log in self._logs_by_group.pop(group, []):
+            if getattr(log, "readings", 1):
+                done.append(log)
+            else:
+                self._unclaimed[id(log)] = log
+        _finish_all(done)
+
+    def _claim_log(self, run, reader: str):
+        """``run``'s log, for ``reader`` to measure or capture on: a log left open by the
+        group that ran it becomes ``reader``'s group's, finished when that one is done."""
+        log = self.logs.get(id(run)) if run is not None else None
+        if log is not None and self._unclaimed.pop(id(log), None) is not None:
+            self._logs_by_group.setdefault(group_of(reader or ""), []).append(log)
+        return log
 
     def close(self) -> None:
         """Finish every run log and close the target (its DUT: CONTROL STOP, process
@@ -420,6 +436,13 @@ class Session:
         page = write_report([s.session_dir], s.report, title=REPORT_TITLE)
         point_to_latest(s.runs_dir, s.session_dir, s.report)
         return page
+
+
+def _runs_by_controller(results: ResultSet) -> dict[str, list]:
+    by_controller: dict[str, list] = {}
+    for r in list.__iter__(results):
+        by_controller.setdefault(r.controller, []).append(r)
+    return by_controller
 
 
 def _finish_all(logs) -> None:
