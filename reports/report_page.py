@@ -277,8 +277,9 @@ def summary(runs: list, bad: list, base: Path, hints: Hints, sessions=(),
     meas = all_measurements(runs, hints)
     incomplete = [r for r in runs if not r.complete]
     rows = [MeasurementRow.of(m, r) for m, r in meas]
-    logged = frozenset((str(model.meta(r, "session")), f"{m.get('experiment') or model.exp_id(r)}"
-                        f".{m.get('name')}.{m.get('controller') or ''}") for m, r in meas)
+    logged = frozenset((str(model.meta(r, "session")),
+                        f"{m.get('experiment') or model.exp_id(r)}.{m.get('name')}."
+                        f"{m.get('controller') or ''}") for m, r in meas)
     tests = tests_section(list(sessions), rows, logged)
     tests.rejudged = rejudged
     known = {str(s.meta.get("session")) for s in sessions}

@@ -76,13 +76,9 @@ NO_HYPOTHESIS = ("-p", "no:hypothesispytest")
 def child_pytest_sessions_without_hypothesis():
     """Sessions started as plain subprocesses (the printed default session) read
     ``PYTEST_ADDOPTS``; pytester clears it, so :func:`pytester` passes the option."""
-    before = os.environ.get("PYTEST_ADDOPTS")
-    os.environ["PYTEST_ADDOPTS"] = " ".join((before or "", *NO_HYPOTHESIS)).strip()
-    yield
-    if before is None:
-        os.environ.pop("PYTEST_ADDOPTS", None)
-    else:
-        os.environ["PYTEST_ADDOPTS"] = before
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PYTEST_ADDOPTS", " ".join(NO_HYPOTHESIS), prepend=" ")
+        yield
 
 
 @pytest.fixture

@@ -161,7 +161,8 @@ def _book(session, results, reader: str, judged) -> None:
     failed (incomplete, or a judged measurement failed), inconclusive, or skipped with
     the DUT's reason (refused)."""
     for r in list.__iter__(results):
-        failed = [m for m in judged if m.controller == r.controller and m.outcome == FAIL]
+        mine = [m for m in judged if m.controller == r.controller]   # all limited
+        failed = [m for m in mine if m.outcome == FAIL]
         if r.inconclusive:
             category, reason = "inconclusive", "; ".join(r.inconclusive)
         elif not r.complete:
@@ -170,8 +171,7 @@ def _book(session, results, reader: str, judged) -> None:
             category, reason = "failed", "; ".join(m.describe() for m in failed)
         else:
             category, reason = "passed", ""
-        measured = [f"{m.experiment}.{m.name}.{m.controller}" for m in judged
-                    if m.controller == r.controller and m.limit is not None]
+        measured = [f"{m.experiment}.{m.name}.{m.controller}" for m in mine]
         session.book.add(f"{reader}::{r.case}/{r.point}/{r.controller}", "call", category,
                          reason, r.host_wall_s, r.experiment, hil=True, measured=measured)
     for x in results.refused:

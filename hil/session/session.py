@@ -252,12 +252,12 @@ class Session:
     def record_campaign_measurement(self, result, m) -> None:
         """A reader took campaign measurement ``m``: into the campaign record, so the
         report counts it (ConfigError once the record was finished, as for a run)."""
-        log = self.logs.get(id(result))
+        log = self._claim_log(result, self.current_test)
         if log is None or log.finished:
             raise ConfigError(
                 f"campaign measurement {m.name!r}: the campaign record of "
-                f"{result.experiment.id} was finished when the tests of the file that ran "
-                "it were done; read a campaign in the test file that runs it")
+                f"{result.experiment.id} was finished when the tests of the file that first "
+                "measured it were done; read a campaign in the tests of one file")
         log.measurement(m)
 
     def note_inconclusive(self, reader: str, reason: str) -> None:
@@ -303,6 +303,7 @@ class Session:
                 f"measure({name!r}): no thresholds file — testcases/thresholds.toml was "
                 "not found; give --thresholds FILE")
         key = f'[{experiment}."{name}".{controller or "…"}]'
+        dotted = f"{experiment}.{name}.{controller}"      # thresholds_used's and measured's
         thr = self.thresholds.get((experiment, name, controller))
         if thr is None and not info:
             raise ConfigError(f"measure({name!r}): no limit for {key} in {path}: add the "
@@ -313,8 +314,7 @@ class Session:
                               "— a limited measurement is judged: drop info=True")
         if thr is not None:
             check_threshold_unit(key, path, thr.unit, unit or metric_unit(name))
-            self.thresholds_used.setdefault(reader, set()).add(
-                f"{experiment}.{name}.{controller}")
+            self.thresholds_used.setdefault(reader, set()).add(dotted)
         if run is not None:
             self.note_use([run])
         log = self._claim_log(run, reader)
@@ -337,7 +337,7 @@ class Session:
         if log is not None:
             log.measurement(m)
             if thr is not None:
-                self.measured.setdefault(reader, set()).add(f"{experiment}.{name}.{controller}")
+                self.measured.setdefault(reader, set()).add(dotted)
         return m
 
     def capture(self, run, capture):
