@@ -16,9 +16,11 @@ from a late or reordered one (docs/protocol.md). The state lives in one float64 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, types
+from numba import njit
 
-from drivers.framing import WIRE_BYTES
+from drivers import fd_kernels as FD
+from drivers.fd_kernels import monotonic_ns
+from drivers.framing import MAX_PACKET, WIRE_BYTES
 from drivers.protocol import ACT_FAULT, ACT_OVERRUN, FAULT_BENCH_TRIP, SENSE_TRIPPED, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_f64, get_i32, get_u,
                                   put_frame, put_u, unframe)
@@ -44,6 +46,12 @@ TRUTH_SLOTS = np.array([PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ], dtype=np.
 SILENT, ANSWER_AGAIN, COMPUTE = 0, 1, 2
 # feed results
 NEED_BYTES, FOR_PYTHON, TX_FULL = 0, 1, 2
+# serve results (FOR_PYTHON as feed's)
+S_IDLE, S_WRITE_STUCK, S_READ_FAILED = 3, 4, 5
+#: counts slots: frames taken, frames answered, over-long runs dropped
+C_TAKEN, C_ANSWERED, C_OVERRUNS = 0, 1, 2
+#: read no more than this into the byte queue at once (room is made for it first)
+READ_ROOM = 4096
 
 _REFERENCE, _TRUTH0, _POS, _CUR = (int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA),
                                    int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR))
@@ -170,19 +178,6 @@ def put_answer(asm, tx, pos, raw):
     return put_frame(tx, pos, raw)
 
 
-#: clock_gettime(2) by name (CLOCK_MONOTONIC: the clock of time.perf_counter_ns), so the
-#: kernel times the controller step as the reference path does, and stays cacheable
-_clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.intp))
-CLOCK_MONOTONIC = 1
-
-
-@njit(cache=True, nogil=True)
-def monotonic_ns(ts):
-    """time.perf_counter_ns() inside a kernel; ``ts`` is an int64[2] scratch array."""
-    _clock_gettime(CLOCK_MONOTONIC, ts.ctypes.data)
-    return ts[0] * 1_000_000_000 + ts[1]
-
-
 @njit(cache=True, nogil=True)
 def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock):
     """Take the frames in rx[start:end]: assemble samples, run the controller on each
@@ -227,3 +222,49 @@ def feed(rx, start, end, asm, meas, raw, f64, tx, tx_n, counts, c, x, out, clock
             return FOR_PYTHON, start, d, tx_n
         counts[0] += 1
         start = d + 1
+
+
+@njit(cache=True, nogil=True)
+def serve(fd, rx, start, end, asm, meas, raw, f64, tx, counts, c, x, out, clock, pfd,
+          spin_ns, wait_ms):
+    """:func:`feed` on the descriptor ``fd`` itself: read, answer every period and write
+    the answers without leaving numba, until something needs Python.
+
+    Returns (result, start, end, a, b) with the byte queue's new ``start``/``end``:
+    FOR_PYTHON (the packet rx[start:a] is not a period frame: the reference path takes
+    it, then the queue goes on after its delimiter), S_IDLE (``wait_ms`` without a byte;
+    ``a`` = bytes read before it in this call), S_WRITE_STUCK (tx[a:b] could not be
+    written within ``wait_ms``) or S_READ_FAILED (an error, an end of file or a signal:
+    Python reads again and raises or goes on). ``counts`` as :func:`feed`'s, plus
+    ``counts[C_OVERRUNS]``; the answers of a read are written before anything is
+    returned, so the order on the wire is the order of the samples."""
+    got = 0
+    while True:
+        result, start, pend, tx_n = feed(rx, start, end, asm, meas, raw, f64, tx, 0,
+                                         counts, c, x, out, clock)
+        if tx_n:
+            sent = FD.write_all(fd, tx, tx_n, pfd, wait_ms)
+            if sent < tx_n:
+                return S_WRITE_STUCK, start, end, sent, tx_n
+        if result == FOR_PYTHON:
+            return FOR_PYTHON, start, end, pend, 0
+        if result == TX_FULL:
+            continue
+        # NEED_BYTES: what is left has no delimiter (ByteQueue.trim's rule)
+        if end - start > MAX_PACKET:
+            counts[C_OVERRUNS] += 1
+            start = end
+        if start == end:
+            start = end = 0
+        elif rx.size - end < READ_ROOM:
+            rx[:end - start] = rx[start:end]
+            end -= start
+            start = 0
+        n = FD.read_some(fd, rx[:end + READ_ROOM], end, pfd, clock, spin_ns, wait_ms)
+        if n > 0:
+            end += n
+            got += n
+        elif n == FD.TIMED_OUT:
+            return S_IDLE, start, end, got, 0
+        else:
+            return S_READ_FAILED, start, end, got, 0

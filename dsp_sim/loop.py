@@ -14,14 +14,22 @@ counts it: the two paths share the state machine, so they answer alike
 from __future__ import annotations
 
 import logging
+import os
 
 import numpy as np
 
+from drivers import fd_kernels as FD
 from drivers.errors import FrameError
 from drivers.framing import MAX_PACKET, decode_packet, encode_frame
 from drivers.wire_kernels import ByteQueue
 
 from dsp_sim import kernels as K
+
+log = logging.getLogger("dsp_sim.process")
+
+#: the kernel comes back to Python after this much silence (the idle clock, signals:
+#: a SIGINT or SIGTERM handler runs within this time)
+WAIT_SLICE_MS = 100
 
 
 class CompiledDspLoop:
@@ -35,8 +43,10 @@ class CompiledDspLoop:
         self.tx = np.zeros(1 << 16, dtype=np.uint8)
         self.raw = np.zeros(16, dtype=np.uint8)
         self.f64 = np.zeros(1)
-        self.counts = np.zeros(2, dtype=np.int64)     # frames taken, frames answered
+        #: frames taken, frames answered, over-long runs dropped (kernels.C_*)
+        self.counts = np.zeros(3, dtype=np.int64)
         self.clock = np.zeros(2, dtype=np.int64)      # timespec scratch for the kernel
+        self.pfd = np.zeros(2, dtype=np.int32)        # struct pollfd for the kernel
         self.stopped = False
 
     def feed(self, data: bytes) -> bytes:
@@ -95,17 +105,76 @@ class CompiledDspLoop:
 
     def _count(self) -> None:
         if self.link is not None:
-            self.link.stats.received += int(self.counts[0])
-            self.link.stats.sent += int(self.counts[1])
+            self.link.stats.received += int(self.counts[K.C_TAKEN])
+            self.link.stats.sent += int(self.counts[K.C_ANSWERED])
+        self.rx.overruns += int(self.counts[K.C_OVERRUNS])
         self.counts[:] = 0
+
+    def serve_fd(self, link, idle_timeout_s: float | None) -> int:
+        """Serve ``link`` through its descriptor in :func:`dsp_sim.kernels.serve` (reads,
+        periods and writes in numba), coming back here only for what the reference path
+        handles, a write that waits, a failed read and, every :data:`WAIT_SLICE_MS`
+        of silence, the idle clock and signals. Returns 0 after STOP, 4 on the idle
+        time-out; link loss raises LinkError, worded by the link's own read or write."""
+        rx, dsp, fd = self.rx, self.dsp, link.fileno
+        spin_ns = int(getattr(link, "spin_s", 0.0) * 1e9) if not os.get_blocking(fd) else 0
+        quiet_s = 0.0
+        while not self.stopped:
+            result, rx.start, rx.end, a, b = K.serve(
+                fd, rx.buf, rx.start, rx.end, dsp.asm, dsp.meas, self.raw, self.f64,
+                self.tx, self.counts, dsp.c, dsp.x, dsp.out, self.clock, self.pfd,
+                spin_ns, WAIT_SLICE_MS)
+            self._count()
+            if result == K.S_IDLE:
+                quiet_s = quiet_s + WAIT_SLICE_MS / 1e3 if a == 0 else WAIT_SLICE_MS / 1e3
+                if idle_timeout_s is not None and quiet_s >= idle_timeout_s:
+                    log.error("no frame for %.1f s: bench gone, exiting", idle_timeout_s)
+                    return 4
+                continue
+            quiet_s = 0.0
+            if result == K.FOR_PYTHON:
+                packet = rx.buf[rx.start:a].tobytes()
+                rx.start = a + 1
+                reply = self._reference(packet)
+                if reply:
+                    link.write_raw(reply)
+            elif result == K.S_WRITE_STUCK:
+                link.write_raw(self.tx[a:b].tobytes())     # waits, or raises LinkError
+            else:                                          # S_READ_FAILED: ask again
+                data = link.read_available(0)              # raises LinkError if gone
+                if data:
+                    rx.push(data)
+        return 0
+
+
+def warm_up_compiled(dsp, frames: bytes) -> None:
+    """Compile (or load) :func:`feed`'s and :func:`serve`'s kernels on a throw-away
+    socket pair, so that the first real sample does not pay it."""
+    loop = CompiledDspLoop(dsp)
+    loop.feed(frames)
+    if FD.AVAILABLE:
+        import socket
+        a, b = socket.socketpair()
+        with a, b:
+            b.setblocking(False)
+            a.sendall(frames)
+            rx = loop.rx
+            K.serve(b.fileno(), rx.buf, rx.start, rx.end, dsp.asm, dsp.meas, loop.raw,
+                    loop.f64, loop.tx, loop.counts, dsp.c, dsp.x, dsp.out, loop.clock,
+                    loop.pfd, 0, 0)
 
 
 def serve_compiled(link, dsp, idle_timeout_s: float | None = None) -> int:
     """:func:`dsp_sim.process.serve` on a serial link, with the compiled period path. Same
     exit codes: 0 after STOP, 4 on the idle time-out (link loss raises LinkError)."""
-    log = logging.getLogger("dsp_sim.process")
     loop = CompiledDspLoop(dsp, link)
     pending = link.take_buffered()
+    if FD.AVAILABLE:
+        if pending:
+            answer = loop.feed(pending)
+            if answer:
+                link.write_raw(answer)
+        return 0 if loop.stopped else loop.serve_fd(link, idle_timeout_s)
     while True:
         answer = loop.feed(pending) if pending else b""
         if answer:

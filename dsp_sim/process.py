@@ -244,8 +244,8 @@ def warm_up(codec: str) -> None:
         warm.handle(msg)
     if codec == "compiled":
         from drivers.framing import encode_frame
-        from dsp_sim.loop import CompiledDspLoop
-        CompiledDspLoop(SimulatedDsp()).feed(b"".join(encode_frame(m) for m in sample))
+        from dsp_sim.loop import warm_up_compiled
+        warm_up_compiled(SimulatedDsp(), b"".join(encode_frame(m) for m in sample))
 
 
 #: how the DSP takes its frames: the compiled serial loop (dsp_sim/loop.py) or the

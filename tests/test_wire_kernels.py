@@ -321,3 +321,96 @@ def test_a_burst_of_re_sent_periods_larger_than_the_answer_buffer_is_answered_in
     out = loop.feed(again * 6000)
     answers = _answers_without_loop_time(out)
     assert len(out) == 6000 * 13 and answers == [first[-1]] * 6000
+
+
+# ------------------------------------------------- the simulated DSP on its descriptor
+
+def _bench_end_writes(link, data: bytes, rng: random.Random, got: bytearray) -> None:
+    """The bench's side: ``data`` in chunks of any size (frames split across reads),
+    some after a pause, then STOP; every byte answered is kept in ``got``."""
+    import threading
+    import time
+
+    def drain():
+        while True:
+            try:
+                chunk = link.read_available(2.0)
+            except Exception:                       # noqa: BLE001 — the DUT end closed
+                return
+            if not chunk:
+                return
+            got.extend(chunk)
+    reader = threading.Thread(target=drain)
+    reader.start()
+    i = 0
+    while i < len(data):
+        n = rng.choice([1, 5, 13, 39, 91, 400, 3000])
+        link.write_raw(data[i:i + n])
+        i += n
+        if rng.random() < 0.05:
+            time.sleep(0.002)                       # the DUT waits in poll(), not spins
+    link.write_raw(encode_frame(Control(command=Command.STOP)))
+    reader.join(timeout=30)
+
+
+@pytest.mark.parametrize("transport,spin_us", [("socket", 0.0), ("socket", 300.0),
+                                               ("serial", 0.0)])
+def test_the_dsp_served_on_its_descriptor_answers_as_it_does_fed_bytes(transport, spin_us):
+    """:func:`dsp_sim.loop.serve_compiled` reads, answers and writes in one kernel
+    (drivers/fd_kernels.py); over a real socket pair or pty, with frames split, lost,
+    re-sent, corrupted, garbage and an over-long run in between and settings changed
+    through the reference path, it writes exactly the bytes :meth:`CompiledDspLoop.feed`
+    returns for the same input, ends 0 on STOP and counts what it took."""
+    import threading
+    from drivers import fd_kernels
+    from drivers.registry import open_child_link, open_link
+    from dsp_sim.loop import serve_compiled
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels need a little-endian POSIX host")
+    rng = random.Random(11)
+    data = _wire(_dsp_stream(rng, "codes", 800), rng)
+    cut = len(data) // 2
+    data = data[:cut] + b"\x55" * 300 + b"\x00" + data[cut:]     # an over-long run
+    control = ControllerParams(sensing="codes")
+    expected = CompiledDspLoop(SimulatedDsp(control)).feed(data)
+
+    child = open_child_link(transport)
+    dut_link = open_link(child.dut_spec, role="dut")
+    dut_link.spin_s = spin_us * 1e-6
+    dsp = SimulatedDsp(control)
+    got = bytearray()
+    bench = threading.Thread(target=_bench_end_writes, args=(child.link, data, rng, got))
+    bench.start()
+    try:
+        status = serve_compiled(dut_link, dsp, idle_timeout_s=10.0)
+    finally:
+        dut_link.shutdown()
+        bench.join(timeout=30)
+        child.link.shutdown()
+    assert status == 0
+    assert _answers_without_loop_time(got) == _answers_without_loop_time(expected)
+    assert len(got) == len(expected) and len(got) > 400 * 13
+    assert dut_link.stats.received > 2000 and dut_link.stats.sent > 400
+
+
+def test_the_dsp_on_its_descriptor_keeps_the_idle_time_out_and_sees_the_bench_go():
+    """Silence for the idle time-out ends the served loop with 4 (as the Python loop);
+    the bench's end closed is a LinkError with the link's own words."""
+    import time
+    from drivers import fd_kernels
+    from drivers.errors import LinkError
+    from drivers.registry import open_child_link, open_link
+    from dsp_sim.loop import serve_compiled
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels need a little-endian POSIX host")
+    child = open_child_link("socket")
+    dut_link = open_link(child.dut_spec, role="dut")
+    try:
+        t0 = time.monotonic()
+        assert serve_compiled(dut_link, SimulatedDsp(), idle_timeout_s=0.35) == 4
+        assert 0.3 <= time.monotonic() - t0 < 5.0
+        child.link.shutdown()
+        with pytest.raises(LinkError, match="returned none|disconnected"):
+            serve_compiled(dut_link, SimulatedDsp(), idle_timeout_s=5.0)
+    finally:
+        dut_link.shutdown()
