@@ -80,6 +80,11 @@ class Deframer:
             packets.append(bytes(self._buf[:i]))
             del self._buf[: i + 1]
 
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes of an unfinished packet held."""
+        return len(self._buf)
+
     def take(self) -> bytes:
         """The bytes of an unfinished packet, removed from the buffer."""
         data = bytes(self._buf)

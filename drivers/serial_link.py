@@ -110,6 +110,16 @@ class SerialLink(Link):
         self._pending.clear()
         return data
 
+    def holds_no_input(self) -> bool:
+        """Nothing received and not yet taken by :meth:`recv`: a compiled reader may
+        read the descriptor itself (the order of bytes stays the link's)."""
+        return not self._pending and not self._deframer.pending_bytes
+
+    def give_back(self, data: bytes) -> None:
+        """Bytes a compiled reader took off the descriptor but leaves to :meth:`recv`
+        (which then judges and counts them), in the order they came."""
+        self._pending.extend(self._deframer.feed(data))
+
     def read_available(self, timeout_s) -> bytes:
         """Whatever bytes arrive within ``timeout_s`` (None: block until some do); b""
         on a timeout. Raises LinkError when the port is gone."""

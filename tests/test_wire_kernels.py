@@ -414,3 +414,101 @@ def test_the_dsp_on_its_descriptor_keeps_the_idle_time_out_and_sees_the_bench_go
             serve_compiled(dut_link, SimulatedDsp(), idle_timeout_s=5.0)
     finally:
         dut_link.shutdown()
+
+
+# ------------------------------------------------------ the bench's answer off its descriptor
+
+def _answer(seq, state=3, **kw) -> bytes:
+    return encode_frame(Actuation(seq=seq, state=state, flags=kw.get("flags", 0),
+                                  horizon=kw.get("horizon", 17), loop_time_100ns=5))
+
+
+def _bad_state(seq) -> bytes:
+    """An ACTUATION frame with a good CRC whose state (9) is no switching state."""
+    raw = np.zeros(16, dtype=np.uint8)
+    raw[0] = Actuation.ID
+    raw[1:9] = np.frombuffer(Actuation(seq=seq, state=3).pack(), dtype=np.uint8)
+    raw[3] = 9
+    tx = np.zeros(16, dtype=np.uint8)
+    return tx[:put_frame(tx, 0, raw)].tobytes()
+
+
+#: (what the DUT writes before the bench asks, in pieces with a pause between, the
+#: period asked for, the bench's time-out) — each the bench's compiled reader must
+#: answer as Link.recv does
+_ANSWER_CASES = [
+    ("the answer", [_answer(7)], 7, 1.0),
+    ("split across two writes", [_answer(8)[:5], _answer(8)[5:]], 8, 1.0),
+    ("a stale one first", [_answer(8) + _answer(9)], 9, 1.0),
+    ("a bad CRC, then the answer", [_answer(10)[:-3] + b"\x01\x02\x00", _answer(10)], 10, 1.0),
+    ("no switching state", [_bad_state(11), _answer(11)], 11, 1.0),
+    ("garbage, then the answer", [b"\x07\x13\x37\xff\x00" + _answer(12)], 12, 1.0),
+    ("an over-long run", [b"\x55" * 200, _answer(13)], 13, 1.0),
+    ("half an answer at the time-out", [_answer(14)[:6]], 14, 0.05),
+    ("its other half", [_answer(14)[6:]], 14, 1.0),
+    ("nothing", [], 15, 0.05),
+    ("nothing, not waiting", [], 15, 0.0),
+    ("a frame for the DUT (wrong direction)", [encode_frame(Control(command=Command.STOP)),
+                                               _answer(16)], 16, 1.0),
+]
+
+
+@pytest.mark.parametrize("spin_us", [0.0, 300.0])
+def test_the_benchs_compiled_reader_takes_what_link_recv_takes(spin_us):
+    """_CompiledPath.receive reads the one expected ACTUATION in a kernel and hands
+    everything else to the link's reference path: over two socket pairs fed the same
+    bytes, it returns the same message and leaves the same link statistics as
+    Link.recv, case after case, and the same LinkError once the DUT's end is closed."""
+    import threading
+    import time
+    from drivers import fd_kernels
+    from drivers.errors import LinkError
+    from drivers.registry import open_child_link, open_link
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels need a little-endian POSIX host")
+    pairs = []
+    for _ in range(2):
+        child = open_child_link("socket")
+        child.link.spin_s = spin_us * 1e-6
+        pairs.append((child.link, open_link(child.dut_spec, role="dut")))
+    (fast_link, fast_dut), (ref_link, ref_dut) = pairs
+    path = _CompiledPath(None, fast_link, False)
+    assert path.fd is not None
+
+    def write(dut, pieces):
+        for i, piece in enumerate(pieces):
+            if i:
+                time.sleep(0.01)
+            dut.write_raw(piece)
+    try:
+        for name, pieces, k, timeout_s in _ANSWER_CASES:
+            got = []
+            for dut, take in ((fast_dut, lambda: path.receive(k, timeout_s)),
+                              (ref_dut, lambda: ref_link.recv(timeout_s))):
+                writer = threading.Thread(target=write, args=(dut, pieces))
+                writer.start()
+                if len(pieces) < 2 and timeout_s:
+                    writer.join()                 # all there before the bench asks
+                messages = [take()]
+                writer.join()
+                while (m := (path.receive(k, 0.0) if dut is fast_dut
+                             else ref_link.recv(0.0))) is not None:
+                    messages.append(m)            # what else is in, in order
+                got.append(messages)
+            assert got[0] == got[1], name
+            assert fast_link.stats == ref_link.stats, name
+        assert fast_link.stats.received >= 8 and fast_link.stats.crc_errors >= 1
+        assert fast_link.stats.framing_errors >= 2 and fast_link.stats.timeouts >= 2
+        assert fast_link.stats.wrong_direction == 1
+        errors = []
+        for dut, take in ((fast_dut, lambda: path.receive(17, 1.0)),
+                          (ref_dut, lambda: ref_link.recv(1.0))):
+            dut.shutdown()
+            with pytest.raises(LinkError) as err:
+                take()
+            errors.append(str(err.value).replace(fast_link.name, ref_link.name))
+        assert errors[0] == errors[1]
+    finally:
+        for link, dut in pairs:
+            link.shutdown()
+            dut.shutdown()

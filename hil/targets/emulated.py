@@ -26,7 +26,7 @@ import numpy as np
 
 from drivers.errors import LinkError
 from drivers.protocol import (ACT_FAULT, FLAG_LOCKSTEP, FLAG_TRUTH, SENSE_TRIPPED, SEQ_MODULO, Actuation,
-                              Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
+                              Message, Reference, SensorCur, SensorPos, TruthId, TruthIq, TruthOmega,
                               TruthTheta, seq16)
 from plant_rt.emulator import PlantEmulator
 from plant_rt.errors import ConfigError, PlantTrip
@@ -153,6 +153,10 @@ class _ReferencePath:
         """Send period k's sample (again, on a lockstep retry)."""
         self.sender.send(k, self.run.theta_ref[k], self.meas)
 
+    def receive(self, k: int, timeout_s: float) -> Message | None:
+        """The next message from the DUT within ``timeout_s`` (:meth:`Link.recv`)."""
+        return self.run.dut.link.recv(timeout_s)
+
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         """Step the plant with ``state``; False when it tripped (the run ends)."""
         return _apply(self.run, k, act, state)
@@ -173,6 +177,17 @@ class _CompiledPath(_ReferencePath):
         self.raw = np.zeros(16, dtype=np.uint8)
         self.f64 = np.zeros(1)
         self.n = 0
+        from drivers import fd_kernels
+        from hil.targets import period_kernels
+        self._k = period_kernels
+        #: the answer read off the descriptor in numba (take_answer) where the link has
+        #: one and the host's poll(2) can be called from a kernel
+        self.fd = getattr(link, "fileno", None) if fd_kernels.AVAILABLE and \
+            hasattr(link, "give_back") else None
+        self.rx = np.zeros(4096, dtype=np.uint8)
+        self.fields = np.zeros(5, dtype=np.int64)
+        self.pfd = np.zeros(2, dtype=np.int32)
+        self.clock = np.zeros(2, dtype=np.int64)
 
     def record(self, k: int) -> None:
         run, emu = self.run, self.run.emu
@@ -186,6 +201,34 @@ class _CompiledPath(_ReferencePath):
             return super().send(k)
         self.link.write_raw(self.tx[:self.n].data)
         self.link.stats.sent += self.frames
+
+    def receive(self, k: int, timeout_s: float) -> Message | None:
+        """The DUT's answer of period k read and checked in one kernel when it is the
+        only thing that came (the common case); anything else — another frame, a bad
+        one, a partial one at the time-out, a failed read — is handed to the link's
+        reference path, which judges, counts and words it as :meth:`Link.recv` does."""
+        link = self.link
+        if self.fd is None or not link.holds_no_input():
+            return link.recv(timeout_s)
+        K = self._k
+        t0 = time.perf_counter()
+        wait_ms = int(timeout_s * 1e3 + 0.999)        # (the lockstep loop's are bounded)
+        result, end = K.take_answer(self.fd, self.rx, 0, self.raw, self.fields, self.pfd,
+                                    self.clock, seq16(k), int(link.spin_s * 1e9), wait_ms)
+        if result == K.GOT:
+            link.stats.received += 1
+            f = self.fields
+            return Actuation(seq=int(f[K.A_SEQ]), state=int(f[K.A_STATE]),
+                             flags=int(f[K.A_FLAGS]), horizon=int(f[K.A_HORIZON]),
+                             loop_time_100ns=int(f[K.A_LOOP]))
+        if end:
+            link.give_back(self.rx[:end].tobytes())
+        if result != K.NOTHING:
+            return link.recv(max(0.0, timeout_s - (time.perf_counter() - t0)))
+        msg = link.recv(0.0) if end else None       # a whole packet may be in by now
+        if msg is None and timeout_s:
+            link.stats.timeouts += 1                 # as Link.recv counts a time-out
+        return msg
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         run, emu = self.run, self.run.emu
@@ -610,7 +653,7 @@ def _lockstep(run: _Run) -> int:
                 remaining = deadline - time.perf_counter()
                 if remaining <= 0:
                     break
-                msg = link.recv(remaining)
+                msg = path.receive(k, remaining)
                 if isinstance(msg, Actuation):
                     if msg.seq == seq16(k):
                         act = msg
@@ -692,7 +735,7 @@ def _realtime(run: _Run) -> int:
         act = None
         while True:
             give_way()
-            msg = link.recv(0.0)
+            msg = path.receive(k, 0.0)
             now = time.perf_counter_ns()
             if isinstance(msg, Actuation):
                 if msg.seq == seq16(k) and act is None:

@@ -3,7 +3,10 @@
 ``begin_period`` records the start of period k (the plant's true state and the sample's
 decoded view, :mod:`hil.run.recorder`), takes the sample and frames it — REFERENCE,
 TRUTH_* (ideal sensing), SENSOR_POS, SENSOR_CUR — into one buffer for one ``write``.
-``end_period`` steps the plant with the DUT's answer and records it. Same kernels, same
+``take_answer`` reads the DUT's answer off the link's descriptor and checks it, without
+leaving numba, when it is the one expected frame (anything else goes to the reference
+path: see its docstring). ``end_period`` steps the plant with the DUT's answer and
+records it. Same kernels, same
 arithmetic as the readable path of :mod:`hil.targets.emulated` (``_Sender`` + the
 recorder called from Python), which stays the reference: tests/test_wire_kernels.py
 checks that both write the same bytes and record the same numbers.
@@ -18,9 +21,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from drivers.framing import WIRE_BYTES
+from drivers import fd_kernels as FD
+from drivers.framing import MAX_PACKET, WIRE_BYTES
 from drivers.protocol import MsgId
-from drivers.wire_kernels import put_f64, put_frame, put_u
+from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_u, put_f64, put_frame, put_u,
+                                  unframe)
 from plant_rt import layout as PL
 from plant_rt.kernel import plant_sample, plant_step
 
@@ -28,6 +33,11 @@ from hil.run.recorder import R_LOOP_TIME_DUT, record_answer, record_plant, recor
 
 _REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
 _POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)
+_ACTUATION = int(MsgId.ACTUATION)
+# take_answer results
+GOT, NOT_SIMPLE, NOTHING, READ_FAILED = 0, 1, 2, 3
+#: an answer's fields as take_answer leaves them: seq, state, flags, horizon, loop time
+A_SEQ, A_STATE, A_FLAGS, A_HORIZON, A_LOOP = range(5)
 _TRUTH_SLOTS = (PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ)
 #: bytes of one period's frames, at most (7 frames)
 PERIOD_TX_BYTES = 7 * WIRE_BYTES
@@ -88,3 +98,37 @@ def end_period(row, state, prm, chosen, horizon, fault, loop_time_us, load_t, lo
     trip = plant_step(state, prm, chosen, load_t, load_v, meas)
     record_answer(row, chosen, horizon, state[PL.S_APPLIED], fault)
     return trip
+
+
+@njit(cache=True, nogil=True)
+def take_answer(fd, rx, end, raw, fields, pfd, clock, seq, spin_ns, wait_ms):
+    """Read from ``fd`` into rx[end:] until a whole packet is in; GOT when rx holds
+    exactly one good ACTUATION frame for ``seq`` (its fields in ``fields``, the buffer
+    then empty), else NOT_SIMPLE (another frame, a bad one, more than one, or more than
+    MAX_PACKET bytes without a delimiter, checked after every read as the reference
+    deframer checks: the caller hands rx[:end] to the reference path, which judges and
+    counts each), NOTHING
+    (``wait_ms`` passed; a partial packet may be in rx[:end]) or READ_FAILED (an error,
+    an end of file or a signal: the reference path reads again and says which).
+    Returns (result, end)."""
+    while True:
+        d = find_delimiter(rx, 0, end)
+        if d >= 0:
+            if d + 1 != end or unframe(rx, 0, d, raw) != FRAME_OK or raw[0] != _ACTUATION \
+                    or get_u(raw, 1, 2) != seq or raw[3] > 7:
+                return NOT_SIMPLE, end
+            fields[A_SEQ] = seq
+            fields[A_STATE] = raw[3]
+            fields[A_FLAGS] = raw[4]
+            fields[A_HORIZON] = get_u(raw, 5, 2)
+            fields[A_LOOP] = get_u(raw, 7, 2)
+            return GOT, 0
+        if end > MAX_PACKET:        # the reference deframer drops such a run: let it
+            return NOT_SIMPLE, end
+        n = FD.read_some(fd, rx, end, pfd, clock, spin_ns, wait_ms)
+        if n > 0:
+            end += n
+        elif n == FD.TIMED_OUT:
+            return NOTHING, end
+        else:
+            return READ_FAILED, end
