@@ -13,7 +13,8 @@ machine (before = ``codec="reference"``, no polling: the readable per-frame Pyth
 as the bench had it; after = the compiled path, polling in lockstep):
 
 1. **bench work per period**, the DUT's wait excluded: the real lockstep loop against a
-   socket whose answers (the model target's own choices) are already waiting;
+   socket into which each answer (the model target's own choice) is written as soon as
+   the period's frames are out (that write counted in the bench's work);
 2. **lockstep periods/s** with the simulated DSP and the C firmware (SIL), over a pty
    and over the local socket link;
 3. **real time at 10 kHz** (E7): late periods, the bench's own lateness, round trip —
@@ -89,8 +90,22 @@ class _NoDut:
         return ""
 
 
+#: reads its stdin without blocking until the end of file, throwing the bytes away
+_POLLING_SINK = """
+import os
+os.set_blocking(0, False)
+while True:
+    try:
+        if not os.read(0, 65536):
+            break
+    except BlockingIOError:
+        pass
+"""
+
+
 def bench_work(exp_id: str, codec: str, periods: int) -> dict:
-    """The real ``_lockstep`` loop with every answer already in the socket."""
+    """The real ``_lockstep`` loop against a socket whose answer is in as soon as the
+    period's frames are written."""
     from drivers.framing import encode_frame
     from drivers.protocol import Actuation
     from drivers.serial_link import SerialLink, _FdPort
@@ -107,14 +122,15 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
     chosen = model.data["chosen_state"].astype(int)
     horizon = model.data["horizon"]
     n = chosen.size
-    answers = b"".join(encode_frame(Actuation(seq=k % 65536, state=int(chosen[k]),
-                                              horizon=int(horizon[k]))) for k in range(n))
+    answers = [encode_frame(Actuation(seq=k % 65536, state=int(chosen[k]),
+                                      horizon=int(horizon[k]))) for k in range(n)]
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
-    theirs.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 4 * len(answers))
-    theirs.sendall(answers)
-    # the bench's frames go to a `cat` that throws them away: another process, so that
-    # reading them takes nothing from this one (a thread would hold the GIL)
-    sink = subprocess.Popen(["cat"], stdin=theirs.fileno(), stdout=subprocess.DEVNULL)
+    # the bench's frames go to a sink that throws them away: another process, so that
+    # reading them takes nothing from this one (a thread would hold the GIL), polling as
+    # a lockstep DUT polls (a sink asleep in read() would make each of the bench's writes
+    # pay for waking it, which no polling DUT costs)
+    sink = subprocess.Popen([sys.executable, "-c", _POLLING_SINK], stdin=theirs.fileno(),
+                            stdout=subprocess.DEVNULL)
     cpus = sorted(os.sched_getaffinity(0))
     before = os.sched_getaffinity(0)
     if len(cpus) > 1:                      # the bench on one CPU, the sink on another
@@ -137,6 +153,16 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
         stamps[k] = time.perf_counter_ns()
         record(k)
     run.path.record = stamped
+    # each answer goes into the socket as soon as its period's frames are out, as a DUT
+    # with no work and no delay would answer: the bench reads one answer per period, as
+    # in a real run (all answers at once would be a burst no DUT sends). The write is
+    # this process's (≈ 2 µs, counted in the bench's work: an upper bound)
+    send, their_fd = run.path.send, theirs.fileno()
+
+    def send_and_answer(k):
+        send(k)
+        os.write(their_fd, answers[k])
+    run.path.send = send_and_answer
     try:
         done = em._lockstep(run)
         stamps[done] = time.perf_counter_ns()
@@ -297,8 +323,8 @@ def main(argv=None) -> int:
 
     rule()
     n = 3000 if args.quick else 10_000
-    print(f"1. bench work per period, the DUT's wait excluded ({n:,} periods, answers "
-          "already waiting in a socket)")
+    print(f"1. bench work per period, the DUT's wait excluded ({n:,} periods, each answer "
+          "in the socket as soon as the period's frames are out)")
     rows = [bench_work(e, c, n) for e in ("E7", "E1") for c in ("reference", "compiled")]
     table(["exp", "codec", "periods", "p50 µs", "p99 µs", "max µs", "same run as model"],
           [[r["exp"], r["codec"], f"{r['periods']:,}", _f(r["p50"], ".1f"),

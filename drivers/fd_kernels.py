@@ -59,11 +59,16 @@ def read_some(fd, buf, pos, pfd, clock, spin_ns, wait_ms):
     """Read what is there into buf[pos:]: a byte count (0: end of file after poll said
     ready), TIMED_OUT after ``wait_ms`` with nothing, FAILED (Python asks again).
 
-    First polls the non-blocking descriptor for up to ``spin_ns``, handing the CPU to
-    any other runnable task between two tries (``sched_yield``, as
-    :func:`drivers.link.give_way`); a read of 0 bytes while polling is an empty tty
+    ``spin_ns`` < 0: the descriptor blocks, so it is read only once poll(2) says so.
+    Else it is read at once, then polled for up to ``spin_ns``, handing the CPU to any
+    other runnable task between two tries (``sched_yield``, as
+    :func:`drivers.link.give_way`); a read of 0 bytes before poll(2) is an empty tty
     (VMIN 0), not an end of file, as :meth:`SerialLink._spin_read` reads it."""
     room = buf.size - pos
+    if spin_ns >= 0:                     # non-blocking: what is there costs no poll
+        n = _read(fd, buf.ctypes.data + pos, room)
+        if n > 0:
+            return n
     if spin_ns > 0:
         t_end = monotonic_ns(clock) + spin_ns
         while True:

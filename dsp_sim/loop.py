@@ -117,7 +117,7 @@ class CompiledDspLoop:
         of silence, the idle clock and signals. Returns 0 after STOP, 4 on the idle
         time-out; link loss raises LinkError, worded by the link's own read or write."""
         rx, dsp, fd = self.rx, self.dsp, link.fileno
-        spin_ns = int(getattr(link, "spin_s", 0.0) * 1e9) if not os.get_blocking(fd) else 0
+        spin_ns = int(getattr(link, "spin_s", 0.0) * 1e9) if not os.get_blocking(fd) else -1
         quiet_s = 0.0
         while not self.stopped:
             result, rx.start, rx.end, a, b = K.serve(

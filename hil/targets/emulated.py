@@ -181,9 +181,10 @@ class _CompiledPath(_ReferencePath):
         from hil.targets import period_kernels
         self._k = period_kernels
         #: the answer read off the descriptor in numba (take_answer) where the link has
-        #: one and the host's poll(2) can be called from a kernel
-        self.fd = getattr(link, "fileno", None) if fd_kernels.AVAILABLE and \
+        #: a non-blocking one and the host's poll(2) can be called from a kernel
+        fd = getattr(link, "fileno", None) if fd_kernels.AVAILABLE and \
             hasattr(link, "give_back") else None
+        self.fd = fd if fd is not None and not os.get_blocking(fd) else None
         self.rx = np.zeros(4096, dtype=np.uint8)
         self.fields = np.zeros(5, dtype=np.int64)
         self.pfd = np.zeros(2, dtype=np.int32)
