@@ -18,7 +18,9 @@ as the bench had it; after = the compiled path, polling in lockstep):
 2. **lockstep periods/s** with the simulated DSP and the C firmware (SIL), over a pty
    and over the local socket link;
 3. **real time at 10 kHz** (E7): late periods, the bench's own lateness, round trip —
-   over a pty, over a socket, and over a socket with bench and DUT on one CPU;
+   over a pty, over a socket, and over a socket with bench and DUT on one CPU; then
+   the simulated DSP with the link's descriptor read and written inside the kernels
+   (``drivers/fd_kernels.py``) and from Python (``HIL_FD_KERNELS=0``), in this run;
 4. the **highest control rate** that holds < 0.1 % late periods, per DUT;
 5. real time against lockstep: the **same switching sequence** up to the first late
    period;
@@ -376,6 +378,23 @@ def main(argv=None) -> int:
     summary["realtime_capture"] = caps
 
     rule()
+    print("3b. the descriptor read and written inside the kernels (drivers/fd_kernels.py) "
+          "against from Python\n    (HIL_FD_KERNELS=0), simulated DSP over the socket, "
+          "in this run")
+    rows = []
+    for inside in (False, True):
+        with _fd_kernels(inside):
+            lock = links.lockstep_row("socket", "E7", lock_s, "compiled", "dsp")
+            rt = links.realtime_row("socket", rt_s, "compiled", "dsp", cpu=cpu)
+        rows.append({"inside": inside, "lock": lock, "rt": rt})
+    table(["reads and writes", "lockstep periods/s", "RTT p50 µs", f"{rt_s:g} s at 10 kHz, "
+           f"CPU {cpu}: late %", "RTT p50 µs", "p99"],
+          [["in the kernels" if r["inside"] else "from Python", _f(r["lock"]["rate"], ",.0f"),
+            _f(r["lock"]["rt_p50"]), f"{100 * r['rt']['late_frac']:.3f}",
+            _f(r["rt"]["rt_p50"]), _f(r["rt"]["rt_p99"])] for r in rows], "lrrrrr")
+    summary["fd_kernels"] = rows
+
+    rule()
     rate_s = 1.0 if args.quick else 3.0
     print(f"4. highest control rate with < {100 * GOAL_LATE:g} % late periods (socket, "
           f"bench and DUT on CPU {cpu}, {rate_s:g} s per rate)")
@@ -459,6 +478,28 @@ def main(argv=None) -> int:
         print(f"  {'met    ' if met else 'NOT met'}  {what}: {got}")
     print(f"(benchmark took {time.perf_counter() - t_start:.0f} s)")
     return 0
+
+
+class _fd_kernels:
+    """Both ends with (True) or without (False) the descriptor kernels: the bench's
+    module flag, and the environment the DUT processes it starts inherit."""
+
+    def __init__(self, inside: bool):
+        self.inside = inside
+
+    def __enter__(self):
+        from drivers import fd_kernels
+        self.saved = fd_kernels.AVAILABLE, os.environ.get(fd_kernels.ENV)
+        fd_kernels.AVAILABLE = self.saved[0] and self.inside
+        os.environ[fd_kernels.ENV] = "1" if self.inside else "0"
+
+    def __exit__(self, *exc):
+        from drivers import fd_kernels
+        fd_kernels.AVAILABLE, env = self.saved
+        if env is None:
+            os.environ.pop(fd_kernels.ENV, None)
+        else:
+            os.environ[fd_kernels.ENV] = env
 
 
 def _pair(lk: dict, dut: str) -> str:

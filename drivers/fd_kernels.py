@@ -15,6 +15,7 @@ or dropped here.
 
 from __future__ import annotations
 
+import os
 import sys
 
 from numba import njit, types
@@ -33,9 +34,13 @@ _clock_gettime = types.ExternalFunction("clock_gettime",
                                         types.int32(types.int32, types.intp))
 CLOCK_MONOTONIC = 1
 
+#: ``HIL_FD_KERNELS=0``: both ends read and write their descriptor from Python, as before
+#: these kernels (the same bytes; benchmarks/realtime.py measures both ways in one run)
+ENV = "HIL_FD_KERNELS"
 #: a ``struct pollfd`` is (int fd, short events, short revents): an int32[2] array whose
 #: second element holds events in its low half, which only holds on a little-endian host
-AVAILABLE = sys.byteorder == "little" and sys.platform != "win32"
+AVAILABLE = sys.byteorder == "little" and sys.platform != "win32" and \
+    os.environ.get(ENV, "1") != "0"
 
 
 @njit(cache=True, nogil=True)

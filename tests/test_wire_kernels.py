@@ -308,6 +308,37 @@ def test_both_codecs_give_the_same_run_over_a_pty(exp_id):
     assert a.link_stats["received"] == b.link_stats["received"]
 
 
+@pytest.mark.parametrize("link", ["socket", "serial"])
+def test_the_descriptor_kernels_give_the_run_python_reads_and_writes_give(link, monkeypatch):
+    """E7 and E1 in lockstep with both ends' reads and writes in the kernels
+    (drivers/fd_kernels.py) and from Python (HIL_FD_KERNELS=0): the same record."""
+    from drivers import fd_kernels
+    from hil.dut.dut_process import DutOptions
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.targets.emulated import run_emulated
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels are off here (little-endian POSIX, "
+                    f"{fd_kernels.ENV} unset)")
+    for exp_id in ("E7", "E1"):
+        exp = dataclasses.replace(EXPERIMENTS[exp_id], duration_s=0.05)
+        results = []
+        for inside in (True, False):
+            monkeypatch.setattr(fd_kernels, "AVAILABLE", inside)
+            monkeypatch.setenv(fd_kernels.ENV, "1" if inside else "0")
+            r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave",
+                             options=EmulatedOptions(dut=DutOptions(link=link)))
+            assert r.complete, r.error
+            results.append(r)
+        a, b = results
+        for name, values in a.data.items():
+            if name not in LINK_COLUMNS:
+                np.testing.assert_array_equal(values, b.data[name], err_msg=name)
+        for counter in ("crc_errors", "framing_errors", "stale", "late", "wrong_direction"):
+            assert a.link_stats[counter] == b.link_stats[counter] == 0, counter
+        # (sent/received/timeouts also count the start-up's HELLO tries: the DUT's pace)
+        assert a.link_stats["received"] > a.periods_done
+
+
 def test_a_burst_of_re_sent_periods_larger_than_the_answer_buffer_is_answered_in_full():
     """Every SENSOR_CUR of a re-sent period is answered again: 6 000 of them in one read
     are 78 000 answer bytes, more than the loop's 64 KiB answer buffer."""

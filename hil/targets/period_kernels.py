@@ -107,10 +107,10 @@ def take_answer(fd, rx, end, raw, fields, pfd, clock, seq, spin_ns, wait_ms):
     then empty), else NOT_SIMPLE (another frame, a bad one, more than one, or more than
     MAX_PACKET bytes without a delimiter, checked after every read as the reference
     deframer checks: the caller hands rx[:end] to the reference path, which judges and
-    counts each), NOTHING
-    (``wait_ms`` passed; a partial packet may be in rx[:end]) or READ_FAILED (an error,
-    an end of file or a signal: the reference path reads again and says which).
-    Returns (result, end)."""
+    counts each), NOTHING (``wait_ms`` passed, over all reads of the call; a partial
+    packet may be in rx[:end]) or READ_FAILED (an error, an end of file or a signal: the
+    reference path reads again and says which). Returns (result, end)."""
+    t_end = FD.monotonic_ns(clock) + wait_ms * 1_000_000
     while True:
         d = find_delimiter(rx, 0, end)
         if d >= 0:
@@ -125,7 +125,8 @@ def take_answer(fd, rx, end, raw, fields, pfd, clock, seq, spin_ns, wait_ms):
             return GOT, 0
         if end > MAX_PACKET:        # the reference deframer drops such a run: let it
             return NOT_SIMPLE, end
-        n = FD.read_some(fd, rx, end, pfd, clock, spin_ns, wait_ms)
+        left_ms = max(0, (t_end - FD.monotonic_ns(clock)) // 1_000_000) if end else wait_ms
+        n = FD.read_some(fd, rx, end, pfd, clock, spin_ns, left_ms)
         if n > 0:
             end += n
         elif n == FD.TIMED_OUT:
