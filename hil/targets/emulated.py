@@ -125,6 +125,23 @@ def period_messages(k: int, theta_ref: float, meas: np.ndarray, truth: bool,
     return msgs
 
 
+# how a path's simple_periods left the period it returns
+AS_USUAL, TRIPPED, RECORDED = "as usual", "tripped", "recorded"
+
+
+@dataclass
+class Sent:
+    """simple_periods: the period's frames went at ``t_sent_s`` (perf_counter);
+    ``first``: the first message back if one was read ([msg], msg may be None)."""
+    t_sent_s: float
+    first: list
+
+
+def _wait_ms(timeout_s: float) -> int:
+    """A lockstep time-out in whole ms for a kernel's poll(2) (rounded up)."""
+    return int(timeout_s * 1e3 + 0.999)
+
+
 class _Sender:
     """Encodes one period's sample onto the link."""
 
@@ -156,6 +173,14 @@ class _ReferencePath:
     def receive(self, k: int, timeout_s: float) -> Message | None:
         """The next message from the DUT within ``timeout_s`` (:meth:`Link.recv`)."""
         return self.run.dut.link.recv(timeout_s)
+
+    def simple_periods(self, k: int, stop: int, timeout_s: float) -> tuple[int, object]:
+        """Lockstep periods k … stop−1 done at once, as far as they go the simple way (a
+        path that can: :class:`_CompiledPath`); returns the period reached and how:
+        AS_USUAL (nothing of it done: the loop does it, or k = stop), TRIPPED (the
+        period before stepped and tripped), RECORDED (recorded, not sent) or a
+        :class:`Sent` (recorded, sent, maybe the first message back)."""
+        return k, AS_USUAL
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         """Step the plant with ``state``; False when it tripped (the run ends)."""
@@ -189,6 +214,7 @@ class _CompiledPath(_ReferencePath):
         self.fields = np.zeros(5, dtype=np.int64)
         self.pfd = np.zeros(2, dtype=np.int32)
         self.clock = np.zeros(2, dtype=np.int64)
+        self.out = np.zeros(6, dtype=np.int64)
 
     def record(self, k: int) -> None:
         run, emu = self.run, self.run.emu
@@ -211,11 +237,16 @@ class _CompiledPath(_ReferencePath):
         link = self.link
         if self.fd is None or not link.holds_no_input():
             return link.recv(timeout_s)
-        K = self._k
         t0 = time.perf_counter()
-        wait_ms = int(timeout_s * 1e3 + 0.999)        # (the lockstep loop's are bounded)
-        result, end = K.take_answer(self.fd, self.rx, 0, self.raw, self.fields, self.pfd,
-                                    self.clock, seq16(k), int(link.spin_s * 1e9), wait_ms)
+        result, end = self._k.take_answer(self.fd, self.rx, 0, self.raw, self.fields,
+                                          self.pfd, self.clock, seq16(k),
+                                          int(link.spin_s * 1e9), _wait_ms(timeout_s))
+        return self._taken(result, end, timeout_s, t0)
+
+    def _taken(self, result: int, end: int, timeout_s: float, t0: float) -> Message | None:
+        """What :meth:`Link.recv` would have returned, from take_answer's result: its
+        answer, or the bytes it read handed back to the link's reference path."""
+        K, link = self._k, self.link
         if result == K.GOT:
             link.stats.received += 1
             f = self.fields
@@ -230,6 +261,40 @@ class _CompiledPath(_ReferencePath):
         if msg is None and timeout_s:
             link.stats.timeouts += 1                 # as Link.recv counts a time-out
         return msg
+
+    def simple_periods(self, k: int, stop: int, timeout_s: float) -> tuple[int, object]:
+        """Periods k … stop−1 in one kernel call (period_kernels.lockstep_periods) while
+        each goes the simple way; see :meth:`_ReferencePath.simple_periods`."""
+        link, run, K = self.link, self.run, self._k
+        if self.fd is None or not link.holds_no_input():
+            return k, AS_USUAL
+        emu, out = run.emu, self.out
+        done, why = K.lockstep_periods(
+            k, stop, run.rec, emu.state, emu.params, emu.sample_buf, run.view, run.c,
+            run.theta_ref, run.load_t, run.load_v, self.truth, self.tx, self.raw, self.f64,
+            self.fd, self.rx, self.fields, self.pfd, self.clock, int(link.spin_s * 1e9),
+            _wait_ms(timeout_s), out)
+        self.meas = emu.sample_buf
+        answered = done - k + (why == K.TRIPPED)
+        link.stats.sent += self.frames * (answered + (why in (K.WRITE_SHORT,
+                                                              K.ANSWER_ASIDE)))
+        link.stats.received += answered
+        if why == K.ALL_DONE:
+            return done, AS_USUAL
+        if why == K.TRIPPED:
+            run.trip = PlantTrip(TRIP_REASONS[int(out[K.O_TRIP])], emu.time_s,
+                                 emu.period).reason
+            return done, TRIPPED
+        # a retry sends period `done` again (send()); -1: a field that does not fit
+        self.n = -1 if why == K.NOT_FRAMED else int(out[K.O_FRAMED])
+        if why == K.NOT_FRAMED:
+            return done, RECORDED
+        t_sent = out[K.O_SENT_NS] / 1e9              # the perf_counter clock (Linux)
+        if why == K.WRITE_SHORT:
+            link.write_raw(self.tx[int(out[K.O_WRITTEN]):self.n].data)
+            return done, Sent(t_sent, [])
+        return done, Sent(t_sent, [self._taken(int(out[K.O_RESULT]), int(out[K.O_RX_END]),
+                                               timeout_s, t_sent)])
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         run, emu = self.run, self.run.emu
@@ -637,46 +702,73 @@ def _guarded(loop):
 
 @_guarded
 def _lockstep(run: _Run) -> int:
-    dut, emu, path, options = run.dut, run.emu, run.path, run.options
-    link = dut.link
+    """Each period waits for its answer. A path that can does the periods that go the
+    simple way in one call (``simple_periods``: one good answer each, no retry), up to
+    the next live-log block; the rest, and what it hands back, go period by period."""
+    path, options = run.path, run.options
     n = run.theta_ref.size
-    ts = emu.config.ts_s
-    for k in range(n):
+    fused = not run.shared_bus      # (a shared bus books every answer: run.answers)
+    k = 0
+    while k < n:
         if k and k % LIVE_LOG_PERIODS == 0:
             run.flush(k)
+        how = AS_USUAL
+        if fused:
+            stop = min(n, (k // LIVE_LOG_PERIODS + 1) * LIVE_LOG_PERIODS)
+            k, how = path.simple_periods(k, stop, options.response_timeout_s)
+            if how is TRIPPED:
+                return k + 1
+            if k == stop:
+                continue
+        if not _lockstep_period(run, k, how):
+            return k + 1
+        k += 1
+    return n
+
+
+def _lockstep_period(run: _Run, k: int, how) -> bool:
+    """Period k the readable way, from where ``simple_periods`` left it (``how``); False
+    when the plant tripped (the run ends)."""
+    dut, path, options = run.dut, run.path, run.options
+    link = dut.link
+    if how is AS_USUAL:
         path.record(k)
-        act = None
-        for attempt in range(options.retries + 1):
-            t_sent = time.perf_counter()
+    act = None
+    for attempt in range(options.retries + 1):
+        if isinstance(how, Sent) and attempt == 0:
+            t_sent, first = how.t_sent_s, how.first
+        else:
+            t_sent, first = time.perf_counter(), []
             path.send(k)
-            deadline = t_sent + options.response_timeout_s
-            while act is None:
+        deadline = t_sent + options.response_timeout_s
+        while act is None:
+            if first:
+                msg = first.pop()
+            else:
                 remaining = deadline - time.perf_counter()
                 if remaining <= 0:
                     break
                 msg = path.receive(k, remaining)
-                if isinstance(msg, Actuation):
-                    if msg.seq == seq16(k):
-                        act = msg
-                        run.answers[msg.seq] = (k, msg)
-                    elif not _foreign(run, k, msg):
-                        link.stats.stale += 1
-                        link.event("stale", f"actuation seq {msg.seq} while waiting for "
-                                            f"{seq16(k)} (duplicate or out of order)")
-            if act is not None:
-                run.rec[k, R_RESPONSE] = (time.perf_counter() - t_sent) * 1e6
-                break
-            dut.check_alive(f"at period {k}")
-            link.event("retry", f"no actuation for period {k} (seq {seq16(k)}) within "
-                                f"{options.response_timeout_s:g} s, attempt {attempt + 1}")
-        if act is None:
-            raise DutError(f"the DUT stopped answering on {link.name}: no actuation for period "
-                           f"{k} (last good seq {seq16(k - 1) if k else 'none'}) after "
-                           f"{options.retries + 1} attempts of {options.response_timeout_s:g} s; "
-                           f"{k * ts:.4f} s of the run done{dut.stderr_tail()}")
-        if not path.apply(k, act, act.state):
-            return k + 1
-    return n
+            if isinstance(msg, Actuation):
+                if msg.seq == seq16(k):
+                    act = msg
+                    run.answers[msg.seq] = (k, msg)
+                elif not _foreign(run, k, msg):
+                    link.stats.stale += 1
+                    link.event("stale", f"actuation seq {msg.seq} while waiting for "
+                                        f"{seq16(k)} (duplicate or out of order)")
+        if act is not None:
+            run.rec[k, R_RESPONSE] = (time.perf_counter() - t_sent) * 1e6
+            break
+        dut.check_alive(f"at period {k}")
+        link.event("retry", f"no actuation for period {k} (seq {seq16(k)}) within "
+                            f"{options.response_timeout_s:g} s, attempt {attempt + 1}")
+    if act is None:
+        raise DutError(f"the DUT stopped answering on {link.name}: no actuation for period "
+                       f"{k} (last good seq {seq16(k - 1) if k else 'none'}) after "
+                       f"{options.retries + 1} attempts of {options.response_timeout_s:g} s; "
+                       f"{k * run.emu.config.ts_s:.4f} s of the run done{dut.stderr_tail()}")
+    return path.apply(k, act, act.state)
 
 
 def _spin_until(t_ns: int, give_way=None) -> None:

@@ -1,4 +1,5 @@
-"""The bench's per-period work on a serial link, compiled: two kernel calls per period.
+"""The bench's per-period work on a serial link, compiled: a run of lockstep periods in
+one kernel call, or two kernel calls a period.
 
 ``begin_period`` records the start of period k (the plant's true state and the sample's
 decoded view, :mod:`hil.run.recorder`), takes the sample and frames it — REFERENCE,
@@ -6,7 +7,9 @@ TRUTH_* (ideal sensing), SENSOR_POS, SENSOR_CUR — into one buffer for one ``wr
 ``take_answer`` reads the DUT's answer off the link's descriptor and checks it, without
 leaving numba, when it is the one expected frame (anything else goes to the reference
 path: see its docstring). ``end_period`` steps the plant with the DUT's answer and
-records it. Same kernels, same
+records it. ``lockstep_periods`` chains the three, write and read included, for as many
+lockstep periods as go the simple way (one good answer each), so that Python is entered
+once per live-log block rather than four times a period. Same kernels, same
 arithmetic as the readable path of :mod:`hil.targets.emulated` (``_Sender`` + the
 recorder called from Python), which stays the reference: tests/test_wire_kernels.py
 checks that both write the same bytes and record the same numbers.
@@ -23,22 +26,29 @@ from numba import njit
 
 from drivers import fd_kernels as FD
 from drivers.framing import MAX_PACKET, WIRE_BYTES
-from drivers.protocol import MsgId
+from drivers.protocol import ACT_FAULT, MsgId
 from drivers.wire_kernels import (FRAME_OK, find_delimiter, get_u, put_f64, put_frame, put_u,
                                   unframe)
 from plant_rt import layout as PL
 from plant_rt.kernel import plant_sample, plant_step
 
-from hil.run.recorder import R_LOOP_TIME_DUT, record_answer, record_plant, record_sample
+from hil.run.recorder import (R_LOOP_TIME_DUT, R_RESPONSE, record_answer, record_plant,
+                              record_sample)
 
 _REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
 _POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)
 _ACTUATION = int(MsgId.ACTUATION)
+_ACT_FAULT = ACT_FAULT
 # take_answer results
 GOT, NOT_SIMPLE, NOTHING, READ_FAILED = 0, 1, 2, 3
 #: an answer's fields as take_answer leaves them: seq, state, flags, horizon, loop time
 A_SEQ, A_STATE, A_FLAGS, A_HORIZON, A_LOOP = range(5)
 _TRUTH_SLOTS = (PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ)
+# lockstep_periods: why it came back (with the period it stopped at)
+ALL_DONE, TRIPPED, NOT_FRAMED, WRITE_SHORT, ANSWER_ASIDE = range(5)
+#: what lockstep_periods leaves in its ``out`` array: when period k's frames went (ns,
+#: the perf_counter clock), bytes framed and written, take_answer's result and rx end, trip code
+O_SENT_NS, O_FRAMED, O_WRITTEN, O_RESULT, O_RX_END, O_TRIP = range(6)
 #: bytes of one period's frames, at most (7 frames)
 PERIOD_TX_BYTES = 7 * WIRE_BYTES
 
@@ -133,3 +143,46 @@ def take_answer(fd, rx, end, raw, fields, pfd, clock, seq, spin_ns, wait_ms):
             return NOTHING, end
         else:
             return READ_FAILED, end
+
+
+@njit(cache=True, nogil=True)
+def lockstep_periods(k0, k1, rec, state, prm, meas, view, c, theta_ref, load_t, load_v,
+                     truth, tx, raw, f64, fd, rx, fields, pfd, clock, spin_ns, wait_ms, out):
+    """Lockstep periods k0 … k1−1, each recorded, framed, written, answered and stepped
+    here, while each goes the simple way. Returns (k, why): ALL_DONE with k = k1, or
+    the period k where it stopped — TRIPPED (k stepped; the plant tripped, its code in
+    ``out``), NOT_FRAMED (k recorded, a field does not fit: nothing written), WRITE_SHORT
+    (k's frames written only in part: Python writes the rest and says why) or
+    ANSWER_ASIDE (k's frames out; take_answer gave what ``out`` says — the caller goes
+    on as after :func:`take_answer`). The answer's response time is measured from just
+    before the write, as the Python loop measures it."""
+    for k in range(k0, k1):
+        row = rec[k]
+        n = begin_period(row, state, prm, meas, view, c, theta_ref[k], load_t, load_v, k,
+                         truth, tx, raw, f64)
+        if n < 0:
+            return k, NOT_FRAMED
+        sent_ns = FD.monotonic_ns(clock)
+        out[O_SENT_NS] = sent_ns
+        out[O_FRAMED] = n
+        w = FD.write_all(fd, tx, n, pfd, wait_ms)
+        out[O_WRITTEN] = w
+        if w < n:
+            return k, WRITE_SHORT
+        result, end = take_answer(fd, rx, 0, raw, fields, pfd, clock, k % 65536, spin_ns,
+                                  wait_ms)
+        out[O_RESULT] = result
+        out[O_RX_END] = end
+        if result != GOT:
+            return k, ANSWER_ASIDE
+        row[R_RESPONSE] = (FD.monotonic_ns(clock) - sent_ns) / 1e3
+        if fields[A_FLAGS] & _ACT_FAULT:
+            horizon, fault = np.nan, float(fields[A_HORIZON])
+        else:
+            horizon, fault = float(fields[A_HORIZON]), 0.0
+        trip = end_period(row, state, prm, fields[A_STATE], horizon, fault,
+                          fields[A_LOOP] / 10.0, load_t, load_v, meas)
+        if trip:
+            out[O_TRIP] = trip
+            return k, TRIPPED
+    return k1, ALL_DONE
