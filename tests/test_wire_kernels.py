@@ -543,3 +543,48 @@ def test_the_benchs_compiled_reader_takes_what_link_recv_takes(spin_us):
         for link, dut in pairs:
             link.shutdown()
             dut.shutdown()
+
+
+@pytest.mark.timing            # (a late answer must come after the bench's time-out)
+@pytest.mark.parametrize("faults", ["--late-every 40 --late-s 0.12", "--duplicate",
+                                    "--garbage-every 7", "--stale-first"])
+def test_lockstep_periods_in_one_kernel_run_as_the_period_loop_does(faults, monkeypatch):
+    """Lockstep's kernel of many periods (period_kernels.lockstep_periods) hands back to
+    the readable loop whatever is not one good answer: against a DUT that answers late,
+    twice, after garbage or after a stale answer, the run, its counters and its events
+    are those of the period-by-period loop."""
+    from drivers import fd_kernels
+    from hil.dut.dut_process import DutOptions
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.targets.emulated import run_emulated
+    from helpers import fake_dut
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels are off here (little-endian POSIX, "
+                    f"{fd_kernels.ENV} unset)")
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.012)
+    calls, results = [], []
+    fused = _CompiledPath.simple_periods
+
+    def counted(self, k, stop, timeout_s):
+        calls.append(k)
+        return fused(self, k, stop, timeout_s)
+    for simple_periods in (counted, _ReferencePath.simple_periods):
+        monkeypatch.setattr(_CompiledPath, "simple_periods", simple_periods)
+        r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave",
+                         options=EmulatedOptions(dut=DutOptions(dut_cmd=fake_dut(faults)),
+                                                 response_timeout_s=0.08))
+        assert r.complete, r.error
+        results.append(r)
+    a, b = results
+    assert len(calls) >= 2                      # the kernel ran, handed back, ran again
+    if faults.startswith(("--late", "--garbage")):      # seldom: long stretches in it
+        assert len(calls) < a.periods_done / 4
+    assert a.switching_digest == b.switching_digest
+    for name, values in a.data.items():
+        if name not in LINK_COLUMNS:
+            np.testing.assert_array_equal(values, b.data[name], err_msg=name)
+    for counter in ("crc_errors", "framing_errors", "stale", "wrong_direction"):
+        assert a.link_stats[counter] == b.link_stats[counter], counter
+    assert a.link_stats["events_by_kind"] == b.link_stats["events_by_kind"]
+    assert a.link_stats["stale"] + a.link_stats["crc_errors"] > 0 or "late" in faults
+    assert sum(a.link_stats["events_by_kind"].values()) > 0
