@@ -71,6 +71,21 @@ def _max(a: np.ndarray) -> float:
     return float(a.max()) if a.size else math.nan
 
 
+class period_by_period:
+    """Lockstep without its many-period kernel (period_kernels.lockstep_periods): each
+    period through the path's four calls, as the real-time loop always goes. The
+    "before" of that kernel, in the same run."""
+
+    def __enter__(self):
+        from hil.targets import emulated as em
+        self.saved = em._CompiledPath.simple_periods
+        em._CompiledPath.simple_periods = em._ReferencePath.simple_periods
+
+    def __exit__(self, *exc):
+        from hil.targets import emulated as em
+        em._CompiledPath.simple_periods = self.saved
+
+
 def _dut_options(link: str, codec: str = "compiled", dut: str = "dsp"):
     """``dut``: "dsp" (the simulated DSP process) or "sil" (the C firmware's host build)."""
     from hil.dut.dut_process import DutOptions

@@ -12,11 +12,14 @@ Every figure is measured in this run, "before" and "after" side by side on the s
 machine (before = ``codec="reference"``, no polling: the readable per-frame Python path,
 as the bench had it; after = the compiled path, polling in lockstep):
 
-1. **bench work per period**, the DUT's wait excluded: the real lockstep loop against a
-   socket into which each answer (the model target's own choice) is written as soon as
-   the period's frames are out (that write counted in the bench's work);
+1. **bench work per period**, the DUT's wait excluded: the real lockstep loop, period by
+   period as the real-time loop goes (its many-period kernel off), against a socket
+   into which each answer (the model target's own choice) is written as soon as the
+   period's frames are out (that write counted in the bench's work);
 2. **lockstep periods/s** with the simulated DSP and the C firmware (SIL), over a pty
-   and over the local socket link;
+   and over the local socket link: the reference path, the compiled path period by
+   period, and the compiled path with lockstep's many-period kernel
+   (``period_kernels.lockstep_periods``, the default);
 3. **real time at 10 kHz** (E7): late periods, the bench's own lateness, round trip —
    over a pty, over a socket, and over a socket with bench and DUT on one CPU; then
    the simulated DSP with the link's descriptor read and written inside the kernels
@@ -166,7 +169,10 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
         os.write(their_fd, answers[k])
     run.path.send = send_and_answer
     try:
-        done = em._lockstep(run)
+        # period by period, as the real-time loop goes (lockstep's many-period kernel
+        # would write without path.send, so no answer would come)
+        with links.period_by_period():
+            done = em._lockstep(run)
         stamps[done] = time.perf_counter_ns()
     finally:
         os.sched_setaffinity(0, before)
@@ -188,8 +194,14 @@ def lockstep_rows(duration_s: float) -> list[dict]:
     rows = []
     for dut in ("dsp", "sil"):
         for link in ("serial", "socket"):
-            for codec, spin in (("reference", 0.0), ("compiled", None)):
-                r = links.lockstep_row(link, "E7", duration_s, codec, dut, spin)
+            for codec, spin in (("reference", 0.0), ("per period", None),
+                                ("compiled", None)):
+                if codec == "per period":      # compiled, without the many-period kernel
+                    with links.period_by_period():
+                        r = links.lockstep_row(link, "E7", duration_s, "compiled", dut, spin)
+                    r["codec"] = codec
+                else:
+                    r = links.lockstep_row(link, "E7", duration_s, codec, dut, spin)
                 r["spin"] = "none" if spin == 0.0 else "lockstep default"
                 rows.append(r)
     return rows
@@ -326,7 +338,8 @@ def main(argv=None) -> int:
     rule()
     n = 3000 if args.quick else 10_000
     print(f"1. bench work per period, the DUT's wait excluded ({n:,} periods, each answer "
-          "in the socket as soon as the period's frames are out)")
+          "in the socket as soon as the period's frames are out; period by period, as "
+          "the real-time loop goes)")
     rows = [bench_work(e, c, n) for e in ("E7", "E1") for c in ("reference", "compiled")]
     table(["exp", "codec", "periods", "p50 µs", "p99 µs", "max µs", "same run as model"],
           [[r["exp"], r["codec"], f"{r['periods']:,}", _f(r["p50"], ".1f"),
@@ -348,8 +361,9 @@ def main(argv=None) -> int:
             _f(r["rt_p50"]), _f(r["rt_p99"])] for r in rows], "llllrrr")
     for dut in ("dsp", "sil"):
         for link in ("serial", "socket"):
-            a, b = [r for r in rows if r["dut"] == dut and r["link"] == link]
-            print(f"  {dut} over {link}: {b['rate'] / a['rate']:.1f}× the periods/s")
+            a, b, c = [r for r in rows if r["dut"] == dut and r["link"] == link]
+            print(f"  {dut} over {link}: {c['rate'] / a['rate']:.1f}× the periods/s of the "
+                  f"reference, {c['rate'] / b['rate']:.2f}× of period by period")
     summary["lockstep"] = rows
 
     rule()
