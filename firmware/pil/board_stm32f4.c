@@ -1,6 +1,8 @@
 /*
- * board_stm32f4.c - STM32F405 drivers for the PIL build: USART1, SysTick, NVIC,
- * semihosting. Register addresses from RM0090 (STM32F405/415 reference manual).
+ * board_stm32f4.c - STM32F405 drivers for the PIL build (QEMU netduinoplus2, Cortex-M4F):
+ * USART1 and its interrupt, the bench link unless built with -DPIL_LINK_SEMIHOSTING
+ * (board_cortexm.c has that one, SysTick and semihosting). Register addresses from
+ * RM0090 (STM32F405/415 reference manual).
  */
 #include "board.h"
 
@@ -22,12 +24,8 @@
 #define CR1_RE (1u << 2)
 #define CR1_RXNEIE (1u << 5)
 #define USART1_IRQ 37u
-/* NVIC, SysTick, SCB */
+/* NVIC */
 #define NVIC_ISER(n) REG(0xE000E100u + 4u * (n))
-#define SYST_CSR REG(0xE000E010u)
-#define SYST_RVR REG(0xE000E014u)
-#define SYST_CVR REG(0xE000E018u)
-#define SYST_RELOAD 0x00FFFFFFu
 
 #define RX_SIZE 1024u                      /* a power of two */
 
@@ -35,7 +33,6 @@ static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint32_t rx_head;          /* written by the ISR */
 static uint32_t rx_tail;                   /* written by the main loop */
 static volatile uint32_t rx_overruns;
-static volatile uint32_t systick_wraps;
 
 void USART1_IRQHandler(void)
 {
@@ -52,11 +49,6 @@ void USART1_IRQHandler(void)
     }
 }
 
-void SysTick_Handler(void)
-{
-    systick_wraps++;
-}
-
 void board_init(void)
 {
     RCC_AHB1ENR |= 1u;                     /* GPIOA (PA9/PA10 on a real board) */
@@ -64,81 +56,10 @@ void board_init(void)
     USART1_BRR = 0x2D9u;                   /* 115200 at 84 MHz APB2 (QEMU ignores it) */
     USART1_CR1 = CR1_UE | CR1_TE | CR1_RE | CR1_RXNEIE;
     NVIC_ISER(USART1_IRQ / 32u) = 1u << (USART1_IRQ % 32u);
-    SYST_RVR = SYST_RELOAD;
-    SYST_CVR = 0u;
-    SYST_CSR = 7u;                         /* core clock, wrap interrupt, enable */
+    board_systick_start();
 }
 
-static int semihost(int op, const void *arg);
-
-#ifdef PIL_LINK_SEMIHOSTING
-/* The bench link through semihosting host-file I/O instead of USART1: QEMU opens the
-   pty whose path is the semihosting command line (-semihosting-config arg=PATH) and
-   SYS_READ / SYS_WRITE move a whole period's bytes per call, where the one-byte USART
-   moves one byte per QEMU main-loop iteration. */
-static int link_fd = -1;
-/* reads in a row that returned nothing: the bench sets the pty to return after 1 s of
-   silence (VMIN 0, VTIME 10: hil/targets/pil_build.py), so this counts host seconds */
-static unsigned silent_reads;
-
-static void link_open(void)
-{
-    static char path[128];
-    uint32_t cmd[2], open_args[3];
-    size_t n = 0;
-    cmd[0] = (uint32_t)(uintptr_t)path;
-    cmd[1] = sizeof path;
-    if (semihost(0x15, cmd) != 0)          /* SYS_GET_CMDLINE */
-        board_exit(3);
-    while (n < sizeof path && path[n] && path[n] != ' ')
-        n++;
-    path[n < sizeof path ? n : sizeof path - 1] = '\0';
-    open_args[0] = (uint32_t)(uintptr_t)path;
-    open_args[1] = 3u;                     /* "r+b" */
-    open_args[2] = (uint32_t)n;
-    link_fd = semihost(0x01, open_args);   /* SYS_OPEN */
-    if (link_fd < 0)
-        board_exit(3);
-}
-
-size_t board_uart_take(uint8_t *out, size_t max)
-{
-    uint32_t args[3];
-    int left;
-    if (link_fd < 0)
-        link_open();
-    args[0] = (uint32_t)link_fd;
-    args[1] = (uint32_t)(uintptr_t)out;
-    args[2] = (uint32_t)max;
-    left = semihost(0x06, args);           /* SYS_READ: returns the bytes NOT read */
-    if (left < 0 || (size_t)left >= max) {
-        silent_reads++;
-        return 0;
-    }
-    silent_reads = 0;
-    return max - (size_t)left;
-}
-
-unsigned board_link_silent_s(void)
-{
-    return silent_reads;
-}
-
-void board_wait(void)
-{
-}
-
-void board_uart_write(const uint8_t *data, size_t n)
-{
-    uint32_t args[3];
-    if (link_fd < 0)
-        link_open();
-    args[0] = (uint32_t)link_fd;
-    args[1] = (uint32_t)(uintptr_t)data;
-    args[2] = (uint32_t)n;
-    semihost(0x05, args);                  /* SYS_WRITE */
-}
-#else
+#ifndef PIL_LINK_SEMIHOSTING
 size_t board_uart_take(uint8_t *out, size_t max)
 {
     size_t n = 0;
@@ -174,44 +95,7 @@ unsigned board_link_silent_s(void)
 }
 #endif
 
-uint64_t board_ticks(void)
-{
-    uint32_t w1, w2, cv;
-    do {
-        w1 = systick_wraps;
-        cv = SYST_CVR;
-        w2 = systick_wraps;
-    } while (w1 != w2);
-    /* a wrap that is pending but not yet taken: COUNTFLAG is not used (reading CSR
-       clears it); the counter just reloaded when cv is close to RELOAD */
-    return (uint64_t)w1 * (SYST_RELOAD + 1u) + (SYST_RELOAD - cv);
-}
-
 uint32_t board_rx_overruns(void)
 {
     return rx_overruns;
-}
-
-static int semihost(int op, const void *arg)
-{
-    register int r0 __asm__("r0") = op;
-    register const void *r1 __asm__("r1") = arg;
-    __asm__ volatile("bkpt 0xAB" : "+r"(r0) : "r"(r1) : "memory");
-    return r0;
-}
-
-void board_console(const char *text)
-{
-    semihost(0x04, text);                  /* SYS_WRITE0 */
-}
-
-void board_exit(int status)
-{
-    uint32_t block[2];
-    block[0] = 0x20026u;                   /* ADP_Stopped_ApplicationExit */
-    block[1] = (uint32_t)status;
-    semihost(0x20, block);                 /* SYS_EXIT_EXTENDED */
-    semihost(0x18, (const void *)0x20026u);  /* SYS_EXIT, should the above return */
-    for (;;)
-        __asm__ volatile("wfi");
 }

@@ -37,6 +37,9 @@
 #if PIL_SYSTICK_HZ == 168000000u && PIL_MCU_HZ == 170000000u
 #define NS_NUM 12500u
 #define NS_DEN 357u
+#elif PIL_SYSTICK_HZ == 25000000u && PIL_MCU_HZ == 170000000u
+#define NS_NUM 4000u                       /* 1e18 / 4.25e15 = 4000 / 17 */
+#define NS_DEN 17u
 #else
 #error "set NS_NUM/NS_DEN for this PIL_SYSTICK_HZ and PIL_MCU_HZ"
 #endif
@@ -103,7 +106,7 @@ static void put_u(const char *name, uint64_t v)
         put_s((char[2]){d[--k], '\0'});
 }
 
-/* instructions = ticks x 1000 / 168 (rounded) */
+/* instructions = ticks x 1e9 / PIL_SYSTICK_HZ (rounded) */
 static uint64_t insns(uint64_t ticks)
 {
     return (ticks * 1000000000u + PIL_SYSTICK_HZ / 2u) / PIL_SYSTICK_HZ;

@@ -1,5 +1,5 @@
 /*
- * startup.c - reset handler and vector table of the PIL build (Cortex-M4F): copy .data,
+ * startup.c - reset handler and vector table of the PIL build (Cortex-M4F or M7): copy .data,
  * zero .bss, give the FPU to the code (CP10/CP11), call main. A fault ends QEMU with
  * status 6 and a line on the semihosting console (a board would reset).
  */
@@ -41,7 +41,7 @@ void Reset_Handler(void)
 
 typedef void (*vector_t)(void);
 
-/* 16 core exceptions + 82 STM32F405 interrupts; USART1 is IRQ 37 */
+/* 16 core exceptions + 82 interrupts (the STM32F405's; USART1 is IRQ 37 there) */
 __attribute__((section(".isr_vector"), used))
 const vector_t vector_table[16 + 82] = {
     (vector_t)(uintptr_t)&_estack,
@@ -57,5 +57,7 @@ const vector_t vector_table[16 + 82] = {
     0,
     Default_Handler,                       /* PendSV */
     SysTick_Handler,
-    [16 + 37] = USART1_IRQHandler,
+#ifdef BOARD_USART1_IRQ
+    [16 + BOARD_USART1_IRQ] = USART1_IRQHandler,
+#endif
 };

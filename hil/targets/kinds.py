@@ -109,7 +109,8 @@ class SilKind(TargetKind):
 
 @dataclass(frozen=True)
 class PilKind(TargetKind):
-    """The same firmware cross-compiled for a Cortex-M4F, run by QEMU on a pty."""
+    """The same firmware cross-compiled for a Cortex-M4F (or M7: $PMSM_PIL_BOARD), run by
+    QEMU on a pty."""
 
     def check(self, request, bench) -> None:
         if bench.dut_command:
@@ -122,14 +123,15 @@ class PilKind(TargetKind):
 
     def open(self, checked):
         from hil.targets.emulated import EmulatedTarget
-        from hil.targets.pil_build import build, pil_link, qemu_argv
+        from hil.targets.pil_build import build, pil_board, pil_link, qemu_argv
         kind = pil_link()                  # $PMSM_PIL_LINK: semihosting (default) | usart
-        elf = build(checked.request.sil_numeric, need_qemu=True, link=kind)
+        board = pil_board().name           # $PMSM_PIL_BOARD: netduinoplus2 | mps2-an500
+        elf = build(checked.request.sil_numeric, need_qemu=True, link=kind, board=board)
         # (QEMU has no polling knob; and a bench polling for QEMU's answer only takes the
         # second core from it)
         options = emulated_options(checked.bench)
         options = replace(options, spin_us=0.0, dut=replace(
-            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link, kind)))
+            options.dut, dut_argv=lambda link, spin_us: qemu_argv(elf, link, kind, board)))
         return EmulatedTarget(options, name=self.name)
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
 
 from plant_rt.errors import HilError
@@ -39,7 +40,31 @@ from hil.targets.sil_build import (FIRMWARE, SilUnavailable, _check_numeric, _lo
                                    _run_build, _stale)
 
 PIL_DIR = FIRMWARE / "pil"
-#: the QEMU machine: an STM32F405 (Cortex-M4F, 168 MHz SysTick clock), USART1 = -serial
+
+
+@dataclass(frozen=True)
+class PilBoard:
+    """A QEMU machine the PIL build runs on (its name is QEMU's ``-machine``)."""
+
+    name: str
+    mcu: str
+    #: the bench links its build has (:data:`LINKS`)
+    links: tuple
+    #: the ELF's name after ``pmsm_pil_<numeric>`` for each link
+    suffixes: dict
+
+
+#: ``PMSM_PIL_BOARD``: the STM32F405 (default) or the Cortex-M7, whose double-precision
+#: FPU runs the float build's binary64 arithmetic that the M4F does in software
+BOARDS = {b.name: b for b in (
+    PilBoard("netduinoplus2", "STM32F405 (Cortex-M4F, single-precision FPU, 168 MHz "
+             "SysTick clock)", ("semihosting", "usart"),
+             {"semihosting": "_semihosting", "usart": ""}),
+    PilBoard("mps2-an500", "MPS2 AN500 (Cortex-M7, double-precision FPU, 25 MHz SysTick "
+             "clock)", ("semihosting",), {"semihosting": "_mps2_an500"}),
+)}
+BOARD_ENV = "PMSM_PIL_BOARD"
+#: the default board's QEMU machine
 MACHINE = "netduinoplus2"
 #: the MCU the reported loop time stands for: Hz, at one cycle per instruction
 MCU_HZ = 170e6
@@ -103,28 +128,41 @@ def pil_link(link: str | None = None) -> str:
     return link
 
 
-def elf_path(numeric: str = "float", link: str | None = None) -> Path:
+def pil_board(board: str | None = None) -> PilBoard:
+    """The PIL build's board: ``board``, else $PMSM_PIL_BOARD, else the STM32F405."""
+    name = board or os.environ.get(BOARD_ENV) or MACHINE
+    if name not in BOARDS:
+        raise HilError(f"{BOARD_ENV}={name!r}: the PIL build's board is one of "
+                       f"{', '.join(BOARDS)}")
+    return BOARDS[name]
+
+
+def elf_path(numeric: str = "float", link: str | None = None,
+             board: str | None = None) -> Path:
     _check_numeric(numeric)
-    suffix = "" if pil_link(link) == "usart" else "_semihosting"
-    return build_dir() / f"pmsm_pil_{numeric}{suffix}.elf"
+    kind, where = pil_link(link), pil_board(board)
+    if kind not in where.links:
+        raise HilError(f"{LINK_ENV}={kind!r}: the {where.name} PIL build has no such link "
+                       f"(it has {', '.join(where.links)}; {BOARD_ENV} picks the board)")
+    return build_dir() / f"pmsm_pil_{numeric}{where.suffixes[kind]}.elf"
 
 
 def _inputs() -> list[Path]:
-    files = [PIL_DIR / "Makefile", PIL_DIR / "pil.ld"]
+    files = [PIL_DIR / "Makefile", *sorted(PIL_DIR.glob("*.ld"))]
     for folder in (FIRMWARE / "src", PIL_DIR):
         files += sorted(folder.glob("*.[ch]"))
     return files
 
 
 def build(numeric: str = "float", force: bool = False, need_qemu: bool = False,
-          link: str | None = None) -> Path:
+          link: str | None = None, board: str | None = None) -> Path:
     """Build (if needed) and return the ELF of the ``float`` or ``fixed`` PIL build with
-    its bench ``link`` (:func:`pil_link`)."""
+    its bench ``link`` (:func:`pil_link`) for its ``board`` (:func:`pil_board`)."""
     _check_numeric(numeric)
     why = unavailable_reason(need_qemu=need_qemu)
     if why:
         raise PilUnavailable(why)
-    out = elf_path(numeric, link)
+    out = elf_path(numeric, link, board)
     with _lock(out.parent):
         if not force and not _stale(out, _inputs()):
             return out
@@ -134,7 +172,8 @@ def build(numeric: str = "float", force: bool = False, need_qemu: bool = False,
     return out
 
 
-def qemu_argv(elf: Path, link: str, pil_link_kind: str | None = None) -> list[str]:
+def qemu_argv(elf: Path, link: str, pil_link_kind: str | None = None,
+              board: str | None = None) -> list[str]:
     """QEMU running ``elf`` on the bench's pty (``serial:/dev/pts/N``): as USART1, or
     (``semihosting``) as the host file the firmware opens by semihosting, whose path it
     reads from the semihosting command line. The semihosting console (exit status, the
@@ -149,7 +188,7 @@ def qemu_argv(elf: Path, link: str, pil_link_kind: str | None = None) -> list[st
     if path.startswith("can:") or not path.startswith("/"):
         raise HilError(f"the PIL build speaks serial only (a pty), not {link!r}: "
                        "use --link serial")
-    head = [binary, "-machine", MACHINE, "-nodefaults", "-display", "none",
+    head = [binary, "-machine", pil_board(board).name, "-nodefaults", "-display", "none",
             "-icount", "shift=0", "-chardev", "file,id=console,path=/dev/stderr"]
     if kind == "usart":
         return head + ["-semihosting-config", "enable=on,target=native,chardev=console",
