@@ -13,7 +13,11 @@ bench's pty (``--target pil``). Proven here:
     the fixed build's worst step fits the 100 µs period at 170 MHz with CPI 1.25;
 (d) a STOP ends QEMU with status 0 and the counters line on the semihosting console;
 (e) the bench link through semihosting (the default, ``PMSM_PIL_LINK``) and through
-    USART1 give the same switching sequence.
+    USART1 give the same switching sequence;
+(f) the second board (``PMSM_PIL_BOARD=mps2-an500``, a Cortex-M7 with a double-precision
+    FPU) gives the host build's switching sequence for both numerics, says its own build
+    (``m7-f64`` / ``m7-q24``), and runs the float step in a small fraction of the M4F's
+    instructions (binary64 on the FPU rather than in libgcc's software routines).
 
 Without the cross compiler, newlib or QEMU the module is skipped with the reason; CI
 installs them and sets ``PMSM_PIL_REQUIRED=1``, which turns that skip into an error
@@ -167,6 +171,41 @@ def test_a_bad_pil_link_is_an_error_naming_the_variable(monkeypatch):
     with pytest.raises(HilError, match="PMSM_PIL_LINK='dma': the PIL build's link is one of "
                                        "semihosting, usart"):
         open_target(TargetRequest(kind="pil"))
+
+
+def test_a_bad_pil_board_or_a_link_it_lacks_is_an_error_naming_the_variables(monkeypatch):
+    from plant_rt.errors import HilError
+    monkeypatch.setenv(pil.BOARD_ENV, "stm32h7")
+    with pytest.raises(HilError, match="PMSM_PIL_BOARD='stm32h7': the PIL build's board is "
+                                       "one of netduinoplus2, mps2-an500"):
+        open_target(TargetRequest(kind="pil"))
+    monkeypatch.setenv(pil.BOARD_ENV, "mps2-an500")
+    monkeypatch.setenv(pil.LINK_ENV, "usart")
+    with pytest.raises(HilError, match="PMSM_PIL_LINK='usart': the mps2-an500 PIL build has "
+                                       "no such link .it has semihosting; PMSM_PIL_BOARD"):
+        open_target(TargetRequest(kind="pil"))
+
+
+def test_the_m7_board_switches_as_sil_with_the_float_step_on_its_fpu(e7_pil, monkeypatch):
+    """The first 0.3 s of E7 on QEMU's mps2-an500 (Cortex-M7, FPv5 double precision): the
+    host build's switching, period for period, for both numerics; the DUT names the
+    board's build; the float step's worst case in under a tenth of the M4F's
+    instructions (measured: 2 720 against 114 577)."""
+    plans = plan_experiment(dataclasses.replace(EXPERIMENTS["E7"], duration_s=0.3),
+                            ("aave",))
+    monkeypatch.setenv(pil.BOARD_ENV, "mps2-an500")
+    for numeric in NUMERICS:
+        on_m7, = _run("pil", numeric, plans)
+        monkeypatch.delenv(pil.BOARD_ENV)
+        on_sil, = _run("sil", numeric, plans)
+        monkeypatch.setenv(pil.BOARD_ENV, "mps2-an500")
+        assert on_m7.complete and on_sil.complete, on_m7.error or on_sil.error
+        assert on_m7.switching_digest == on_sil.switching_digest, numeric
+        assert on_m7.dut_build == {"float": "m7-f64", "fixed": "m7-q24"}[numeric]
+        if numeric == "float":
+            m7 = pil.instructions_per_step(on_m7.metrics["loop_time_dut_max_us"])
+            m4 = pil.instructions_per_step(e7_pil["float"][0].metrics["loop_time_dut_max_us"])
+            assert 100 < m7 < m4 / 10, (m7, m4)
 
 
 def test_loop_time_in_instructions(e7_pil):
