@@ -102,7 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("sil", add_help=False,
                    help="the C firmware's host build: hil sil build [--numeric float|fixed|both]")
     sub.add_parser("pil", add_help=False,
-                   help="the C firmware bare metal on an emulated Cortex-M4F (QEMU): "
+                   help="the C firmware bare metal on an emulated Cortex-M4F, or M7 with "
+                        "PMSM_PIL_BOARD=mps2-an500 (QEMU): "
                         "hil pil build [--numeric float|fixed|both] | hil pil run EXP …")
     sub.add_parser("report", add_help=False,
                    help="HTML acceptance report from MCAP run logs (see hil report --help)")

@@ -53,7 +53,8 @@ def pil_main(argv=None) -> int:
     :func:`pil_run_argv`)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ap, sub = _build_parser("hil pil", "the C reference firmware bare metal on an emulated "
-                            "Cortex-M4F (docs/firmware.md)", "PIL ELFs (cross-compiled)")
+                            "Cortex-M4F, or a Cortex-M7 with PMSM_PIL_BOARD=mps2-an500 "
+                            "(docs/firmware.md)", "PIL ELFs (cross-compiled)")
     sub.add_parser(
         "run", help="hil run EXP … on the PIL target (--numeric float|fixed)")
     args = ap.parse_args(argv)
