@@ -176,8 +176,9 @@ def test_a_bad_pil_link_is_an_error_naming_the_variable(monkeypatch):
 def test_a_bad_pil_board_or_a_link_it_lacks_is_an_error_naming_the_variables(monkeypatch):
     from plant_rt.errors import HilError
     monkeypatch.setenv(pil.BOARD_ENV, "stm32h7")
-    with pytest.raises(HilError, match="PMSM_PIL_BOARD='stm32h7': the PIL build's board is "
-                                       "one of netduinoplus2, mps2-an500"):
+    with pytest.raises(HilError, match=r"PMSM_PIL_BOARD='stm32h7': the PIL build's board is "
+                                       r"one of netduinoplus2 \(STM32F405, .*\); mps2-an500 "
+                                       r"\(MPS2 AN500, Cortex-M7, double-precision FPU"):
         open_target(TargetRequest(kind="pil"))
     monkeypatch.setenv(pil.BOARD_ENV, "mps2-an500")
     monkeypatch.setenv(pil.LINK_ENV, "usart")

@@ -188,23 +188,22 @@ class _ReferencePath:
 
 
 class _CompiledPath(_ReferencePath):
-    """The same work in two kernel calls and one write per period (serial links):
-    hil/targets/period_kernels.py."""
+    """The same work in kernels (serial links, hil/targets/period_kernels.py): a lockstep
+    run's simple periods many to a call, any other period in two kernel calls, one
+    write and one read."""
 
     def __init__(self, run: "_Run", link, truth: bool):
         super().__init__(run, link, truth)
-        from hil.targets.period_kernels import PERIOD_TX_BYTES, begin_period, end_period
-        self._begin, self._end = begin_period, end_period
-        self.link = link
-        self.truth = truth
-        self.frames = 7 if truth else 3
-        self.tx = np.zeros(PERIOD_TX_BYTES, dtype=np.uint8)
-        self.raw = np.zeros(16, dtype=np.uint8)
-        self.f64 = np.zeros(1)
-        self.n = 0
         from drivers import fd_kernels
         from hil.targets import period_kernels
         self._k = period_kernels
+        self.link = link
+        self.truth = truth
+        self.frames = 7 if truth else 3
+        self.tx = np.zeros(period_kernels.PERIOD_TX_BYTES, dtype=np.uint8)
+        self.raw = np.zeros(16, dtype=np.uint8)
+        self.f64 = np.zeros(1)
+        self.n = 0
         #: the answer read off the descriptor in numba (take_answer) where the link has
         #: a non-blocking one and the host's poll(2) can be called from a kernel
         fd = getattr(link, "fileno", None) if fd_kernels.AVAILABLE and \
@@ -219,9 +218,9 @@ class _CompiledPath(_ReferencePath):
     def record(self, k: int) -> None:
         run, emu = self.run, self.run.emu
         self.meas = emu.sample_buf
-        self.n = self._begin(run.rec[k], emu.state, emu.params, emu.sample_buf, run.view,
-                              run.c, run.theta_ref[k], run.load_t, run.load_v, k,
-                              self.truth, self.tx, self.raw, self.f64)
+        self.n = self._k.begin_period(run.rec[k], emu.state, emu.params, emu.sample_buf,
+                                      run.view, run.c, run.theta_ref[k], run.load_t,
+                                      run.load_v, k, self.truth, self.tx, self.raw, self.f64)
 
     def send(self, k: int) -> None:
         if self.n < 0:                       # a field that does not fit: say which
@@ -299,9 +298,9 @@ class _CompiledPath(_ReferencePath):
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         run, emu = self.run, self.run.emu
         horizon, fault = answer_fields(act)
-        trip = self._end(run.rec[k], emu.state, emu.params, state, horizon, fault,
-                          act.loop_time_us if act is not None else np.nan,
-                          run.load_t, run.load_v, emu.sample_buf)
+        trip = self._k.end_period(run.rec[k], emu.state, emu.params, state, horizon, fault,
+                                  act.loop_time_us if act is not None else np.nan,
+                                  run.load_t, run.load_v, emu.sample_buf)
         if trip:
             run.trip = PlantTrip(TRIP_REASONS[trip], emu.time_s, emu.period).reason
             return False

@@ -1,4 +1,5 @@
-"""Processor in the loop: the C reference firmware bare metal on an emulated Cortex-M4F.
+"""Processor in the loop: the C reference firmware bare metal on an emulated Cortex-M4F
+(or, ``PMSM_PIL_BOARD=mps2-an500``, a Cortex-M7 with a double-precision FPU).
 
     hil pil build [--numeric float|fixed|both] [--force]   # prints the ELF paths
     hil pil run E1 [--numeric fixed] [hil run options]      # = hil run … --target pil
@@ -21,6 +22,12 @@ The firmware reports its loop time as instructions / 170 MHz (a motor-control M4
 one cycle per instruction; firmware/pil/main.c): :func:`instructions_per_step` turns
 the bench's ``loop_time_dut_*`` figures back into instructions, :func:`mcu_time_us`
 into µs at a clock and CPI.
+
+Two boards (``PMSM_PIL_BOARD``, :data:`BOARDS`): QEMU's ``netduinoplus2`` (STM32F405,
+the default, both links) and ``mps2-an500`` (a Cortex-M7 with FPv5 double precision,
+semihosting link only), on which the float build's binary64 runs on the FPU rather than
+in libgcc's software routines: 2 720 instead of 114 577 instructions a step at most, the
+same switching digests.
 
 No cross compiler or no QEMU → :class:`PilUnavailable` (a :class:`~hil.targets.sil_build.SilUnavailable`),
 which the tests and ``--target pil`` turn into a skip with that reason.
@@ -47,6 +54,7 @@ class PilBoard:
     """A QEMU machine the PIL build runs on (its name is QEMU's ``-machine``)."""
 
     name: str
+    #: what it models, in words
     mcu: str
     #: the bench links its build has (:data:`LINKS`)
     links: tuple
@@ -57,11 +65,11 @@ class PilBoard:
 #: ``PMSM_PIL_BOARD``: the STM32F405 (default) or the Cortex-M7, whose double-precision
 #: FPU runs the float build's binary64 arithmetic that the M4F does in software
 BOARDS = {b.name: b for b in (
-    PilBoard("netduinoplus2", "STM32F405 (Cortex-M4F, single-precision FPU, 168 MHz "
-             "SysTick clock)", ("semihosting", "usart"),
+    PilBoard("netduinoplus2", "STM32F405, Cortex-M4F, single-precision FPU, 168 MHz "
+             "SysTick clock", ("semihosting", "usart"),
              {"semihosting": "_semihosting", "usart": ""}),
-    PilBoard("mps2-an500", "MPS2 AN500 (Cortex-M7, double-precision FPU, 25 MHz SysTick "
-             "clock)", ("semihosting",), {"semihosting": "_mps2_an500"}),
+    PilBoard("mps2-an500", "MPS2 AN500, Cortex-M7, double-precision FPU, 25 MHz SysTick "
+             "clock", ("semihosting",), {"semihosting": "_mps2_an500"}),
 )}
 BOARD_ENV = "PMSM_PIL_BOARD"
 #: the default board's QEMU machine
@@ -133,7 +141,7 @@ def pil_board(board: str | None = None) -> PilBoard:
     name = board or os.environ.get(BOARD_ENV) or MACHINE
     if name not in BOARDS:
         raise HilError(f"{BOARD_ENV}={name!r}: the PIL build's board is one of "
-                       f"{', '.join(BOARDS)}")
+                       + "; ".join(f"{b.name} ({b.mcu})" for b in BOARDS.values()))
     return BOARDS[name]
 
 
