@@ -12,10 +12,11 @@ Every figure is measured in this run, "before" and "after" side by side on the s
 machine (before = ``codec="reference"``, no polling: the readable per-frame Python path,
 as the bench had it; after = the compiled path, polling in lockstep):
 
-1. **bench work per period**, the DUT's wait excluded: the real lockstep loop, period by
-   period as the real-time loop goes (its many-period kernel off), against a socket
-   into which each answer (the model target's own choice) is written as soon as the
-   period's frames are out (that write counted in the bench's work);
+1. **bench work per period**, the DUT's wait excluded: the real real-time loop with its
+   wait for each deadline taken out, against a socket into which each period's answer
+   (the model target's own choice) is written just before the period's frames go (that
+   write counted in the bench's work); the reference path, the compiled path with the
+   turn (step, next sample out) in four calls, and in one kernel call (the default);
 2. **lockstep periods/s** with the simulated DSP and the C firmware (SIL), over a pty
    and over the local socket link: the reference path, the compiled path period by
    period, and the compiled path with lockstep's many-period kernel
@@ -108,14 +109,16 @@ while True:
 """
 
 
-def bench_work(exp_id: str, codec: str, periods: int) -> dict:
-    """The real ``_lockstep`` loop against a socket whose answer is in as soon as the
-    period's frames are written."""
+def bench_work(exp_id: str, codec: str, periods: int, turn: str = "one kernel") -> dict:
+    """The real ``_realtime`` loop, its wait for each deadline taken out, against a
+    socket whose answer for a period is in before the period's frames go (a DUT with no
+    work and no delay); ``turn``: the compiled path's step-and-send in one kernel call,
+    or in the four calls it was (record, write, …: ``"four calls"``)."""
     from drivers.framing import encode_frame
     from drivers.protocol import Actuation
     from drivers.serial_link import SerialLink, _FdPort
     from hil.plan.experiments import EXPERIMENTS
-    from hil.run.recorder import new_record
+    from hil.run.recorder import R_CHOSEN, R_LATE, new_record
     from hil.plan.run_plan import plan_run
     from hil.targets import emulated as em
     from hil.targets.model import ModelTarget
@@ -132,8 +135,8 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
     ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_STREAM)
     # the bench's frames go to a sink that throws them away: another process, so that
     # reading them takes nothing from this one (a thread would hold the GIL), polling as
-    # a lockstep DUT polls (a sink asleep in read() would make each of the bench's writes
-    # pay for waking it, which no polling DUT costs)
+    # a DUT polls (a sink asleep in read() would make each of the bench's writes pay for
+    # waking it, which no polling DUT costs)
     sink = subprocess.Popen([sys.executable, "-c", _POLLING_SINK], stdin=theirs.fileno(),
                             stdout=subprocess.DEVNULL)
     cpus = sorted(os.sched_getaffinity(0))
@@ -145,45 +148,46 @@ def bench_work(exp_id: str, codec: str, periods: int) -> dict:
     os.set_blocking(fd, False)
     link = SerialLink(f"socket:fd:{fd}", port=_FdPort(fd))
     load_t, load_v = plan.load.arrays()
-    run = em._Run(plan=plan, options=em.EmulatedOptions(codec=codec, spin_us=0.0),
+    run = em._Run(plan=plan, options=em.EmulatedOptions(codec=codec, spin_us=0.0,
+                                                        timing="realtime", cpu=None),
                   theta_ref=plan.theta_ref(), rec=new_record(n), c=plan.control.as_array(),
                   load_t=load_t, load_v=load_v)
     run.emu = PlantEmulator(plan.plant, plan.load)
     run.dut = _NoDut(link)
     run.path = em._period_path(run, link, plan.control.sensing == "ideal")
+    if turn == "four calls":
+        run.path.apply_and_send_next = \
+            em._ReferencePath.apply_and_send_next.__get__(run.path)
     stamps = np.zeros(n + 1, dtype=np.int64)
-    record = run.path.record
+    step_and_send, their_fd = run.path.apply_and_send_next, theirs.fileno()
 
-    def stamped(k):
+    # one stamp a period, at its turn; period k+1's answer goes into the socket just
+    # before its frames (this process's write, ≈ 2 µs, counted in the bench's work: an
+    # upper bound), so the bench reads one answer a period as in a real run
+    def stamped(k, act, state, more):
         stamps[k] = time.perf_counter_ns()
-        record(k)
-    run.path.record = stamped
-    # each answer goes into the socket as soon as its period's frames are out, as a DUT
-    # with no work and no delay would answer: the bench reads one answer per period, as
-    # in a real run (all answers at once would be a burst no DUT sends). The write is
-    # this process's (≈ 2 µs, counted in the bench's work: an upper bound)
-    send, their_fd = run.path.send, theirs.fileno()
-
-    def send_and_answer(k):
-        send(k)
-        os.write(their_fd, answers[k])
-    run.path.send = send_and_answer
+        if more:
+            os.write(their_fd, answers[k + 1])
+        return step_and_send(k, act, state, more)
+    run.path.apply_and_send_next = stamped
+    spin_until = em._spin_until
+    em._spin_until = lambda t_ns, give_way=None: None     # no deadline to wait for
     try:
-        # period by period, as the real-time loop goes (lockstep's many-period kernel
-        # would write without path.send, so no answer would come)
-        with links.period_by_period():
-            done = em._lockstep(run)
+        os.write(their_fd, answers[0])
+        done = em._realtime(run)
         stamps[done] = time.perf_counter_ns()
     finally:
+        em._spin_until = spin_until
         os.sched_setaffinity(0, before)
     link.shutdown()
     theirs.close()
     sink.wait(timeout=10)
-    per = np.diff(stamps[:done + 1]) / 1e3
-    same = bool(np.array_equal(run.rec[:done, 7], chosen[:done]))    # R_CHOSEN
-    return {"exp": exp_id, "codec": codec, "periods": done, "p50": _pct(per[1:], 50),
-            "p99": _pct(per[1:], 99), "max": float(per[1:].max()), "path": type(run.path).__name__,
-            "same_run_as_model": same}
+    per = np.diff(stamps[:done]) / 1e3
+    same = bool(np.array_equal(run.rec[:done, R_CHOSEN], chosen[:done]))
+    return {"exp": exp_id, "codec": codec if codec == "reference" else f"{codec}, {turn}",
+            "periods": done, "p50": _pct(per[1:], 50), "p99": _pct(per[1:], 99),
+            "max": float(per[1:].max()), "path": type(run.path).__name__,
+            "late": int(run.rec[:done, R_LATE].sum()), "same_run_as_model": same}
 
 
 # ---------------------------------------------------------------------------------------
@@ -337,19 +341,23 @@ def main(argv=None) -> int:
 
     rule()
     n = 3000 if args.quick else 10_000
-    print(f"1. bench work per period, the DUT's wait excluded ({n:,} periods, each answer "
-          "in the socket as soon as the period's frames are out; period by period, as "
-          "the real-time loop goes)")
-    rows = [bench_work(e, c, n) for e in ("E7", "E1") for c in ("reference", "compiled")]
-    table(["exp", "codec", "periods", "p50 µs", "p99 µs", "max µs", "same run as model"],
+    print(f"1. bench work per period, the DUT's wait excluded ({n:,} periods of the "
+          "real-time loop with no deadline to wait for, each answer in the socket before "
+          "its period's frames go)")
+    rows = [bench_work(e, c, n, t) for e in ("E7", "E1")
+            for c, t in (("reference", "four calls"), ("compiled", "four calls"),
+                         ("compiled", "one kernel"))]
+    table(["exp", "codec, turn", "periods", "p50 µs", "p99 µs", "max µs", "late",
+           "same run as model"],
           [[r["exp"], r["codec"], f"{r['periods']:,}", _f(r["p50"], ".1f"),
-            _f(r["p99"], ".1f"), _f(r["max"]), str(r["same_run_as_model"])] for r in rows],
-          "llrrrrl")
+            _f(r["p99"], ".1f"), _f(r["max"]), str(r["late"]), str(r["same_run_as_model"])]
+           for r in rows], "llrrrrrl")
     for e in ("E7", "E1"):
-        ref, new = [r for r in rows if r["exp"] == e]
-        print(f"  {e}: compiled/reference p50 = {new['p50'] / ref['p50']:.2f} "
-              f"({ref['p50'] / new['p50']:.1f}× less work)")
-    summary["work"] = rows
+        ref, calls, one = [r for r in rows if r["exp"] == e]
+        print(f"  {e}: p50 {ref['p50'] / one['p50']:.1f}× less work than the reference, "
+              f"{calls['p50'] / one['p50']:.2f}× less than four calls a turn; p99 "
+              f"{calls['p99']:.1f} → {one['p99']:.1f} µs")
+    summary["work"] = {r["exp"] + r["codec"]: r for r in rows}
 
     rule()
     lock_s = 0.5 if args.quick else 1.0
@@ -468,13 +476,15 @@ def main(argv=None) -> int:
 
     rule()
     print("SUMMARY against the goals (this machine, this run):")
-    work = {r["exp"] + r["codec"]: r for r in summary["work"]}
+    work = summary["work"]
     lk = {(r["dut"], r["link"], r["codec"]): r for r in summary["lockstep"]}
     rtr = {(r["dut"], r["link"], r["cpu"], r["codec"]): r for r in summary["realtime"]}
     goals = [
         ("bench work p50 ≤ 15 µs, p99 ≤ 40 µs (E7)",
-         f"{work['E7compiled']['p50']:.1f} / {work['E7compiled']['p99']:.1f} µs",
-         work["E7compiled"]["p50"] <= 15 and work["E7compiled"]["p99"] <= 40),
+         f"{work['E7compiled, one kernel']['p50']:.1f} / "
+         f"{work['E7compiled, one kernel']['p99']:.1f} µs",
+         work["E7compiled, one kernel"]["p50"] <= 15 and
+         work["E7compiled, one kernel"]["p99"] <= 40),
         ("lockstep ≥ 20 000/s, C firmware", _pair(lk, "sil"),
          lk["sil", "socket", "compiled"]["rate"] >= 20_000),
         ("lockstep ≥ 10 000/s, simulated DSP", _pair(lk, "dsp"),

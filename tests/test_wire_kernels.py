@@ -588,3 +588,46 @@ def test_lockstep_periods_in_one_kernel_run_as_the_period_loop_does(faults, monk
     assert a.link_stats["events_by_kind"] == b.link_stats["events_by_kind"]
     assert a.link_stats["stale"] + a.link_stats["crc_errors"] > 0 or "late" in faults
     assert sum(a.link_stats["events_by_kind"].values()) > 0
+
+
+@pytest.mark.timing            # (a real-time run: no period may be late for the comparison)
+def test_a_real_time_turn_in_one_kernel_steps_and_sends_as_four_calls_do(monkeypatch):
+    """Real time's turn (step period k, record and send k+1) in one kernel call
+    (period_kernels.end_and_begin) against the path's four calls, 10 kHz, E1 over the
+    socket: the same run, and the same trip at the same period when the plant trips (a
+    current trip at 5 A, which E1's start passes within milliseconds). A host that makes
+    a period late skips it: late periods make two real-time runs differ."""
+    from drivers import fd_kernels
+    from hil.dut.dut_process import DutOptions
+    from hil.plan.experiments import EXPERIMENTS
+    from hil.targets.emulated import run_emulated
+    from plant_rt.params import PlantConfig, ProtectionParams
+    if not fd_kernels.AVAILABLE:
+        pytest.skip("the descriptor kernels are off here (little-endian POSIX, "
+                    f"{fd_kernels.ENV} unset)")
+    exp = dataclasses.replace(EXPERIMENTS["E1"], duration_s=0.03)
+    turns = []
+    in_one = _CompiledPath.apply_and_send_next
+
+    def counted(self, *args):
+        turns.append(args[0])
+        return in_one(self, *args)
+    tripping = PlantConfig(protection=ProtectionParams(max_current_a=5.0))
+    for plant, trips in ((None, False), (tripping, True)):
+        results = []
+        for turn in (counted, _ReferencePath.apply_and_send_next):
+            monkeypatch.setattr(_CompiledPath, "apply_and_send_next", turn)
+            r = run_emulated(exp, exp.cases[0], exp.points()[0], "aave", plant=plant,
+                             options=EmulatedOptions(timing="realtime",
+                                                     dut=DutOptions(link="socket")))
+            if r.link_stats["late"]:
+                pytest.skip(f"this host made {r.link_stats['late']} of {r.periods_done} "
+                            "periods late at 10 kHz: the two runs cannot be compared")
+            results.append(r)
+        a, b = results
+        assert bool(a.trip) == trips and a.trip == b.trip, (a.trip, b.trip)
+        assert a.periods_done == b.periods_done and a.switching_digest == b.switching_digest
+        for name, values in a.data.items():
+            if name not in LINK_COLUMNS:
+                np.testing.assert_array_equal(values, b.data[name], err_msg=name)
+    assert len(turns) > 100

@@ -186,6 +186,26 @@ class _ReferencePath:
         """Step the plant with ``state``; False when it tripped (the run ends)."""
         return _apply(self.run, k, act, state)
 
+    def warm_up(self) -> None:
+        """Call every kernel the real-time loop calls once, on this path's (scratch) run,
+        so that none is loaded inside the paced loop (a first call takes milliseconds)."""
+        self.record(0)
+        self.apply(0, None, 0)
+
+    def apply_and_send_next(self, k: int, act: Actuation | None, state: int,
+                            more: bool) -> int | None:
+        """A real-time period's turn: step the plant with ``state``, then (``more``)
+        record and send period k+1. The perf_counter_ns at which k+1's frames went (0
+        without ``more``), or None when the plant tripped (the run ends)."""
+        if not self.apply(k, act, state):
+            return None
+        if not more:
+            return 0
+        self.record(k + 1)
+        sent_ns = time.perf_counter_ns()
+        self.send(k + 1)
+        return sent_ns
+
 
 class _CompiledPath(_ReferencePath):
     """The same work in kernels (serial links, hil/targets/period_kernels.py): a lockstep
@@ -294,6 +314,46 @@ class _CompiledPath(_ReferencePath):
             return done, Sent(t_sent, [])
         return done, Sent(t_sent, [self._taken(int(out[K.O_RESULT]), int(out[K.O_RX_END]),
                                                timeout_s, t_sent)])
+
+    def warm_up(self) -> None:
+        super().warm_up()
+        run, emu, K = self.run, self.run.emu, self._k
+        K.take_answer(-1, self.rx, 0, self.raw, self.fields, self.pfd, self.clock, 0, 0, 0)
+        K.end_and_begin(run.rec, 0, False, emu.state, emu.params, 0, np.nan, np.nan, np.nan,
+                        emu.sample_buf, run.view, run.c, run.theta_ref, run.load_t,
+                        run.load_v, self.truth, self.tx, self.raw, self.f64, -1, self.pfd,
+                        self.clock, 0, self.out)
+
+    def apply_and_send_next(self, k: int, act: Actuation | None, state: int,
+                            more: bool) -> int | None:
+        """The same turn in one kernel call (period_kernels.end_and_begin) where the
+        link has a non-blocking descriptor; a field that does not fit, or a write that
+        would wait, is finished by the readable path."""
+        if self.fd is None:
+            return super().apply_and_send_next(k, act, state, more)
+        run, emu, K, out = self.run, self.run.emu, self._k, self.out
+        horizon, fault = answer_fields(act)
+        trip = K.end_and_begin(run.rec, k, more, emu.state, emu.params, state, horizon,
+                               fault, act.loop_time_us if act is not None else np.nan,
+                               emu.sample_buf, run.view, run.c, run.theta_ref, run.load_t,
+                               run.load_v, self.truth, self.tx, self.raw, self.f64,
+                               self.fd, self.pfd, self.clock, 0, out)
+        if trip:
+            run.trip = PlantTrip(TRIP_REASONS[trip], emu.time_s, emu.period).reason
+            return None
+        if not more:
+            return 0
+        self.meas = emu.sample_buf
+        self.n = int(out[K.O_FRAMED])
+        if self.n < 0:                        # the reference path says which field
+            sent_ns = time.perf_counter_ns()
+            super().send(k + 1)
+            return sent_ns
+        written = int(out[K.O_WRITTEN])
+        if written < self.n:                  # the socket is full: Python waits for room
+            self.link.write_raw(self.tx[written:self.n].data)
+        self.link.stats.sent += self.frames
+        return int(out[K.O_SENT_NS])
 
     def apply(self, k: int, act: Actuation | None, state: int) -> bool:
         run, emu = self.run, self.run.emu
@@ -810,9 +870,7 @@ def _realtime(run: _Run) -> int:
     scratch = _Run(plan=run.plan, options=options, theta_ref=run.theta_ref,
                    rec=new_record(1), c=run.c, emu=PlantEmulator(emu.config, emu.load),
                    load_t=run.load_t, load_v=run.load_v)
-    warm = type(path)(scratch, None, path.sender.truth)
-    warm.record(0)
-    warm.apply(0, None, 0)
+    type(path)(scratch, None, path.sender.truth).warm_up()
     t0 = time.perf_counter_ns() + 2_000_000
     _spin_until(t0)
     path.record(0)
@@ -860,12 +918,9 @@ def _realtime(run: _Run) -> int:
             state = held
         else:
             state = held = act.state
-        if not path.apply(k, act, state):
+        sent_ns = path.apply_and_send_next(k, act, state, k + 1 < n)
+        if sent_ns is None:
             return k + 1
-        if k + 1 < n:
-            path.record(k + 1)
-            sent_ns = time.perf_counter_ns()
-            path.send(k + 1)
     return n
 
 

@@ -9,7 +9,8 @@ leaving numba, when it is the one expected frame (anything else goes to the refe
 path: see its docstring). ``end_period`` steps the plant with the DUT's answer and
 records it. ``lockstep_periods`` chains the three, write and read included, for as many
 lockstep periods as go the simple way (one good answer each), so that Python is entered
-once per live-log block rather than four times a period. Same kernels, same
+once per live-log block rather than four times a period; ``end_and_begin`` does a
+real-time period's turn (step, then the next sample out) in one. Same kernels, same
 arithmetic as the readable path of :mod:`hil.targets.emulated` (``_Sender`` + the
 recorder called from Python), which stays the reference: tests/test_wire_kernels.py
 checks that both write the same bytes and record the same numbers.
@@ -186,3 +187,29 @@ def lockstep_periods(k0, k1, rec, state, prm, meas, view, c, theta_ref, load_t, 
             out[O_TRIP] = trip
             return k, TRIPPED
     return k1, ALL_DONE
+
+
+@njit(cache=True, nogil=True)
+def end_and_begin(rec, k, more, state, prm, chosen, horizon, fault, loop_time_us, meas,
+                  view, c, theta_ref, load_t, load_v, truth, tx, raw, f64, fd, pfd, clock,
+                  wait_ms, out):
+    """A real-time period's turn: step the plant with period k's ``chosen`` state and
+    record it (:func:`end_period`), then, when ``more``, record and frame period k+1
+    (:func:`begin_period`) and write its frames. Returns the plant's trip code (0: none;
+    nothing of k+1 done then); ``out`` holds k+1's framed byte count (−1: a field does
+    not fit, nothing written), the bytes written (fewer: Python writes the rest and says
+    why) and when the write began (O_SENT_NS)."""
+    out[O_FRAMED] = 0
+    out[O_WRITTEN] = 0
+    trip = end_period(rec[k], state, prm, chosen, horizon, fault, loop_time_us, load_t,
+                      load_v, meas)
+    if trip or not more:
+        return trip
+    n = begin_period(rec[k + 1], state, prm, meas, view, c, theta_ref[k + 1], load_t,
+                     load_v, k + 1, truth, tx, raw, f64)
+    out[O_FRAMED] = n
+    if n < 0:
+        return 0
+    out[O_SENT_NS] = FD.monotonic_ns(clock)
+    out[O_WRITTEN] = FD.write_all(fd, tx, n, pfd, wait_ms)
+    return 0
