@@ -479,12 +479,12 @@ def main(argv=None) -> int:
     work = summary["work"]
     lk = {(r["dut"], r["link"], r["codec"]): r for r in summary["lockstep"]}
     rtr = {(r["dut"], r["link"], r["cpu"], r["codec"]): r for r in summary["realtime"]}
+    e7 = work["E7compiled, one kernel"]
     goals = [
-        ("bench work p50 ≤ 15 µs, p99 ≤ 40 µs (E7)",
-         f"{work['E7compiled, one kernel']['p50']:.1f} / "
-         f"{work['E7compiled, one kernel']['p99']:.1f} µs",
-         work["E7compiled, one kernel"]["p50"] <= 15 and
-         work["E7compiled, one kernel"]["p99"] <= 40),
+        ("bench work p99 < 40 µs (E7, the real-time loop)", f"{e7['p99']:.1f} µs",
+         e7["p99"] < 40),
+        ("bench work p50 ≤ 15 µs (E7, the real-time loop)", f"{e7['p50']:.1f} µs",
+         e7["p50"] <= 15),
         ("lockstep ≥ 20 000/s, C firmware", _pair(lk, "sil"),
          lk["sil", "socket", "compiled"]["rate"] >= 20_000),
         ("lockstep ≥ 10 000/s, simulated DSP", _pair(lk, "dsp"),
