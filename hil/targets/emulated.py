@@ -209,8 +209,8 @@ class _ReferencePath:
 
 class _CompiledPath(_ReferencePath):
     """The same work in kernels (serial links, hil/targets/period_kernels.py): a lockstep
-    run's simple periods many to a call, any other period in two kernel calls, one
-    write and one read."""
+    run's simple periods many to a call, a real-time turn (step, next sample out) in
+    one, and otherwise each piece in its own call."""
 
     def __init__(self, run: "_Run", link, truth: bool):
         super().__init__(run, link, truth)

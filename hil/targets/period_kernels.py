@@ -1,5 +1,5 @@
 """The bench's per-period work on a serial link, compiled: a run of lockstep periods in
-one kernel call, or two kernel calls a period.
+one kernel call, a real-time period's turn in one, or the pieces one by one.
 
 ``begin_period`` records the start of period k (the plant's true state and the sample's
 decoded view, :mod:`hil.run.recorder`), takes the sample and frames it — REFERENCE,
