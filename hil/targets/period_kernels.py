@@ -39,7 +39,6 @@ from hil.run.recorder import (R_LOOP_TIME_DUT, R_RESPONSE, record_answer, record
 _REFERENCE, _TRUTH0 = int(MsgId.REFERENCE), int(MsgId.TRUTH_THETA)
 _POS, _CUR = int(MsgId.SENSOR_POS), int(MsgId.SENSOR_CUR)
 _ACTUATION = int(MsgId.ACTUATION)
-_ACT_FAULT = ACT_FAULT
 # take_answer results
 GOT, NOT_SIMPLE, NOTHING, READ_FAILED = 0, 1, 2, 3
 #: an answer's fields as take_answer leaves them: seq, state, flags, horizon, loop time
@@ -47,8 +46,9 @@ A_SEQ, A_STATE, A_FLAGS, A_HORIZON, A_LOOP = range(5)
 _TRUTH_SLOTS = (PL.M_THETA_E, PL.M_OMEGA_E, PL.M_ID, PL.M_IQ)
 # lockstep_periods: why it came back (with the period it stopped at)
 ALL_DONE, TRIPPED, NOT_FRAMED, WRITE_SHORT, ANSWER_ASIDE = range(5)
-#: what lockstep_periods leaves in its ``out`` array: when period k's frames went (ns,
-#: the perf_counter clock), bytes framed and written, take_answer's result and rx end, trip code
+#: what lockstep_periods (and end_and_begin) leave in ``out``: when period k's frames
+#: went (ns, the perf_counter clock), bytes framed and written, take_answer's result and
+#: rx end, the trip code
 O_SENT_NS, O_FRAMED, O_WRITTEN, O_RESULT, O_RX_END, O_TRIP = range(6)
 #: bytes of one period's frames, at most (7 frames)
 PERIOD_TX_BYTES = 7 * WIRE_BYTES
@@ -177,7 +177,7 @@ def lockstep_periods(k0, k1, rec, state, prm, meas, view, c, theta_ref, load_t, 
         if result != GOT:
             return k, ANSWER_ASIDE
         row[R_RESPONSE] = (FD.monotonic_ns(clock) - sent_ns) / 1e3
-        if fields[A_FLAGS] & _ACT_FAULT:
+        if fields[A_FLAGS] & ACT_FAULT:         # (horizon holds the fault code)
             horizon, fault = np.nan, float(fields[A_HORIZON])
         else:
             horizon, fault = float(fields[A_HORIZON]), 0.0
