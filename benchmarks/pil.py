@@ -2,8 +2,9 @@
 Cortex-M7 board; and the paper's suite on ``--target pil``.
 
     python benchmarks/pil.py [--seconds 0.5]
-    python benchmarks/pil.py --suite          # + pytest testcases --target pil -n 2, both
-                                              #   numerics, on each board (≈ 10–15 min)
+    python benchmarks/pil.py --suite          # + pytest testcases --target pil -n 2:
+                                              #   fixed on both boards, float on the M7
+                                              #   (≈ 10 min)
 
 For each numeric (fixed, float) it runs the same E7 plan (AAVE, realistic sensing) on
 ``--target pil`` with each of the STM32F405 (Cortex-M4F) build's two bench links
@@ -16,8 +17,9 @@ to SIL, whether the switching digests are equal, and the firmware's own per-step
 instruction counts (max and min over the run, from its counters line at STOP), which
 must not depend on the link (the M7's differ: another instruction set and FPU; its
 SysTick counts 40 instructions a tick). ``--suite`` then times ``pytest testcases
---target pil --sil-numeric <numeric> -n 2`` (every experiment, E3 and E5 included) on
-each board and prints pytest's summary line. Exit 0 whatever the numbers (non-zero only
+--target pil --sil-numeric <numeric> -n 2`` (every experiment, E3 and E5 included): the
+fixed build on both boards and the float build on the M7 (on the M4F it takes over an
+hour), and prints pytest's summary line. Exit 0 whatever the numbers (non-zero only
 on a crash).
 """
 
@@ -83,7 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seconds", type=float, default=0.5,
                     help="E7 run length in seconds of plant time (default 0.5: 5000 periods)")
     ap.add_argument("--suite", action="store_true",
-                    help="also time pytest testcases --target pil -n 2 per numeric and board")
+                    help="also time pytest testcases --target pil -n 2 (fixed on both "
+                         "boards, float on the M7)")
     args = ap.parse_args(argv)
     why = pil_build.unavailable_reason()
     if why:
@@ -117,11 +120,12 @@ def main(argv=None) -> int:
         print()
     if args.suite:
         print("pytest testcases --target pil --sil-numeric <numeric> -n 2 (every experiment):")
-        for board in (None, M7):
-            for numeric in ("fixed", "float"):
-                wall, line = suite_time(numeric, board)
-                print(f"  {board or pil_build.MACHINE:14} {numeric:6} {wall / 60:5.1f} min  "
-                      f"{line}", flush=True)
+        for board, numeric in ((None, "fixed"), (M7, "float"), (M7, "fixed")):
+            wall, line = suite_time(numeric, board)
+            print(f"  {board or pil_build.MACHINE:14} {numeric:6} {wall / 60:5.1f} min  "
+                  f"{line}", flush=True)
+        print(f"  {pil_build.MACHINE:14} float  not run: software double at N2 = 100 takes "
+              "4-8 ms a period there (over an hour; docs/firmware.md)")
     return 0
 
 
