@@ -72,18 +72,22 @@ def _max(a: np.ndarray) -> float:
 
 
 class period_by_period:
-    """Lockstep without its many-period kernel (period_kernels.lockstep_periods): each
-    period through the path's four calls, as the real-time loop always goes. The
-    "before" of that kernel, in the same run."""
+    """The compiled path without its chained kernels (period_kernels.lockstep_periods
+    and end_and_begin): each period through the path's separate calls, as before them.
+    Their "before", in the same run."""
+
+    CHAINED = ("simple_periods", "apply_and_send_next")
 
     def __enter__(self):
         from hil.targets import emulated as em
-        self.saved = em._CompiledPath.simple_periods
-        em._CompiledPath.simple_periods = em._ReferencePath.simple_periods
+        self.saved = [getattr(em._CompiledPath, name) for name in self.CHAINED]
+        for name in self.CHAINED:
+            setattr(em._CompiledPath, name, getattr(em._ReferencePath, name))
 
     def __exit__(self, *exc):
         from hil.targets import emulated as em
-        em._CompiledPath.simple_periods = self.saved
+        for name, method in zip(self.CHAINED, self.saved):
+            setattr(em._CompiledPath, name, method)
 
 
 def _dut_options(link: str, codec: str = "compiled", dut: str = "dsp"):

@@ -41,6 +41,7 @@ Numbers only: nothing is asserted; the exit code is 0 unless something crashed.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -155,26 +156,25 @@ def bench_work(exp_id: str, codec: str, periods: int, turn: str = "one kernel") 
     run.emu = PlantEmulator(plan.plant, plan.load)
     run.dut = _NoDut(link)
     run.path = em._period_path(run, link, plan.control.sensing == "ideal")
-    if turn == "four calls":
-        run.path.apply_and_send_next = \
-            em._ReferencePath.apply_and_send_next.__get__(run.path)
     stamps = np.zeros(n + 1, dtype=np.int64)
-    step_and_send, their_fd = run.path.apply_and_send_next, theirs.fileno()
+    path, path_type, their_fd = run.path, type(run.path), theirs.fileno()
 
     # one stamp a period, at its turn; period k+1's answer goes into the socket just
     # before its frames (this process's write, ≈ 2 µs, counted in the bench's work: an
-    # upper bound), so the bench reads one answer a period as in a real run
+    # upper bound), so the bench reads one answer a period as in a real run. The turn is
+    # looked up on the class at each call: period_by_period() swaps it there
     def stamped(k, act, state, more):
         stamps[k] = time.perf_counter_ns()
         if more:
             os.write(their_fd, answers[k + 1])
-        return step_and_send(k, act, state, more)
+        return path_type.apply_and_send_next(path, k, act, state, more)
     run.path.apply_and_send_next = stamped
     spin_until = em._spin_until
     em._spin_until = lambda t_ns, give_way=None: None     # no deadline to wait for
     try:
         os.write(their_fd, answers[0])
-        done = em._realtime(run)
+        with links.period_by_period() if turn == "four calls" else contextlib.nullcontext():
+            done = em._realtime(run)
         stamps[done] = time.perf_counter_ns()
     finally:
         em._spin_until = spin_until

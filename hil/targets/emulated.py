@@ -301,8 +301,7 @@ class _CompiledPath(_ReferencePath):
         if why == K.ALL_DONE:
             return done, AS_USUAL
         if why == K.TRIPPED:
-            run.trip = PlantTrip(TRIP_REASONS[int(out[K.O_TRIP])], emu.time_s,
-                                 emu.period).reason
+            self._tripped(int(out[K.O_TRIP]))
             return done, TRIPPED
         # a retry sends period `done` again (send()); -1: a field that does not fit
         self.n = -1 if why == K.NOT_FRAMED else int(out[K.O_FRAMED])
@@ -339,7 +338,7 @@ class _CompiledPath(_ReferencePath):
                                run.load_v, self.truth, self.tx, self.raw, self.f64,
                                self.fd, self.pfd, self.clock, 0, out)
         if trip:
-            run.trip = PlantTrip(TRIP_REASONS[trip], emu.time_s, emu.period).reason
+            self._tripped(trip)
             return None
         if not more:
             return 0
@@ -362,9 +361,14 @@ class _CompiledPath(_ReferencePath):
                                   act.loop_time_us if act is not None else np.nan,
                                   run.load_t, run.load_v, emu.sample_buf)
         if trip:
-            run.trip = PlantTrip(TRIP_REASONS[trip], emu.time_s, emu.period).reason
+            self._tripped(trip)
             return False
         return True
+
+    def _tripped(self, code: int) -> None:
+        """Book a kernel's trip code as the run's trip reason (the plant's own words)."""
+        emu = self.run.emu
+        self.run.trip = PlantTrip(TRIP_REASONS[code], emu.time_s, emu.period).reason
 
 
 def _period_path(run: "_Run", link, truth: bool) -> _ReferencePath:

@@ -56,20 +56,23 @@ class PilBoard:
     name: str
     #: what it models, in words
     mcu: str
-    #: the bench links its build has (:data:`LINKS`)
-    links: tuple
-    #: the ELF's name after ``pmsm_pil_<numeric>`` for each link
+    #: the ELF's name after ``pmsm_pil_<numeric>`` for each bench link its build has
+    #: (:data:`LINKS`)
     suffixes: dict
+
+    @property
+    def links(self) -> tuple:
+        """The bench links its build has."""
+        return tuple(self.suffixes)
 
 
 #: ``PMSM_PIL_BOARD``: the STM32F405 (default) or the Cortex-M7, whose double-precision
 #: FPU runs the float build's binary64 arithmetic that the M4F does in software
 BOARDS = {b.name: b for b in (
     PilBoard("netduinoplus2", "STM32F405, Cortex-M4F, single-precision FPU, 168 MHz "
-             "SysTick clock", ("semihosting", "usart"),
-             {"semihosting": "_semihosting", "usart": ""}),
+             "SysTick clock", {"semihosting": "_semihosting", "usart": ""}),
     PilBoard("mps2-an500", "MPS2 AN500, Cortex-M7, double-precision FPU, 25 MHz SysTick "
-             "clock", ("semihosting",), {"semihosting": "_mps2_an500"}),
+             "clock", {"semihosting": "_mps2_an500"}),
 )}
 BOARD_ENV = "PMSM_PIL_BOARD"
 #: the default board's QEMU machine
