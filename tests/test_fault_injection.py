@@ -39,9 +39,12 @@ from runrecord import read_run
 
 from helpers import plant_1khz_unprotected
 
-#: every test here counts re-sends exactly against a 0.1 s response time-out: a host
-#: stall that long (another xdist worker's load) would add one (tests/parallel_suite.py)
-pytestmark = pytest.mark.timing
+#: The lockstep tests count re-sends exactly against a 0.1 s response time-out. A host
+#: stall that long (another xdist worker's load) adds a retry that no fault caused; the
+#: wire log tells it apart (an answer that came after its time-out: ``slow_retries``), so
+#: those tests hold on a busy host and run beside the others. The real-time tests depend
+#: on the host keeping time and run alone (``timing``, tests/parallel_suite.py).
+timing = pytest.mark.timing
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 TIMEOUT_S = 0.1           # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
@@ -277,14 +280,16 @@ def test_lockstep_each_tx_fault_kind(recording, kind, record_property):
     link = RecordingFaultyLink.last
     assert link.injected[f"tx_{kind}"] > 0 and set(link.injected) == {f"tx_{kind}"}
     figures = check_lockstep_accounting(r, link, model.periods_done)
+    slow = figures["slow_retries"]          # answers a host stall made late: not faults
     if kind in ("drop", "corrupt"):
         # every lost frame costs its period an attempt (two losses may share one)
-        assert 1 <= figures["retries"] <= link.injected[f"tx_{kind}"]
+        assert 1 <= figures["retries"] - slow <= link.injected[f"tx_{kind}"]
     if kind == "duplicate":
         # a duplicated SENSOR_CUR makes the DSP answer twice: the extra one is stale
+        # (as is the late answer of each slow retry)
         dup_cur = sum(1 for e in link.log if e["dir"] == "tx" and e["fault"] == "duplicate"
                       and isinstance(e["msg"], SensorCur))
-        assert r.link_stats["stale"] == dup_cur and figures["retries"] == 0
+        assert r.link_stats["stale"] == dup_cur + slow and figures["retries"] == slow
     record(record_property, f"lockstep E7 serial, tx {kind} 5 %", figures)
 
 
@@ -303,12 +308,13 @@ def test_lockstep_each_rx_fault_kind_is_counted_exactly(recording, kind, record_
     assert n_inj > 0 and set(link.injected) == {f"rx_{kind}"}
     figures = check_lockstep_accounting(r, link, model.periods_done)
     unread = len(link._rx_held) + len(link._rx_ready)
+    slow = figures["slow_retries"]    # each: one retry and one stale answer, no fault
     if kind == "drop":
-        assert figures["retries"] == n_inj and figures["stale"] == 0
+        assert figures["retries"] == n_inj + slow and figures["stale"] == slow
     elif kind == "duplicate":
-        assert figures["retries"] == 0 and figures["stale"] == n_inj - unread
+        assert figures["retries"] == slow and figures["stale"] == n_inj - unread + slow
     else:
-        assert figures["retries"] == n_inj and figures["stale"] == n_inj - unread
+        assert figures["retries"] == n_inj + slow and figures["stale"] == n_inj - unread + slow
     record(record_property, f"lockstep E7 serial, rx {kind} 5 %", figures)
 
 
@@ -342,6 +348,7 @@ def answer_timing(link: RecordingFaultyLink, n: int):
     return dropped, late_own, seen
 
 
+@timing
 def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
         recording, tmp_path, record_property):
     """1 kHz real time, E7; the DSP's ACTUATIONs dropped on receive at 2 % (after the
@@ -471,6 +478,7 @@ BUG_WARMUP = ("dsp_sim/process.py main(): the warm-up (a SENSOR_POS and a SENSOR
               "load_torque_at before t0 in _realtime")
 
 
+@timing
 def test_fixed_dsp_first_sample_pays_the_compilation():
     """The DSP's own loop time for its first sample, against the real `hil dsp-sim`."""
     exp = short(E7, 0.002)
