@@ -112,12 +112,11 @@ def test_help_and_examples_stand_alone():
             assert words not in text, f"{name} cites {words!r}"
 
 
-@pytest.mark.timing
 def test_a_run_the_bench_cannot_stand_behind_is_inconclusive_with_its_own_exit_status(capsys):
     """A DUT that answers every second period 0.2 ms late: it falls behind, most periods
     are late, far above the default 1 % of the bench file's [timing] late_fraction_max,
     so the run is INCONCLUSIVE (exit 4), not ok, not INCOMPLETE — even when the late
-    periods trip it."""
+    periods trip it. Not a timing test: a busy host only makes more periods late."""
     from hil.cli import EXIT_INCONCLUSIVE
     from helpers import fake_dut
     code = main(["run", "E1", "--controller", "aave", "--target", "emulated", "--timing",
