@@ -39,7 +39,7 @@ from runrecord import read_run
 
 from helpers import plant_1khz_unprotected
 
-#: The lockstep tests count re-sends exactly against a 0.1 s response time-out. A host
+#: The lockstep tests count re-sends exactly against a 30 ms response time-out. A host
 #: stall that long (another xdist worker's load) adds a retry that no fault caused; the
 #: wire log tells it apart (an answer that came after its time-out: ``slow_retries``), so
 #: those tests hold on a busy host and run beside the others. The real-time tests depend
@@ -47,8 +47,9 @@ from helpers import plant_1khz_unprotected
 timing = pytest.mark.timing
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
-TIMEOUT_S = 0.1           # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
-                          # so only a fault, not host jitter (stalls of 25 ms seen), times out
+TIMEOUT_S = 0.03          # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
+                          # so a fault times out; a host stall longer than this (25 ms seen
+                          # under load) makes a slow retry, told apart (check_lockstep_accounting)
 RETRIES = 8
 
 
