@@ -55,6 +55,18 @@ def serial(tmp_path_factory) -> dict:
     return campaign_json(tmp_path_factory.mktemp("serial"), "--campaign-workers", "0")
 
 
+#: the campaign the kill tests cut short: long enough that a kill lands half way
+KILLED_RUNS = 8
+
+
+@pytest.fixture(scope="module")
+def serial_whole(tmp_path_factory) -> dict:
+    """What an uninterrupted serial campaign of KILLED_RUNS draws gives: the kill tests'
+    reference, made once for both."""
+    return campaign_json(tmp_path_factory.mktemp("whole"), "--campaign-workers", "0",
+                         "--campaign", str(KILLED_RUNS))
+
+
 # ------------------------------------------------------------------ draws and plans
 
 def test_draws_depend_on_seed_and_index_only():
@@ -226,10 +238,10 @@ def test_a_local_cluster_gives_exactly_the_serial_campaign(serial, tmp_path):
     assert doc["statistics"] == serial["statistics"] and doc["gains"] == serial["gains"]
 
 
-def test_a_campaign_killed_half_way_resumes_with_the_runs_it_lacks(tmp_path):
+def test_a_campaign_killed_half_way_resumes_with_the_runs_it_lacks(tmp_path, serial_whole):
     """SIGKILL while it runs; started again, it takes the finished runs from the cache,
     makes the others, and ends as an uninterrupted campaign would, each run once."""
-    n = 8
+    n = KILLED_RUNS
     runs_dir = tmp_path / "runs"
     args = ["E1", "--target", "model", "--campaign", str(n), "--campaign-workers", "0",
             "--runs-dir", str(runs_dir), "--json"]
@@ -251,7 +263,7 @@ def test_a_campaign_killed_half_way_resumes_with_the_runs_it_lacks(tmp_path):
     resumed = json.loads(p.stdout)
     assert resumed["campaign"]["cached"] == cached
     assert resumed["campaign"]["ran"] == 2 * n - cached
-    whole = campaign_json(tmp_path / "whole", "--campaign-workers", "0", "--campaign", str(n))
+    whole = serial_whole
     assert digests(resumed) == digests(whole)
     assert resumed["statistics"] == whole["statistics"] and resumed["gains"] == whole["gains"]
     session = Path(resumed["session"])
@@ -327,11 +339,11 @@ def test_a_scheduler_and_two_dask_workers_give_exactly_the_serial_campaign(seria
         cluster.close()
 
 
-def test_a_worker_killed_mid_campaign_loses_no_run_and_logs_none_twice(tmp_path):
+def test_a_worker_killed_mid_campaign_loses_no_run_and_logs_none_twice(tmp_path, serial_whole):
     """SIGKILL one of two workers (no nanny to bring it back) while the campaign runs:
     the scheduler makes its runs on the other, the campaign ends whole, and every run is
     logged once, with the digests of the serial campaign."""
-    n = 8
+    n = KILLED_RUNS
     cluster = DaskCluster(tmp_path, 2, "--no-nanny")
     try:
         runs_dir = tmp_path / "runs"
@@ -357,7 +369,7 @@ def test_a_worker_killed_mid_campaign_loses_no_run_and_logs_none_twice(tmp_path)
         assert len({read_run(f).meta["campaign"]["key"] for f in logs}) == 2 * n
     finally:
         cluster.close()
-    whole = campaign_json(tmp_path / "serial", "--campaign-workers", "0", "--campaign", str(n))
+    whole = serial_whole
     assert digests(doc) == digests(whole) and doc["statistics"] == whole["statistics"]
 
 
