@@ -31,13 +31,14 @@ import pytest
 import drivers.faulty_link as faulty_link
 from drivers.faulty_link import FaultSpec, FaultyLink
 from drivers.protocol import Actuation, Reference, SensorCur, SensorPos, seq16
+from hil.dut.dut_process import DutOptions
 from hil.targets.emulated import EmulatedOptions, run_emulated
 from hil.plan.experiments import EXPERIMENTS
 from hil.targets.model import run_once
 from hil.run.log_run import write_run_log
 from runrecord import read_run
 
-from helpers import plant_1khz_unprotected
+from helpers import fake_dut, plant_1khz_unprotected
 
 #: The lockstep tests count re-sends exactly against a 30 ms response time-out. A host
 #: stall that long (another xdist worker's load) adds a retry that no fault caused; the
@@ -317,6 +318,27 @@ def test_lockstep_each_rx_fault_kind_is_counted_exactly(recording, kind, record_
     else:
         assert figures["retries"] == n_inj + slow and figures["stale"] == n_inj - unread + slow
     record(record_property, f"lockstep E7 serial, rx {kind} 5 %", figures)
+
+
+def test_an_answer_later_than_its_time_out_is_a_slow_retry_not_a_fault(recording,
+                                                                      record_property):
+    """What a host stall does, made on purpose: a DUT that answers every 40th answer
+    50 ms late (past the 30 ms time-out), no fault injected. Each such answer costs its
+    period one retry and one stale answer, and the accounting calls that retry slow —
+    the allowance the counts above make for a busy host."""
+    exp = short(E7, 0.03)
+    model = run_once(exp, exp.cases[0], exp.points()[0], "aave")
+    r = run(exp, faults=(FaultSpec(), FaultSpec(), 1), retries=RETRIES,
+            response_timeout_s=TIMEOUT_S,
+            dut=DutOptions(dut_cmd=fake_dut("--late-every 40 --late-s 0.05")))
+    assert r.complete, r.error
+    assert r.switching_digest == model.switching_digest
+    link = RecordingFaultyLink.last
+    assert not link.injected
+    figures = check_lockstep_accounting(r, link, model.periods_done)
+    assert figures["slow_retries"] >= model.periods_done // 40 - 1, figures
+    assert figures["retries"] == figures["slow_retries"] == figures["stale"]
+    record(record_property, "lockstep E7 serial, an answer 50 ms late every 40", figures)
 
 
 # ------------------------------------------------------------------ real time, 1 kHz
