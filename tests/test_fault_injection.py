@@ -44,13 +44,13 @@ from helpers import fake_dut, plant_1khz_unprotected
 #: stall that long (another xdist worker's load) adds a retry that no fault caused; the
 #: wire log tells it apart (an answer that came after its time-out: ``slow_retries``), so
 #: those tests hold on a busy host and run beside the others. The real-time tests depend
-#: on the host keeping time and run alone (``timing``, tests/parallel_suite.py).
-timing = pytest.mark.timing
+#: on the host keeping time and run alone (``@pytest.mark.timing``, tests/parallel_suite.py).
 
 E1, E7 = EXPERIMENTS["E1"], EXPERIMENTS["E7"]
 TIMEOUT_S = 0.03          # lockstep response timeout per attempt: the DSP answers in ~0.2 ms,
                           # so a fault times out; a host stall longer than this (25 ms seen
-                          # under load) makes a slow retry, told apart (check_lockstep_accounting)
+                          # under load) makes a slow retry, which check_lockstep_accounting
+                          # tells apart
 RETRIES = 8
 
 
@@ -371,7 +371,7 @@ def answer_timing(link: RecordingFaultyLink, n: int):
     return dropped, late_own, seen
 
 
-@timing
+@pytest.mark.timing
 def test_realtime_dropped_answers_are_exactly_the_late_periods_in_the_log(
         recording, tmp_path, record_property):
     """1 kHz real time, E7; the DSP's ACTUATIONs dropped on receive at 2 % (after the
@@ -501,7 +501,7 @@ BUG_WARMUP = ("dsp_sim/process.py main(): the warm-up (a SENSOR_POS and a SENSOR
               "load_torque_at before t0 in _realtime")
 
 
-@timing
+@pytest.mark.timing
 def test_fixed_dsp_first_sample_pays_the_compilation():
     """The DSP's own loop time for its first sample, against the real `hil dsp-sim`."""
     exp = short(E7, 0.002)
